@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# One-shot, idempotent set-up of offload_nav on Debian 12 (bookworm) or 13 (trixie):
+# Debian packages (ROS 1, MRPT, pybind11), a venv on the Debian interpreter, the catkin build.
+# Seconds when everything is already in place.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$ROOT/.venv"
+WS="$ROOT/catkin_ws"
+say() { printf '[setup] %s\n' "$*"; }
+
+APT_PACKAGES=(
+  ros-core-dev python3-rospy python3-rostest python3-tf2-ros python3-actionlib python3-move-base-msgs
+  catkin rosbash ros-message-generation python3-nav-msgs python3-sensor-msgs python3-geometry-msgs
+  python3-std-srvs python3-visualization-msgs python3-tf2-msgs python3-rosgraph-msgs
+  ros-nav-msgs ros-sensor-msgs ros-visualization-msgs ros-std-srvs ros-move-base-msgs
+  libmrpt-slam-dev pybind11-dev python3-dev python3-venv cmake g++ make
+)
+# rviz is for people looking at the robot; headless runs and CI do not need it.
+[ "${OFFLOAD_NAV_NO_RVIZ:-0}" = 1 ] || APT_PACKAGES+=(rviz)
+
+if [ ! -r /etc/debian_version ]; then
+  echo "[setup] error: this set-up needs Debian 12 or 13 (apt and Debian's ROS 1 packages)." >&2; exit 1
+fi
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  say "installing Debian packages: ${missing[*]}"
+  SUDO=""; [ "$(id -u)" = 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+else
+  say "Debian packages present"
+fi
+
+REQ="$ROOT/requirements.txt"
+STAMP="$VENV/.requirements.sha"
+want="$(sha256sum "$REQ" | cut -d' ' -f1)"
+if [ ! -x "$VENV/bin/python" ]; then
+  say "creating venv $VENV (Debian python3, system site packages for rospy)"
+  /usr/bin/python3 -m venv --system-site-packages "$VENV"
+fi
+if [ "$(cat "$STAMP" 2>/dev/null)" != "$want" ]; then
+  say "installing Python requirements (torch CPU wheel pinned) into the venv"
+  FIND_LINKS=(); [ -d /opt/wheels ] && FIND_LINKS=(--find-links /opt/wheels)
+  "$VENV/bin/pip" install -q --disable-pip-version-check "${FIND_LINKS[@]}" -r "$REQ"
+  echo "$want" > "$STAMP"
+else
+  say "venv up to date"
+fi
+
+export PATH="$VENV/bin:$PATH"
+say "building catkin workspace $WS"
+cd "$WS"
+mkdir -p "$WS/logs"
+if ! catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCMAKE_BUILD_TYPE=Release > "$WS/logs/build.log" 2>&1; then
+  tail -n 60 "$WS/logs/build.log" >&2
+  echo "[setup] error: catkin_make failed; full log in $WS/logs/build.log" >&2
+  exit 1
+fi
+say "build ok (log: catkin_ws/logs/build.log); use it in your shell with: source $ROOT/env.sh"
