@@ -116,3 +116,24 @@ def load_yaml(cls: Type[T], path: str | os.PathLike) -> T:
 
 def to_dict(obj: Any) -> dict[str, Any]:
     return dataclasses.asdict(obj)
+
+
+def commented_yaml(cls: type, title: str) -> str:
+    """The defaults of ``cls`` as YAML with each field's doc as a comment (config/*.yaml files)."""
+    lines = [f"# {title}", f"# Defaults of offload_nav.{cls.__module__.split('.')[-1]}.{cls.__name__}; "
+             "a test checks that this file and the dataclass agree.", ""]
+    defaults = cls()
+    for f in dataclasses.fields(cls):
+        m = f.metadata
+        bounds = []
+        if m.get("choices") is not None:
+            bounds.append("one of " + ", ".join(map(str, m["choices"])))
+        if m.get("lo") is not None:
+            bounds.append(f"{'>' if m.get('lo_open') else '>='} {m['lo']}")
+        if m.get("hi") is not None:
+            bounds.append(f"<= {m['hi']}")
+        suffix = f" [{'; '.join(bounds)}]" if bounds else ""
+        lines.append(f"# {m.get('doc', '')}{suffix}")
+        lines.append(yaml.safe_dump({f.name: getattr(defaults, f.name)}, default_flow_style=True,
+                                    width=1000).strip().strip("{}"))
+    return "\n".join(lines) + "\n"

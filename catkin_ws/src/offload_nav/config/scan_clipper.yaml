@@ -1,0 +1,7 @@
+# scan_clipper node ~params (launch sets max_range per instance)
+# Defaults of offload_nav.scan.ClipperConfig; a test checks that this file and the dataclass agree.
+
+# Readings at or beyond this range, m, become +inf; range_max is set to it [> 0.0; <= 100.0]
+max_range: 1.2
+# Seconds between repeated warnings about malformed scans [>= 0.1; <= 3600.0]
+warn_period: 5.0

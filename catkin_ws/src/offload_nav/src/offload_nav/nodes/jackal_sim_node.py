@@ -1,0 +1,152 @@
+"""ROS wrapper of :class:`offload_nav.jackal_sim.JackalSim`: params in, messages out."""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import rospy
+import tf2_ros
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+from offload_nav.jackal_sim import JackalSim, SimConfig
+from offload_nav.msg import Collision
+from offload_nav.nodes import convert
+from offload_nav.nodes.markers import world_markers
+from offload_nav.params import ConfigError, from_mapping
+from offload_nav.paths import resolve
+from offload_nav.srv import ResetSim, ResetSimResponse
+from offload_nav.urdf import read_joints
+from offload_nav.world import WorldError, load_world
+
+LAG_RESYNC_S = 1.0  # wall seconds behind schedule after which pacing restarts instead of racing
+
+
+class JackalSimNode:
+    def __init__(self):
+        self.config = from_mapping(SimConfig, convert.private_params(), f"{rospy.get_name()} ~params")
+        c = self.config
+        overrides = {}
+        if c.start:
+            if len(c.start) != 3:
+                raise ConfigError(f"{rospy.get_name()} ~start: expected [x, y, yaw], got {c.start}")
+            overrides["start"] = tuple(float(v) for v in c.start)
+        self.world = load_world(resolve(c.world, "worlds"), **overrides)
+        self.sim = JackalSim(self.world, c)
+        self.lock = threading.Lock()
+        p = c.frame_prefix
+        self.frames = {k: p + k for k in ("odom", "base_link", "laser")}
+        self.world_frame, self.map_frame = "world", p + "map"
+        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
+        self.scan_pub = rospy.Publisher("scan", convert.LaserScan, queue_size=5)
+        self.odom_pub = rospy.Publisher("odom", Odometry, queue_size=10)
+        self.gt_pub = rospy.Publisher("ground_truth/odom", Odometry, queue_size=10)
+        self.collision_pub = rospy.Publisher("collision", Collision, queue_size=10)
+        self.marker_pub = rospy.Publisher("~world_markers", MarkerArray, queue_size=1, latch=True)
+        self.tf = tf2_ros.TransformBroadcaster()
+        self.static_tf = tf2_ros.StaticTransformBroadcaster()
+        self.rejected_commands = 0
+        rospy.Subscriber("cmd_vel", Twist, self.on_cmd_vel, queue_size=1)
+        rospy.Service("~reset", ResetSim, self.on_reset)
+        self.publish_static()
+        self.marker_pub.publish(world_markers(self.world, self.world_frame))
+        rospy.loginfo("jackal_sim: world '%s' (%s), %d obstacles, %d beams at %.0f Hz, real_time_factor %g",
+                      self.world.name, self.world.source, len(self.world.obstacles), c.beams, c.scan_rate,
+                      c.real_time_factor)
+
+    # --- inputs ----------------------------------------------------------------------------
+    def on_cmd_vel(self, msg: Twist) -> None:
+        with self.lock:
+            ok = self.sim.command(msg.linear.x, msg.angular.z)
+        if not ok:
+            self.rejected_commands += 1
+            rospy.logwarn_throttle(5.0, "jackal_sim: rejected non-finite cmd_vel (linear.x=%s, angular.z=%s); "
+                                   "%d rejected so far" % (msg.linear.x, msg.angular.z, self.rejected_commands))
+
+    def on_reset(self, req) -> ResetSimResponse:
+        pose = (req.pose.x, req.pose.y, req.pose.theta) if req.use_pose else None
+        with self.lock:
+            try:
+                self.sim.reset(pose)
+            except ValueError as exc:
+                return ResetSimResponse(False, str(exc))
+            start = self.sim.pose
+        self.publish_static(start)
+        rospy.loginfo("jackal_sim: reset to (%.2f, %.2f, %.2f)", *start)
+        return ResetSimResponse(True, "reset to (%.3f, %.3f, %.3f)" % start)
+
+    # --- outputs ---------------------------------------------------------------------------
+    def publish_static(self, start=None) -> None:
+        stamp = rospy.Time.from_sec(self.sim.time)
+        p = self.config.frame_prefix
+        transforms = [convert.transform(stamp, p + j.parent, p + j.child, *j.xyz,
+                                        quaternion=convert.rpy_to_quaternion(*j.rpy))
+                      for j in read_joints(resolve(self.config.urdf))]
+        if self.config.publish_world_tf:
+            sx, sy, syaw = start or self.sim.pose
+            transforms.append(convert.transform(stamp, self.world_frame, self.map_frame, sx, sy, 0.0, syaw))
+        self.static_tf.sendTransform(transforms)
+
+    def odometry(self, stamp, frame, x, y, yaw, v, w) -> Odometry:
+        msg = Odometry()
+        msg.header.stamp = stamp
+        msg.header.frame_id = frame
+        msg.child_frame_id = self.frames["base_link"]
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation = convert.yaw_to_quaternion(yaw)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+        msg.pose.covariance[0] = msg.pose.covariance[7] = 1e-3
+        msg.pose.covariance[35] = 1e-2
+        msg.twist.covariance[0] = msg.twist.covariance[35] = 1e-3
+        return msg
+
+    def publish_step(self, res, odom, truth, velocity) -> None:
+        stamp = rospy.Time.from_sec(res.time)
+        self.clock_pub.publish(Clock(stamp))
+        self.odom_pub.publish(self.odometry(stamp, self.frames["odom"], *odom))
+        self.gt_pub.publish(self.odometry(stamp, self.world_frame, *truth, *velocity))
+        self.tf.sendTransform(convert.transform(stamp, self.frames["odom"], self.frames["base_link"],
+                                                odom[0], odom[1], 0.0, odom[2]))
+        if res.scan is not None:
+            lid = self.sim.lidar
+            self.scan_pub.publish(convert.laser_scan(
+                rospy.Time.from_sec(res.scan_time), self.frames["laser"], res.scan, lid.angle_min,
+                lid.angle_increment, lid.range_min, lid.range_max, 1.0 / self.config.scan_rate))
+        if res.new_collision:
+            msg = Collision()
+            msg.header.stamp = stamp
+            msg.header.frame_id = self.world_frame
+            msg.position.x, msg.position.y, msg.position.z = res.contact_point
+            msg.count = self.sim.collisions
+            self.collision_pub.publish(msg)
+            rospy.logwarn("jackal_sim: collision %d at (%.2f, %.2f)", msg.count, *res.contact_point[:2])
+
+    def spin(self) -> None:
+        rtf = self.config.real_time_factor
+        wall0, sim0 = time.monotonic(), self.sim.time
+        while not rospy.is_shutdown():
+            with self.lock:
+                res = self.sim.step()
+                o = self.sim.odometry
+                odom = (o.x, o.y, o.yaw, o.v, o.w)
+                truth, velocity = self.sim.pose, self.sim.velocity
+            self.publish_step(res, odom, truth, velocity)
+            if rtf > 0:
+                ahead = (res.time - sim0) / rtf - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+                elif ahead < -LAG_RESYNC_S:
+                    wall0, sim0 = time.monotonic(), res.time
+
+
+def main() -> None:
+    rospy.init_node("jackal_sim")
+    try:
+        node = JackalSimNode()
+    except (ConfigError, WorldError, ValueError, FileNotFoundError) as exc:
+        rospy.logfatal("jackal_sim: %s", exc)
+        raise SystemExit(1)
+    node.spin()

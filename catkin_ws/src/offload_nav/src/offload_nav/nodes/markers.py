@@ -1,0 +1,66 @@
+"""rviz markers for the world: obstacles, start, goal and the access point's range."""
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import Point, Quaternion
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from offload_nav.world import Box, Cylinder, Sphere, World
+
+OBSTACLE = ColorRGBA(0.55, 0.55, 0.6, 0.9)
+GOAL = ColorRGBA(0.1, 0.8, 0.2, 0.9)
+START = ColorRGBA(0.2, 0.4, 1.0, 0.9)
+ACCESS_POINT = ColorRGBA(0.9, 0.3, 0.9, 0.8)
+
+
+def _marker(frame: str, ns: str, mid: int, kind: int, color: ColorRGBA) -> Marker:
+    m = Marker()
+    m.header.frame_id = frame
+    m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
+    m.color = color
+    m.pose.orientation.w = 1.0
+    return m
+
+
+def world_markers(world: World, frame: str) -> MarkerArray:
+    out = MarkerArray()
+    for i, ob in enumerate(world.obstacles):
+        if isinstance(ob, Box):
+            m = _marker(frame, "obstacles", i, Marker.CUBE, OBSTACLE)
+            m.scale.x, m.scale.y, m.scale.z = ob.size
+            m.pose.orientation = Quaternion(*ob.orientation)
+        elif isinstance(ob, Cylinder):
+            m = _marker(frame, "obstacles", i, Marker.CYLINDER, OBSTACLE)
+            m.scale.x = m.scale.y = 2 * ob.radius
+            m.scale.z = ob.length
+            m.pose.orientation = Quaternion(*ob.orientation)
+        elif isinstance(ob, Sphere):
+            m = _marker(frame, "obstacles", i, Marker.SPHERE, OBSTACLE)
+            m.scale.x = m.scale.y = m.scale.z = 2 * ob.radius
+        else:
+            continue
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = ob.center
+        out.markers.append(m)
+    goal = _marker(frame, "goal", 0, Marker.CYLINDER, GOAL)
+    goal.pose.position.x, goal.pose.position.y, goal.pose.position.z = world.goal[0], world.goal[1], 0.05
+    goal.scale.x, goal.scale.y, goal.scale.z = 0.4, 0.4, 0.1
+    start = _marker(frame, "start", 0, Marker.ARROW, START)
+    start.pose.position.x, start.pose.position.y = world.start[0], world.start[1]
+    start.pose.orientation = Quaternion(0.0, 0.0, math.sin(world.start[2] / 2), math.cos(world.start[2] / 2))
+    start.scale.x, start.scale.y, start.scale.z = 0.6, 0.1, 0.1
+    out.markers += [goal, start]
+    if world.network is not None:
+        ap = world.network.access_point
+        circle = _marker(frame, "access_point_range", 0, Marker.LINE_STRIP, ACCESS_POINT)
+        circle.scale.x = 0.05
+        for k in range(73):
+            a = 2 * math.pi * k / 72
+            circle.points.append(Point(ap[0] + world.network.range * math.cos(a),
+                                       ap[1] + world.network.range * math.sin(a), 0.02))
+        dot = _marker(frame, "access_point", 0, Marker.SPHERE, ACCESS_POINT)
+        dot.pose.position.x, dot.pose.position.y, dot.pose.position.z = ap[0], ap[1], 0.5
+        dot.scale.x = dot.scale.y = dot.scale.z = 0.3
+        out.markers += [circle, dot]
+    return out

@@ -1,0 +1,47 @@
+"""ROS wrapper of :func:`offload_nav.scan.clip_ranges`: republishes a scan limited to ~max_range."""
+from __future__ import annotations
+
+import rospy
+from sensor_msgs.msg import LaserScan
+
+from offload_nav.nodes import convert
+from offload_nav.params import ConfigError, from_mapping
+from offload_nav.scan import ClipperConfig, ScanError, check_scan, clip_ranges, sanitize_ranges
+
+
+class ScanClipperNode:
+    def __init__(self):
+        self.config = from_mapping(ClipperConfig, convert.private_params(), f"{rospy.get_name()} ~params")
+        self.dropped = 0
+        self.pub = rospy.Publisher("scan_out", LaserScan, queue_size=5)
+        rospy.Subscriber("scan_in", LaserScan, self.on_scan, queue_size=5)
+        rospy.loginfo("%s: clipping %s to %.2f m on %s", rospy.get_name(), rospy.resolve_name("scan_in"),
+                      self.config.max_range, rospy.resolve_name("scan_out"))
+
+    def on_scan(self, msg: LaserScan) -> None:
+        try:
+            check_scan(len(msg.ranges), len(msg.intensities), msg.angle_min, msg.angle_max,
+                       msg.angle_increment, msg.range_min, msg.range_max)
+        except ScanError as exc:
+            self.dropped += 1
+            rospy.logwarn_throttle(self.config.warn_period, "%s: dropped malformed scan on %s (%s); %d dropped"
+                                   % (rospy.get_name(), rospy.resolve_name("scan_in"), exc, self.dropped))
+            return
+        ranges, negative = sanitize_ranges(msg.ranges)
+        if negative:
+            rospy.logwarn_throttle(self.config.warn_period, "%s: %d negative ranges made NaN"
+                                   % (rospy.get_name(), negative))
+        limit = min(self.config.max_range, msg.range_max)
+        msg.ranges = clip_ranges(ranges, limit).tolist()
+        msg.range_max = limit
+        self.pub.publish(msg)
+
+
+def main() -> None:
+    rospy.init_node("scan_clipper")
+    try:
+        ScanClipperNode()
+    except ConfigError as exc:
+        rospy.logfatal("%s", exc)
+        raise SystemExit(1)
+    rospy.spin()
