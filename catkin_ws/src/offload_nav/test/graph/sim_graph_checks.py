@@ -1,0 +1,108 @@
+#!/usr/bin/env python3
+"""rostest checks of the running simulator graph (launched by sim.test in the wall_ahead world)."""
+import math
+import unittest
+
+import rospy
+import rostest
+import tf2_ros
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import LaserScan
+
+from offload_nav.msg import Collision
+from offload_nav.srv import ResetSim, ResetSimRequest
+
+
+class SimGraph(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("sim_graph_checks")
+        cls.cmd = rospy.Publisher("cmd_vel", Twist, queue_size=1)
+        rospy.wait_for_service("jackal_sim/reset", timeout=30)
+        cls.reset_srv = rospy.ServiceProxy("jackal_sim/reset", ResetSim)
+        cls.truth = None
+        rospy.Subscriber("ground_truth/odom", Odometry, cls._on_truth, queue_size=1)
+
+    @classmethod
+    def _on_truth(cls, msg):
+        cls.truth = msg
+
+    def setUp(self):
+        self.assertTrue(self.reset_srv(ResetSimRequest()).success)
+
+    def drive(self, v, w, seconds):
+        end = rospy.Time.now() + rospy.Duration(seconds)
+        rate = rospy.Rate(20)
+        while rospy.Time.now() < end and not rospy.is_shutdown():
+            self.cmd.publish(self.twist(v, w))
+            rate.sleep()
+
+    @staticmethod
+    def twist(v, w):
+        t = Twist()
+        t.linear.x, t.angular.z = v, w
+        return t
+
+    def test_odom_and_tf_present(self):
+        odom = rospy.wait_for_message("odom", Odometry, timeout=10)
+        self.assertEqual(odom.header.frame_id, "odom")
+        self.assertEqual(odom.child_frame_id, "base_link")
+        buf = tf2_ros.Buffer()
+        tf2_ros.TransformListener(buf)
+        buf.lookup_transform("odom", "base_link", rospy.Time(0), rospy.Duration(10))
+        laser = buf.lookup_transform("base_link", "laser", rospy.Time(0), rospy.Duration(10))
+        self.assertAlmostEqual(laser.transform.translation.z, 0.28, places=3)
+        scan = rospy.wait_for_message("scan", LaserScan, timeout=10)
+        self.assertEqual(scan.header.frame_id, "laser")
+        self.assertEqual(len(scan.ranges), 720)
+
+    def test_clipped_scans_never_exceed_their_limit(self):
+        got = {"scan_local": [], "scan_cloud": []}
+        subs = [rospy.Subscriber(t, LaserScan, lambda m, t=t: got[t].append(m)) for t in got]
+        deadline = rospy.Time.now() + rospy.Duration(3.0)
+        while rospy.Time.now() < deadline:
+            self.drive(0.3, 0.5, 0.2)
+        for s in subs:
+            s.unregister()
+        for topic, limit in (("scan_local", 1.2), ("scan_cloud", 12.0)):
+            self.assertGreater(len(got[topic]), 10, topic)
+            for msg in got[topic]:
+                self.assertAlmostEqual(msg.range_max, limit, places=5)
+                finite = [r for r in msg.ranges if math.isfinite(r)]
+                self.assertTrue(all(r < limit for r in finite), f"{topic} has a reading >= {limit}")
+        local_inf = sum(math.isinf(r) and r > 0 for r in got["scan_local"][-1].ranges)
+        cloud_inf = sum(math.isinf(r) and r > 0 for r in got["scan_cloud"][-1].ranges)
+        self.assertGreater(local_inf, cloud_inf)   # the wall 3 m ahead is only in the 12 m scan
+
+    def test_reset_returns_robot_to_start(self):
+        self.drive(1.0, 0.8, 1.5)
+        rospy.sleep(0.2)
+        moved = self.truth.pose.pose.position
+        self.assertGreater(math.hypot(moved.x, moved.y), 0.5)
+        self.assertTrue(self.reset_srv(ResetSimRequest()).success)
+        rospy.sleep(0.3)
+        p = self.truth.pose.pose.position
+        self.assertLess(math.hypot(p.x, p.y), 0.01)
+        odom = rospy.wait_for_message("odom", Odometry, timeout=5)
+        self.assertLess(math.hypot(odom.pose.pose.position.x, odom.pose.pose.position.y), 0.01)
+        bad = ResetSimRequest(use_pose=True)
+        bad.pose.x = 3.0   # inside the wall
+        res = self.reset_srv(bad)
+        self.assertFalse(res.success)
+        self.assertIn("inside an obstacle", res.message)
+
+    def test_collision_reported_when_driven_into_wall(self):
+        hits = []
+        sub = rospy.Subscriber("collision", Collision, hits.append)
+        self.drive(1.0, 0.0, 5.0)
+        sub.unregister()
+        self.assertEqual(len(hits), 1, "one collision when pushing into the wall")
+        self.assertEqual(hits[0].count, 1)
+        self.assertAlmostEqual(hits[0].position.x, 2.95, delta=0.05)
+        x = self.truth.pose.pose.position.x
+        self.assertLess(x + 0.254, 2.95 + 1e-3)     # the chassis stays outside the wall
+
+
+if __name__ == "__main__":
+    rostest.rosrun("offload_nav", "sim_graph", SimGraph)

@@ -1,0 +1,43 @@
+"""Runs every rostest graph test (test/graph/*.test), each with its own master, and reads its results.
+
+rostest's exit code and --text summary are not reliable, so the JUnit XML it writes is what counts.
+"""
+import os
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+GRAPH_DIR = Path(__file__).resolve().parent / "graph"
+TESTS = sorted(p.name for p in GRAPH_DIR.glob("*.test"))
+TIMEOUT_S = 600
+
+needs_ros = pytest.mark.skipif(shutil.which("rostest") is None or "ROS_PACKAGE_PATH" not in os.environ,
+                               reason="rostest graph tests need the built workspace: run them with `make test`")
+
+
+def failures(results_dir: Path) -> tuple[int, list[str]]:
+    count, problems = 0, []
+    for xml in results_dir.rglob("*.xml"):
+        root = ET.parse(xml).getroot()
+        for case in root.iter("testcase"):
+            count += 1
+            for bad in list(case.findall("failure")) + list(case.findall("error")):
+                problems.append(f"{xml.name}: {case.get('classname')}.{case.get('name')}: "
+                                f"{(bad.get('message') or bad.text or '').strip()[:2000]}")
+    return count, problems
+
+
+@needs_ros
+@pytest.mark.parametrize("launch_file", TESTS)
+def test_rostest(launch_file, tmp_path):
+    log = tmp_path / "rostest.log"
+    with open(log, "w") as out:
+        proc = subprocess.run(["rostest", "--results-base-dir", str(tmp_path / "results"), "offload_nav",
+                               launch_file], stdout=out, stderr=subprocess.STDOUT, timeout=TIMEOUT_S)
+    text = log.read_text(errors="replace")
+    count, problems = failures(tmp_path / "results")
+    assert count > 0, f"{launch_file}: no test results written (exit {proc.returncode}):\n{text[-4000:]}"
+    assert not problems, f"{launch_file}:\n" + "\n".join(problems) + "\n--- log tail ---\n" + text[-4000:]
