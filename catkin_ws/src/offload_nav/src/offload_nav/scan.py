@@ -72,3 +72,12 @@ class ClipperConfig:
 
     def __post_init__(self):
         validate(self, "ClipperConfig")
+
+
+def front_clearance(ranges: np.ndarray, angles: np.ndarray, half_angle: float = math.radians(30)) -> float:
+    """Nearest finite return within +-half_angle of straight ahead (inf when there is none): the
+    thesis' "front 60-degree scan range"."""
+    front = np.abs(np.angle(np.exp(1j * np.asarray(angles)))) <= half_angle
+    r = np.asarray(ranges)[front]
+    r = r[np.isfinite(r)]
+    return float(r.min()) if r.size else math.inf

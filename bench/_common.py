@@ -1,0 +1,38 @@
+"""Shared by the benches: import path, one-core pinning, and writing figures."""
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "catkin_ws" / "src" / "offload_nav"
+RESULTS = ROOT / "bench" / "results"
+
+try:
+    import offload_nav  # noqa: F401  (devel space when the workspace is sourced)
+except ImportError:
+    sys.path.insert(0, str(PKG / "src"))
+
+
+ALL_CORES = frozenset(os.sched_getaffinity(0))
+
+
+def unpin() -> None:
+    """Back to every core (e.g. in a child process that must not inherit the pinning)."""
+    os.sched_setaffinity(0, ALL_CORES)
+
+
+def pin_to_one_core() -> int:
+    """Runs this process on a single core, as the targets say; returns the core."""
+    core = sorted(ALL_CORES)[0]
+    os.sched_setaffinity(0, {core})
+    return core
+
+
+def report(name: str, figures: dict, notes: list[str] | None = None) -> None:
+    """Prints one `key: value` line per figure (last) and writes them to bench/results/<name>.txt."""
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    lines = [f"# {n}" for n in notes or []] + [f"{k}: {v}" for k, v in figures.items()]
+    tmp = RESULTS / f".{name}.txt.tmp"
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, RESULTS / f"{name}.txt")
+    print("\n".join(lines))
