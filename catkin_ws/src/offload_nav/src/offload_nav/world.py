@@ -127,3 +127,76 @@ def load_world(path: str | os.PathLike, **overrides) -> World:
         from .world_sdf import load_world_sdf
         return load_world_sdf(path, **overrides)
     raise WorldError(f"{path}: unknown world file type '{ext}' (expected .yaml, .yml, .sdf or .world)")
+
+
+# --- Geometry helpers shared by the loaders (footprint checks, derived bounds) ---------------------
+
+def quat_to_matrix(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
+    """Rotation matrix (rows) of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+            (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+            (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+
+
+def _vertical_line_local(ob: Union[Box, Cylinder], x: float, y: float) -> tuple[Vec3, Vec3]:
+    """The vertical line through (x, y) in the obstacle's frame: a point on it and its direction."""
+    r = quat_to_matrix(ob.orientation)
+    rel = (x - ob.center[0], y - ob.center[1], -ob.center[2])
+    # R^T rel and R^T (0, 0, 1): columns of R dotted with the vectors.
+    p = tuple(sum(r[i][j] * rel[i] for i in range(3)) for j in range(3))
+    d = (r[2][0], r[2][1], r[2][2])
+    return p, d
+
+
+def _slab(p: float, d: float, half: float) -> tuple[float, float]:
+    """Parameter interval where p + t*d lies in [-half, half] (empty interval as (1, 0))."""
+    if abs(d) < 1e-12:
+        return (-math.inf, math.inf) if abs(p) <= half else (1.0, 0.0)
+    a, b = (-half - p) / d, (half - p) / d
+    return (min(a, b), max(a, b))
+
+
+def _radial(p: Vec3, d: Vec3, radius: float) -> tuple[float, float]:
+    """Parameter interval where p + t*d lies within ``radius`` of the local z axis."""
+    a = d[0] ** 2 + d[1] ** 2
+    c = p[0] ** 2 + p[1] ** 2 - radius ** 2
+    if a < 1e-12:
+        return (-math.inf, math.inf) if c <= 0 else (1.0, 0.0)
+    b = 2 * (p[0] * d[0] + p[1] * d[1])
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return (1.0, 0.0)
+    s = math.sqrt(disc)
+    return ((-b - s) / (2 * a), (-b + s) / (2 * a))
+
+
+def footprint_contains(ob: Obstacle, x: float, y: float) -> bool:
+    """True if (x, y) lies in the obstacle's 2D footprint (its projection onto the ground plane).
+
+    Exact for any 3D orientation: the vertical line through (x, y) is intersected with the solid.
+    """
+    if isinstance(ob, Sphere):
+        return math.hypot(x - ob.center[0], y - ob.center[1]) <= ob.radius
+    p, d = _vertical_line_local(ob, x, y)
+    if isinstance(ob, Box):
+        spans = [_slab(p[i], d[i], ob.size[i] / 2.0) for i in range(3)]
+    else:
+        spans = [_slab(p[2], d[2], ob.length / 2.0), _radial(p, d, ob.radius)]
+    return max(s[0] for s in spans) <= min(s[1] for s in spans)
+
+
+def obstacle_extent_2d(ob: Obstacle) -> tuple[float, float, float, float]:
+    """Axis-aligned 2D bounding box (xmin, ymin, xmax, ymax) of the rotated obstacle."""
+    cx, cy = ob.center[0], ob.center[1]
+    if isinstance(ob, Sphere):
+        ex = ey = ob.radius
+    elif isinstance(ob, Box):
+        r = quat_to_matrix(ob.orientation)
+        ex, ey = (sum(abs(r[i][j]) * ob.size[j] / 2.0 for j in range(3)) for i in range(2))
+    else:
+        r = quat_to_matrix(ob.orientation)
+        # Projection of a cylinder onto axis i: the axis part plus the disc part.
+        ex, ey = (abs(r[i][2]) * ob.length / 2.0 + ob.radius * math.sqrt(max(0.0, 1 - r[i][2] ** 2))
+                  for i in range(2))
+    return (cx - ex, cy - ey, cx + ex, cy + ey)
