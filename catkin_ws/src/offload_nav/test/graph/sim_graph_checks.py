@@ -92,6 +92,23 @@ class SimGraph(unittest.TestCase):
         self.assertFalse(res.success)
         self.assertIn("inside an obstacle", res.message)
 
+    def test_clipper_survives_malformed_scans(self):
+        bad_pub = rospy.Publisher("scan", LaserScan, queue_size=10)
+        rospy.sleep(1.0)   # let the clippers connect to this second publisher
+        for bad in (LaserScan(ranges=[1.0] * 10, angle_min=0.0, angle_max=1.0, angle_increment=0.0,
+                              range_min=0.1, range_max=10.0),
+                    LaserScan(ranges=[float("nan")] * 5, angle_min=0.0, angle_max=3.0, angle_increment=0.1,
+                              range_min=0.1, range_max=10.0),
+                    LaserScan(ranges=[], range_max=10.0)):
+            bad.header.frame_id = "laser"
+            bad_pub.publish(bad)
+        bad_pub.unregister()
+        # the clippers keep running and keep clipping the simulator's good scans
+        for _ in range(3):
+            msg = rospy.wait_for_message("scan_local", LaserScan, timeout=5)
+            self.assertEqual(len(msg.ranges), 720)
+            self.assertAlmostEqual(msg.range_max, 1.2, places=5)
+
     def test_collision_reported_when_driven_into_wall(self):
         hits = []
         sub = rospy.Subscriber("collision", Collision, hits.append)
