@@ -3,8 +3,12 @@
 _offload_nav_root="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)"
 export PATH="$_offload_nav_root/.venv/bin:$PATH"
 if [ -f "$_offload_nav_root/catkin_ws/devel/setup.bash" ]; then
+  # catkin's setup scripts read unset variables: relax `set -u` while sourcing them
+  case $- in *u*) _offload_nav_u=1; set +u ;; *) _offload_nav_u= ;; esac
   # shellcheck disable=SC1091
   source "$_offload_nav_root/catkin_ws/devel/setup.bash"
+  [ -n "$_offload_nav_u" ] && set -u
+  unset _offload_nav_u
 else
   echo "offload_nav: workspace not built yet; run 'make setup' in $_offload_nav_root" >&2
 fi

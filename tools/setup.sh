@@ -44,7 +44,11 @@ fi
 if [ "$(cat "$STAMP" 2>/dev/null)" != "$want" ]; then
   say "installing Python requirements (torch CPU wheel pinned) into the venv"
   FIND_LINKS=(); [ -d /opt/wheels ] && FIND_LINKS=(--find-links /opt/wheels)
-  "$VENV/bin/pip" install -q --disable-pip-version-check "${FIND_LINKS[@]}" -r "$REQ"
+  # (this machine's pip config names local index folders that may not exist: hide those warnings)
+  "$VENV/bin/pip" install -q --disable-pip-version-check "${FIND_LINKS[@]}" -r "$REQ" 2>&1 \
+    | grep -v "is ignored: it is neither a file nor a directory" || true
+  "$VENV/bin/python" -c "import torch, pybullet, gymnasium, yaml, defusedxml" 2>/dev/null \
+    || { echo "[setup] error: Python requirements did not install (see pip's output above)" >&2; exit 1; }
   echo "$want" > "$STAMP"
 else
   say "venv up to date"
