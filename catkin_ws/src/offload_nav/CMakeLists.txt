@@ -6,14 +6,14 @@ find_package(catkin REQUIRED COMPONENTS
 
 catkin_python_setup()
 
-add_message_files(FILES Collision.msg)
+add_message_files(FILES Collision.msg LinkState.msg MapFeatures.msg)
 add_service_files(FILES ResetSim.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs nav_msgs)
 
 catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs sensor_msgs nav_msgs)
 
-# C++ parts (the MRPT SLAM core exposed to Python with pybind11) go here.
-# @CPP_PARTS@
+# C++ parts: the MRPT SLAM core exposed to Python with pybind11 (offload_nav._slam_core).
+add_subdirectory(cpp)
 
 # Nodes and command-line tools: thin executables over the ROS-free core in src/offload_nav.
 file(GLOB OFFLOAD_NAV_SCRIPTS RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} scripts/*)
