@@ -1,0 +1,200 @@
+"""ROS wrapper of :class:`offload_nav.network.LinkModel`: the emulated robot <-> cloud wireless link.
+
+While offloading, each scan on ``scan_cloud`` (robot side) is sent up and published on ``cloud/scan``
+(cloud side) when it arrives, and each map on ``cloud_slam/map`` (cloud side) is sent down and
+published on ``cloud_map`` (robot side, latched). Arrival times are sim time; header stamps are left
+unchanged, so consumers compute staleness from them. The link's physics uses the robot's true
+position (``ground_truth/odom``, world frame).
+"""
+from __future__ import annotations
+
+import io
+import math
+import threading
+
+import rospy
+from nav_msgs.msg import OccupancyGrid, Odometry
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Bool
+
+from offload_nav.delay_line import DelayLine
+from offload_nav.msg import LinkState
+from offload_nav.network import LinkConfig, LinkModel, Throttle
+from offload_nav.nodes import convert
+from offload_nav.params import ConfigError, from_mapping
+from offload_nav.paths import resolve
+from offload_nav.world import WorldError, load_world
+
+
+def serialized_size(msg) -> int:
+    buf = io.BytesIO()
+    msg.serialize(buf)
+    return buf.tell()
+
+
+class CloudLinkNode:
+    def __init__(self):
+        source = f"{rospy.get_name()} ~params"
+        self.config = from_mapping(LinkConfig, convert.private_params(), source)
+        c = self.config
+        c.check(source)
+        self.world = load_world(resolve(c.world, "worlds"))
+        if self.world.network is None:
+            raise ConfigError(f"{self.world.source or c.world}: the world has no 'network' section "
+                              "(access_point, range): there is no link to emulate")
+        self.model = LinkModel(c, self.world.network, source=self.world.source or c.world)
+        self.lock = threading.Lock()
+        self.position = (float(self.world.start[0]), float(self.world.start[1]))
+        self.offloading = c.force == "on"
+        self.was_up = None
+        self.up_line, self.down_line = DelayLine(), DelayLine()
+        self.scan_throttle = Throttle(c.max_scan_rate)
+        self.latest_map = None
+        self.bad_positions = 0
+
+        self.cloud_scan_pub = rospy.Publisher("cloud/scan", LaserScan, queue_size=10)
+        self.cloud_map_pub = rospy.Publisher("cloud_map", OccupancyGrid, queue_size=1, latch=True)
+        self.state_pub = rospy.Publisher("link_state", LinkState, queue_size=10)
+        rospy.Subscriber("ground_truth/odom", Odometry, self.on_odom, queue_size=10)
+        rospy.Subscriber("scan_cloud", LaserScan, self.on_scan, queue_size=10)
+        rospy.Subscriber("cloud_slam/map", OccupancyGrid, self.on_map, queue_size=2)
+        if c.force == "auto":
+            rospy.Subscriber("offload_request", Bool, self.on_request, queue_size=10)
+        ch, net = self.model.channel, self.world.network
+        mode = f"forced {c.force}" if c.force != "auto" else f"on request ({rospy.resolve_name('offload_request')})"
+        rospy.loginfo("%s: world '%s' (%s): access point (%.2f, %.2f), range %.1f m; B %.3g Hz, P %.3g W, "
+                      "alpha %.3g, N %.3g, sigma^2 %.3g W: %.2f Mbit/s at 1 m, %.2f Mbit/s at the edge; "
+                      "offloading %s; robot assumed at the world's start until %s",
+                      rospy.get_name(), self.world.name, self.world.source, net.access_point[0], net.access_point[1],
+                      net.range, ch.bandwidth, ch.tx_power, ch.path_loss_exponent, ch.interferers, ch.noise_power,
+                      ch.capacity(1.0) / 1e6, ch.capacity(net.range) / 1e6, mode,
+                      rospy.resolve_name("ground_truth/odom"))
+
+    # --- inputs ----------------------------------------------------------------------------
+    def on_odom(self, msg: Odometry) -> None:
+        x, y = msg.pose.pose.position.x, msg.pose.pose.position.y
+        if not (math.isfinite(x) and math.isfinite(y)):
+            self.bad_positions += 1
+            rospy.logwarn_throttle(self.config.warn_period,
+                                   "%s: non-finite position (%s, %s) on %s ignored, keeping (%.2f, %.2f); %d so far"
+                                   % (rospy.get_name(), x, y, rospy.resolve_name("ground_truth/odom"),
+                                      self.position[0], self.position[1], self.bad_positions))
+            return
+        with self.lock:
+            self.position = (x, y)
+            state = self.model.state_at(x, y)
+        self.log_up_down(state)
+
+    def on_request(self, msg: Bool) -> None:
+        self.set_offloading(bool(msg.data), "offload_request")
+
+    def on_scan(self, msg: LaserScan) -> None:
+        now, size = rospy.Time.now().to_sec(), serialized_size(msg)
+        with self.lock:
+            if not self.offloading or not self.scan_throttle.allow(now):
+                return
+            arrival = self.model.send(size, now, *self.position, direction="up")
+            if arrival is not None:
+                self.up_line.push(arrival, msg)
+
+    def on_map(self, msg: OccupancyGrid) -> None:
+        now, size = rospy.Time.now().to_sec(), serialized_size(msg)
+        with self.lock:
+            self.latest_map = (msg, size)
+            if self.offloading:
+                self.send_map_locked(msg, size, now)
+
+    def send_map_locked(self, msg: OccupancyGrid, size: int, now: float) -> None:
+        arrival = self.model.send(size, now, *self.position, direction="down")
+        if arrival is not None:
+            self.down_line.push(arrival, msg)
+
+    # --- state -----------------------------------------------------------------------------
+    def set_offloading(self, on: bool, why: str) -> None:
+        with self.lock:
+            if self.config.force != "auto" or on == self.offloading:
+                return
+            self.offloading = on
+            now = rospy.Time.now().to_sec()
+            if on:
+                self.scan_throttle.reset()
+                if self.latest_map is not None:   # the robot starts listening: it gets the latched map
+                    self.send_map_locked(*self.latest_map, now)
+        rospy.loginfo("%s: offloading %s (%s)", rospy.get_name(), "started" if on else "stopped", why)
+        self.publish_state()
+
+    def log_up_down(self, state) -> None:
+        with self.lock:
+            changed, self.was_up = state.up != self.was_up, state.up
+        if not changed:
+            return
+        if state.up:
+            rospy.loginfo("%s: link up: %.1f m from the access point, %.2f Mbit/s, loss probability %.2f",
+                          rospy.get_name(), state.distance, state.capacity_bps / 1e6, state.loss_probability)
+        else:
+            rospy.loginfo("%s: link down: %.1f m from the access point (range %.1f m)",
+                          rospy.get_name(), state.distance, self.world.network.range)
+
+    def publish_state(self) -> None:
+        with self.lock:
+            state = self.model.state_at(*self.position)
+            msg = LinkState()
+            msg.header.stamp = rospy.Time.now()
+            msg.header.frame_id = "world"
+            msg.up = state.up
+            msg.offloading = self.offloading
+            msg.distance = state.distance
+            msg.distance_to_edge = state.distance_to_edge
+            msg.capacity_bps = state.capacity_bps
+            msg.latency_s = self.model.last_latency or 0.0
+            msg.loss_probability = state.loss_probability
+            msg.bytes_up = self.model.bytes_carried["up"]
+            msg.bytes_down = self.model.bytes_carried["down"]
+            msg.messages_dropped = self.model.messages_dropped
+        self.log_up_down(state)
+        self.state_pub.publish(msg)
+
+    # --- loop ------------------------------------------------------------------------------
+    def deliver(self, now: float) -> None:
+        with self.lock:
+            scans, maps = self.up_line.pop_due(now), self.down_line.pop_due(now)
+        for m in scans:
+            self.cloud_scan_pub.publish(m)
+        for m in maps:
+            self.cloud_map_pub.publish(m)
+
+    def restart(self) -> None:
+        with self.lock:
+            self.model.reset()
+            self.up_line.clear()
+            self.down_line.clear()
+            self.scan_throttle.reset()
+        rospy.logwarn("%s: sim time moved backwards: link emptied and counters reset", rospy.get_name())
+
+    def spin(self) -> None:
+        rate = rospy.Rate(self.config.delivery_rate)
+        period = 1.0 / self.config.state_rate
+        next_state = -math.inf
+        while not rospy.is_shutdown():
+            now = rospy.Time.now().to_sec()
+            self.deliver(now)
+            if now >= next_state:
+                self.publish_state()
+                next_state = next_state + period if now - next_state < period else now + period
+            try:
+                rate.sleep()
+            except rospy.exceptions.ROSTimeMovedBackwardsException:
+                self.restart()
+                next_state = -math.inf
+            except rospy.exceptions.ROSInterruptException:
+                break
+
+
+def main() -> None:
+    rospy.init_node("cloud_link")
+    try:
+        node = CloudLinkNode()
+    except (ConfigError, WorldError, ValueError, FileNotFoundError) as exc:
+        rospy.logfatal("cloud_link: %s", exc)
+        raise SystemExit(1)
+    node.spin()

@@ -1,0 +1,191 @@
+#!/usr/bin/env python3
+"""rostest checks of cloud_link alone (launched by link.test in the wall_ahead world, AP at (0, 0)).
+
+This node is the whole rest of the system: it publishes /clock (sim time = 100 s + wall time since
+start, in 1 ms steps), the robot's true position and scans, and measures arrival times on its own
+clock."""
+import io
+import math
+import threading
+import time
+import unittest
+
+import rospy
+import rostest
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Bool
+
+from offload_nav.msg import LinkState
+from offload_nav.network import LinkConfig, LinkModel
+from offload_nav.paths import resolve
+from offload_nav.world import load_world
+
+T0 = 100.0
+ROBOT = (3.0, 4.0)       # 5 m from the access point: ~11.8 Mbit/s with the defaults, loss 0.4 %
+TOLERANCE = 0.2
+
+
+def size_of(msg):
+    buf = io.BytesIO()
+    msg.serialize(buf)
+    return buf.tell()
+
+
+class LinkGraph(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("link_graph_checks")
+        world = load_world(resolve("test/worlds/wall_ahead.yaml"))
+        cls.model = LinkModel(LinkConfig(), world.network)
+        cls.wall0 = time.monotonic()
+        cls.position = ROBOT
+        cls.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
+        cls.odom_pub = rospy.Publisher("/ground_truth/odom", Odometry, queue_size=10)
+        cls.scan_pub = rospy.Publisher("/scan_cloud", LaserScan, queue_size=10)
+        cls.map_pub = rospy.Publisher("/cloud_slam/map", OccupancyGrid, queue_size=1, latch=True)
+        cls.request_pub = rospy.Publisher("/auto/offload_request", Bool, queue_size=1, latch=True)
+        cls.stop = False
+        cls.clock_thread = threading.Thread(target=cls._drive_clock, daemon=True)
+        cls.clock_thread.start()
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and (cls.scan_pub.get_num_connections() < 3
+                                                or cls.odom_pub.get_num_connections() < 3
+                                                or cls.map_pub.get_num_connections() < 3):
+            time.sleep(0.05)
+        assert cls.scan_pub.get_num_connections() >= 3, "the three cloud_link nodes did not subscribe"
+        time.sleep(0.5)   # a few odometry messages reach the links
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.stop = True
+
+    @classmethod
+    def now(cls):
+        return T0 + (time.monotonic() - cls.wall0)
+
+    @classmethod
+    def _drive_clock(cls):
+        last_odom = 0.0
+        while not cls.stop and not rospy.is_shutdown():
+            t = cls.now()
+            cls.clock_pub.publish(Clock(rospy.Time.from_sec(t)))
+            if t - last_odom >= 0.02:
+                last_odom = t
+                msg = Odometry()
+                msg.header.stamp = rospy.Time.from_sec(t)
+                msg.header.frame_id = "world"
+                msg.pose.pose.position.x, msg.pose.pose.position.y = cls.position
+                msg.pose.pose.orientation.w = 1.0
+                cls.odom_pub.publish(msg)
+            time.sleep(0.001)
+
+    def collect(self, topic, kind):
+        got = []
+        sub = rospy.Subscriber(topic, kind, lambda m: got.append((self.now(), m)), queue_size=50)
+        return got, sub
+
+    @staticmethod
+    def scan(beams, stamp):
+        msg = LaserScan()
+        msg.header.stamp = rospy.Time.from_sec(stamp)
+        msg.header.frame_id = "laser"
+        msg.angle_min, msg.angle_increment = -math.pi, 2 * math.pi / beams
+        msg.angle_max = msg.angle_min + (beams - 1) * msg.angle_increment
+        msg.range_min, msg.range_max = 0.15, 12.0
+        msg.ranges = [5.0] * beams
+        return msg
+
+    def expected_latency(self, msg):
+        cap = self.model.state_at(*ROBOT).capacity_bps
+        return 8.0 * size_of(msg) / cap + self.model.config.base_rtt
+
+    def send_scans(self, beams_list, gap=0.4):
+        sent = {}
+        for i, beams in enumerate(beams_list):
+            t = self.now()
+            msg = self.scan(beams, t - 0.05 - 0.001 * i)     # acquired 50 ms ago; unique stamp
+            sent[msg.header.stamp] = (t, self.expected_latency(msg), beams)
+            self.scan_pub.publish(msg)
+            time.sleep(gap)
+        time.sleep(0.5)
+        return sent
+
+    def test_scans_arrive_with_model_latency_only_when_offloading(self):
+        on, s1 = self.collect("/cloud/scan", LaserScan)
+        off, s2 = self.collect("/off/cloud/scan", LaserScan)
+        auto, s3 = self.collect("/auto/cloud/scan", LaserScan)
+        time.sleep(0.5)
+        sent = self.send_scans([720, 20000, 720, 20000, 720, 20000])
+        for s in (s1, s2, s3):
+            s.unregister()
+        self.assertEqual(off, [], "force=off carried scans")
+        self.assertEqual(auto, [], "force=auto carried scans before any offload_request")
+        self.assertGreaterEqual(len(on), 5, "at most one of six scans may be lost (p = 0.4 %)")
+        for received, msg in on:
+            self.assertIn(msg.header.stamp, sent, "the header stamp must be left unchanged")
+            t_sent, expected, beams = sent[msg.header.stamp]
+            self.assertEqual(len(msg.ranges), beams)
+            latency = received - t_sent
+            rospy.loginfo("link_graph_checks: %d-beam scan: latency %.4f s, model %.4f s", beams, latency, expected)
+            self.assertAlmostEqual(latency, expected, delta=TOLERANCE * expected,
+                                   msg=f"{beams}-beam scan: latency {latency:.4f} s, model {expected:.4f} s")
+
+    def test_map_goes_down_with_model_latency(self):
+        got, sub = self.collect("/cloud_map", OccupancyGrid)
+        time.sleep(0.3)
+        grid = OccupancyGrid()
+        grid.header.frame_id = "map"
+        grid.header.stamp = rospy.Time.from_sec(self.now() - 0.2)
+        grid.info.width, grid.info.height, grid.info.resolution = 400, 280, 0.05
+        grid.data = [-1] * (400 * 280)
+        t = self.now()
+        self.map_pub.publish(grid)
+        deadline = time.monotonic() + 5.0
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.005)
+        sub.unregister()
+        self.assertEqual(len(got), 1)
+        expected = self.expected_latency(grid)
+        self.assertAlmostEqual(got[0][0] - t, expected, delta=TOLERANCE * expected)
+        self.assertEqual(got[0][1].header.stamp, grid.header.stamp)
+        self.assertEqual(len(got[0][1].data), 400 * 280)
+
+    def test_link_state_and_nan_position(self):
+        state = rospy.wait_for_message("/link_state", LinkState, timeout=10)
+        self.assertTrue(state.up and state.offloading)
+        self.assertAlmostEqual(state.distance, 5.0, places=6)
+        self.assertAlmostEqual(state.capacity_bps, self.model.state_at(*ROBOT).capacity_bps, delta=1.0)
+        off = rospy.wait_for_message("/off/link_state", LinkState, timeout=10)
+        self.assertTrue(off.up)
+        self.assertFalse(off.offloading)
+        bad = Odometry()
+        bad.pose.pose.position.x = float("nan")
+        for _ in range(5):
+            self.odom_pub.publish(bad)
+        time.sleep(0.5)
+        state = rospy.wait_for_message("/link_state", LinkState, timeout=10)
+        self.assertAlmostEqual(state.distance, 5.0, places=6, msg="a NaN position must keep the previous one")
+
+    def test_zz_auto_follows_offload_request(self):
+        got, sub = self.collect("/auto/cloud/scan", LaserScan)
+        states, ssub = self.collect("/auto/link_state", LinkState)
+        self.request_pub.publish(Bool(True))
+        deadline = time.monotonic() + 5.0
+        while not any(m.offloading for _, m in states) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        self.assertTrue(any(m.offloading for _, m in states), "link_state did not report offloading")
+        self.send_scans([720, 720, 720], gap=0.2)
+        self.assertGreaterEqual(len(got), 2)
+        self.request_pub.publish(Bool(False))
+        time.sleep(0.5)
+        n = len(got)
+        self.send_scans([720, 720], gap=0.2)
+        sub.unregister()
+        ssub.unregister()
+        self.assertEqual(len(got), n, "scans carried after offload_request went false")
+
+
+if __name__ == "__main__":
+    rostest.rosrun("offload_nav", "link_graph", LinkGraph)
