@@ -1,0 +1,131 @@
+"""ROS wrapper of :func:`offload_nav.fusion.fuse`: the robot's own map plus the most recent cloud map.
+
+Subscribes ``robot_map`` and ``cloud_map`` (nav_msgs/OccupancyGrid; remap them), publishes ``map``
+(latched, the fused grid), ``map_metadata`` (latched) and ``map_features`` (offload_nav/MapFeatures) at
+``~rate`` whenever an input map is new since the last publish (or the held cloud map expired).
+"""
+from __future__ import annotations
+
+import threading
+from typing import Optional
+
+import rospy
+import tf2_ros
+from nav_msgs.msg import MapMetaData, OccupancyGrid
+from rospy.numpy_msg import numpy_msg
+
+from offload_nav.fusion import FusionConfig, fuse
+from offload_nav.grid import Grid
+from offload_nav.map_features import MapFeatureTracker
+from offload_nav.msg import MapFeatures
+from offload_nav.nodes import convert
+from offload_nav.nodes.grid_convert import grid_from_msg, grid_to_msg, metadata
+from offload_nav.params import ConfigError, from_mapping
+
+
+class MapFusionNode:
+    def __init__(self):
+        self.config = from_mapping(FusionConfig, convert.private_params(), f"{rospy.get_name()} ~params")
+        self.tracker = MapFeatureTracker(self.config.feature_radius)
+        self.lock = threading.Lock()
+        self.robot: Optional[tuple[Grid, rospy.Time]] = None
+        self.cloud: Optional[tuple[Grid, rospy.Time]] = None
+        self.cloud_stamp: Optional[rospy.Time] = None   # newest cloud map received, merged or not
+        self.dirty = False
+        self.dropped = {"robot_map": 0, "cloud_map": 0}
+
+        self.tf_buffer = tf2_ros.Buffer()
+        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        self.map_pub = rospy.Publisher("map", OccupancyGrid, queue_size=1, latch=True)
+        self.meta_pub = rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True)
+        self.features_pub = rospy.Publisher("map_features", MapFeatures, queue_size=5)
+        rospy.Subscriber("robot_map", numpy_msg(OccupancyGrid), self.on_map, callback_args="robot_map",
+                         queue_size=1)
+        rospy.Subscriber("cloud_map", numpy_msg(OccupancyGrid), self.on_map, callback_args="cloud_map",
+                         queue_size=1)
+        self.timer = rospy.Timer(rospy.Duration(1.0 / self.config.rate), self.on_timer)
+        rospy.loginfo("%s: fusing %s and %s into %s at %.1f Hz (cloud maps older than %.0f s not merged)",
+                      rospy.get_name(), rospy.resolve_name("robot_map"), rospy.resolve_name("cloud_map"),
+                      rospy.resolve_name("map"), self.config.rate, self.config.max_cloud_age)
+
+    # --- inputs ------------------------------------------------------------------------------------
+    def on_map(self, msg: OccupancyGrid, topic: str) -> None:
+        try:
+            grid = grid_from_msg(msg)
+        except ValueError as exc:
+            self.dropped[topic] += 1
+            rospy.logwarn_throttle(self.config.warn_period, "%s: dropped malformed map on %s (%s); %d dropped"
+                                   % (rospy.get_name(), rospy.resolve_name(topic), exc, self.dropped[topic]))
+            return
+        stamp = msg.header.stamp
+        with self.lock:
+            if topic == "robot_map":
+                self.robot = (grid, stamp)
+                self.dirty = True
+                return
+            if self.cloud_stamp is not None and stamp < self.cloud_stamp:
+                rospy.logdebug("%s: ignored a cloud map older than the last one", rospy.get_name())
+                return
+            self.cloud_stamp = stamp
+            age = (rospy.Time.now() - stamp).to_sec()
+            if age > self.config.max_cloud_age:
+                rospy.loginfo("%s: cloud map on %s is %.1f s old (> max_cloud_age %.1f s): not merged",
+                              rospy.get_name(), rospy.resolve_name(topic), age, self.config.max_cloud_age)
+                if self.cloud is not None:
+                    self.cloud = None
+                    self.dirty = True
+                return
+            self.cloud = (grid, stamp)
+            self.dirty = True
+
+    # --- output ------------------------------------------------------------------------------------
+    def on_timer(self, _event) -> None:
+        now = rospy.Time.now()
+        with self.lock:
+            if self.cloud is not None and (now - self.cloud[1]).to_sec() > self.config.max_cloud_age:
+                rospy.loginfo("%s: the cloud map is now %.1f s old (> max_cloud_age %.1f s): no longer merged",
+                              rospy.get_name(), (now - self.cloud[1]).to_sec(), self.config.max_cloud_age)
+                self.cloud = None
+                self.dirty = True
+            if not self.dirty or self.robot is None:
+                return
+            robot, cloud, cloud_stamp = self.robot, self.cloud, self.cloud_stamp
+            self.dirty = False
+        fused = fuse(robot[0], cloud[0] if cloud is not None else None)
+        stamp = max(robot[1], cloud[1]) if cloud is not None else robot[1]
+        frame = self.config.map_frame
+        self.map_pub.publish(grid_to_msg(fused, stamp, frame))
+        self.meta_pub.publish(metadata(fused, stamp))
+        self.publish_features(fused, stamp, now, cloud_stamp)
+
+    def publish_features(self, fused: Grid, stamp: rospy.Time, now: rospy.Time,
+                         cloud_stamp: Optional[rospy.Time]) -> None:
+        try:
+            t = self.tf_buffer.lookup_transform(self.config.map_frame, self.config.base_frame, rospy.Time(0))
+        except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException) as exc:
+            rospy.logwarn_throttle(self.config.warn_period, "%s: no tf %s -> %s yet (%s): map_features not "
+                                   "published" % (rospy.get_name(), self.config.map_frame,
+                                                  self.config.base_frame, exc))
+            return
+        p = t.transform.translation
+        f = self.tracker.update(fused, p.x, p.y, now.to_sec(),
+                                cloud_stamp.to_sec() if cloud_stamp is not None else None)
+        msg = MapFeatures()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.config.map_frame
+        msg.known_fraction_near = f.known_fraction_near
+        msg.information_gain = f.information_gain
+        msg.newly_known_cells = f.newly_known_cells
+        msg.cloud_map_age = f.cloud_map_age
+        msg.radius = f.radius
+        self.features_pub.publish(msg)
+
+
+def main() -> None:
+    rospy.init_node("map_fusion")
+    try:
+        MapFusionNode()
+    except ConfigError as exc:
+        rospy.logfatal("%s", exc)
+        raise SystemExit(1)
+    rospy.spin()
