@@ -1,0 +1,48 @@
+<!-- Simulator + both SLAM instances + the emulated cloud link + the fused map, headless by default.
+     roslaunch offload_nav mapping.launch world:=dead_end.yaml link:=on rviz:=true -->
+<launch>
+  <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
+  <arg name="start" default="[]" doc="start pose [x, y, yaw] replacing the world's"/>
+  <arg name="real_time_factor" default="1.0"/>
+  <arg name="link" default="auto" doc="cloud link: auto (follow offload_request), on, off"/>
+  <arg name="slam_method" default="icp" doc="icp (MRPT ICP-SLAM) or rbpf (gmapping-like RBPF)"/>
+  <arg name="cloud_slam_method" default="$(arg slam_method)"/>
+  <arg name="rviz" default="false"/>
+
+  <include file="$(find offload_nav)/launch/sim.launch">
+    <arg name="world" value="$(arg world)"/>
+    <arg name="start" value="$(arg start)"/>
+    <arg name="real_time_factor" value="$(arg real_time_factor)"/>
+    <arg name="rviz" value="$(arg rviz)"/>
+  </include>
+
+  <!-- On the robot: 1.2 m scans; owns map -> odom. -->
+  <node pkg="offload_nav" type="grid_slam" name="robot_slam" output="screen">
+    <rosparam file="$(find offload_nav)/config/slam.yaml" command="load"/>
+    <rosparam file="$(find offload_nav)/config/grid_slam.yaml" command="load"/>
+    <param name="method" value="$(arg slam_method)"/>
+    <param name="publish_tf" value="true"/>
+    <remap from="scan" to="scan_local"/>
+  </node>
+
+  <!-- In the cloud: 12 m scans that crossed the link (cloud/scan). -->
+  <node pkg="offload_nav" type="grid_slam" name="cloud_slam" output="screen">
+    <rosparam file="$(find offload_nav)/config/slam.yaml" command="load"/>
+    <rosparam file="$(find offload_nav)/config/grid_slam.yaml" command="load"/>
+    <param name="method" value="$(arg cloud_slam_method)"/>
+    <param name="publish_tf" value="false"/>
+    <remap from="scan" to="cloud/scan"/>
+  </node>
+
+  <node pkg="offload_nav" type="cloud_link" name="cloud_link" output="screen">
+    <rosparam file="$(find offload_nav)/config/cloud_link.yaml" command="load"/>
+    <param name="world" value="$(arg world)"/>
+    <param name="force" value="$(arg link)"/>
+  </node>
+
+  <node pkg="offload_nav" type="map_fusion" name="map_fusion" output="screen">
+    <rosparam file="$(find offload_nav)/config/map_fusion.yaml" command="load"/>
+    <remap from="robot_map" to="robot_slam/map"/>
+    <remap from="cloud_map" to="cloud_map"/>
+  </node>
+</launch>

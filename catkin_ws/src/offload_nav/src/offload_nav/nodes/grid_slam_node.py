@@ -1,0 +1,208 @@
+"""ROS wrapper of :class:`offload_nav.slam.GridSlam` (run as robot_slam and as cloud_slam).
+
+The map frame of both instances is the odom frame's origin (the robot's start pose), so their maps
+agree and map_fusion can merge them cell by cell. Odometry comes from tf (odom -> base_link at the
+scan's stamp), as gmapping takes it; the laser's mount from tf (base_link -> laser).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import threading
+import time
+
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import MapMetaData, OccupancyGrid
+from nav_msgs.srv import GetMap, GetMapResponse
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger, TriggerResponse
+
+from offload_nav.grid import Grid
+from offload_nav.map_io import save_map
+from offload_nav.nodes import convert
+from offload_nav.nodes.grid_convert import grid_to_msg, metadata
+from offload_nav.params import ConfigError, from_mapping
+from offload_nav.slam_node_config import GridSlamNodeConfig
+from offload_nav.scan import ScanError, check_scan
+from offload_nav.slam import GridSlam, SlamConfig, to_ros_occupancy
+
+
+def split_params(params: dict, source: str) -> tuple[GridSlamNodeConfig, SlamConfig]:
+    slam_keys = {f.name for f in dataclasses.fields(SlamConfig)}
+    node = from_mapping(GridSlamNodeConfig, {k: v for k, v in params.items() if k not in slam_keys}, source)
+    slam = from_mapping(SlamConfig, {k: v for k, v in params.items() if k in slam_keys}, source)
+    return node, slam
+
+
+def compose(a, b):
+    """a (+) b for 2D poses (x, y, yaw)."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.atan2(math.sin(a[2] + b[2]),
+                                                                            math.cos(a[2] + b[2])))
+
+
+def inverse(a):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
+
+
+class GridSlamNode:
+    def __init__(self):
+        name = rospy.get_name()
+        self.config, self.slam_config = split_params(convert.private_params(), f"{name} ~params")
+        self.name = name
+        self.slam = None            # built at the first scan, once the laser's mount is known from tf
+        self.lock = threading.Lock()
+        self.map_to_odom = (0.0, 0.0, 0.0)
+        self.last_map_stamp = None
+        self.last_map_msg = None
+        self.dropped = 0
+        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(60.0))
+        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        self.tf_pub = tf2_ros.TransformBroadcaster()
+        self.map_pub = rospy.Publisher("~map", OccupancyGrid, queue_size=1, latch=True)
+        self.meta_pub = rospy.Publisher("~map_metadata", MapMetaData, queue_size=1, latch=True)
+        self.pose_pub = rospy.Publisher("~pose", PoseStamped, queue_size=5)
+        self.entropy_pub = rospy.Publisher("~entropy", Float64, queue_size=5)
+        self.time_pub = rospy.Publisher("~update_time_ms", Float64, queue_size=5)
+        rospy.Service("~dynamic_map", GetMap, self.on_get_map)
+        rospy.Service("~save_map", Trigger, self.on_save_map)
+        rospy.Service("~reset", Trigger, self.on_reset)
+        rospy.Subscriber("scan", LaserScan, self.on_scan, queue_size=1, buff_size=2 ** 20)
+        if self.config.publish_tf:
+            rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), self.publish_tf)
+        if self.config.save_map_on_shutdown:
+            rospy.on_shutdown(self.save_on_shutdown)
+        rospy.loginfo("%s: %s SLAM on %s, map every %.1f s%s", name, self.slam_config.method,
+                      rospy.resolve_name("scan"), self.config.map_update_interval,
+                      ", publishing map -> odom" if self.config.publish_tf else "")
+
+    # --- helpers ---------------------------------------------------------------------------
+    def lookup_pose(self, target: str, source: str, stamp: rospy.Time, timeout: float):
+        t = self.tf_buffer.lookup_transform(target, source, stamp, rospy.Duration(timeout))
+        tr = t.transform.translation
+        return tr.x, tr.y, convert.quaternion_to_yaw(t.transform.rotation), tr.z
+
+    def build_slam(self, laser_frame: str, stamp: rospy.Time) -> None:
+        c = self.config
+        x, y, yaw, z = self.lookup_pose(c.base_frame, laser_frame, rospy.Time(0), 5.0)
+        cfg = dataclasses.replace(self.slam_config, laser_x=x, laser_y=y, laser_z=z, laser_yaw=yaw)
+        self.slam = GridSlam(cfg)
+        rospy.loginfo("%s: laser '%s' at (%.3f, %.3f, %.3f) yaw %.3f in '%s'", self.name, laser_frame,
+                      x, y, z, yaw, c.base_frame)
+
+    def warn_drop(self, why: str) -> None:
+        self.dropped += 1
+        rospy.logwarn_throttle(5.0, "%s: dropped scan on %s: %s (%d dropped)"
+                               % (self.name, rospy.resolve_name("scan"), why, self.dropped))
+
+    # --- scans -----------------------------------------------------------------------------
+    def on_scan(self, msg: LaserScan) -> None:
+        c = self.config
+        try:
+            check_scan(len(msg.ranges), len(msg.intensities), msg.angle_min, msg.angle_max,
+                       msg.angle_increment, msg.range_min, msg.range_max)
+        except ScanError as exc:
+            return self.warn_drop(str(exc))
+        try:
+            if self.slam is None:
+                self.build_slam(msg.header.frame_id, msg.header.stamp)
+            ox, oy, oyaw, _ = self.lookup_pose(c.odom_frame, c.base_frame, msg.header.stamp, c.tf_timeout)
+        except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException) as exc:
+            return self.warn_drop(f"no odometry tf at the scan's stamp ({exc})")
+        odom = (ox, oy, oyaw)
+        t0 = time.perf_counter()
+        with self.lock:
+            try:
+                self.slam.process(np.asarray(msg.ranges, dtype=np.float32), msg.angle_min, msg.angle_increment,
+                                  msg.range_min, msg.range_max, odom, msg.header.stamp.to_sec(),
+                                  angle_max=msg.angle_max)
+            except ValueError as exc:
+                return self.warn_drop(str(exc))
+            pose = self.slam.pose
+            self.map_to_odom = compose(pose, inverse(odom))
+            ms = (time.perf_counter() - t0) * 1e3
+        self.time_pub.publish(Float64(ms))
+        self.publish_pose(pose, msg.header.stamp)
+        due = self.last_map_stamp is None or \
+            (msg.header.stamp - self.last_map_stamp).to_sec() >= c.map_update_interval
+        if due:
+            self.publish_map(msg.header.stamp)
+
+    # --- outputs ---------------------------------------------------------------------------
+    def publish_pose(self, pose, stamp) -> None:
+        p = PoseStamped()
+        p.header.stamp, p.header.frame_id = stamp, self.config.map_frame
+        p.pose.position.x, p.pose.position.y = pose[0], pose[1]
+        p.pose.orientation = convert.yaw_to_quaternion(pose[2])
+        self.pose_pub.publish(p)
+
+    def current_grid(self) -> tuple[Grid, float]:
+        with self.lock:
+            g = self.slam.grid()
+            entropy = self.slam.entropy
+        data = to_ros_occupancy(g, self.config.map_encoding).reshape(g.height, g.width)
+        return Grid(data=data, resolution=g.resolution, origin_x=g.origin_x, origin_y=g.origin_y), entropy
+
+    def publish_map(self, stamp: rospy.Time) -> None:
+        grid, entropy = self.current_grid()
+        msg = grid_to_msg(grid, stamp, self.config.map_frame)
+        self.last_map_msg, self.last_map_stamp = msg, stamp
+        self.map_pub.publish(msg)
+        self.meta_pub.publish(metadata(grid, stamp))
+        self.entropy_pub.publish(Float64(entropy))
+
+    def publish_tf(self, _event) -> None:
+        x, y, yaw = self.map_to_odom
+        self.tf_pub.sendTransform(convert.transform(rospy.Time.now(), self.config.map_frame,
+                                                    self.config.odom_frame, x, y, 0.0, yaw))
+
+    # --- services --------------------------------------------------------------------------
+    def on_get_map(self, _req) -> GetMapResponse:
+        if self.last_map_msg is None:
+            rospy.logwarn("%s: dynamic_map asked before the first map", self.name)
+            return GetMapResponse()
+        return GetMapResponse(self.last_map_msg)
+
+    def map_stem(self) -> str:
+        return self.config.map_file or os.path.join(os.path.expanduser("~/.ros"),
+                                                    self.name.strip("/").replace("/", "_") + "_map")
+
+    def on_save_map(self, _req) -> TriggerResponse:
+        if self.slam is None:
+            return TriggerResponse(False, "no map yet: no scan has been processed")
+        grid, _ = self.current_grid()
+        try:
+            pgm, yml = save_map(grid, self.map_stem())
+        except OSError as exc:
+            return TriggerResponse(False, f"cannot write {self.map_stem()}: {exc}")
+        rospy.loginfo("%s: map saved to %s and %s", self.name, pgm, yml)
+        return TriggerResponse(True, f"{pgm} {yml}")
+
+    def save_on_shutdown(self) -> None:
+        if self.slam is not None:
+            self.on_save_map(None)
+
+    def on_reset(self, _req) -> TriggerResponse:
+        with self.lock:
+            if self.slam is not None:
+                self.slam.reset()
+            self.map_to_odom = (0.0, 0.0, 0.0)
+            self.last_map_stamp = None
+        rospy.loginfo("%s: map and pose reset", self.name)
+        return TriggerResponse(True, "reset")
+
+
+def main() -> None:
+    rospy.init_node("grid_slam")
+    try:
+        GridSlamNode()
+    except (ConfigError, ImportError) as exc:
+        rospy.logfatal("%s: %s", rospy.get_name(), exc)
+        raise SystemExit(1)
+    rospy.spin()
