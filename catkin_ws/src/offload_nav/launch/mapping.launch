@@ -14,6 +14,7 @@
     <arg name="start" value="$(arg start)"/>
     <arg name="real_time_factor" value="$(arg real_time_factor)"/>
     <arg name="rviz" value="$(arg rviz)"/>
+    <arg name="rviz_frame" value="map"/>
   </include>
 
   <!-- On the robot: 1.2 m scans; owns map -> odom. -->
