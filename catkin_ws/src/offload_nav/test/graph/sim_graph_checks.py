@@ -8,7 +8,7 @@ import rostest
 import tf2_ros
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import LaserScan
+from sensor_msgs.msg import LaserScan, Temperature
 
 from offload_nav.msg import Collision
 from offload_nav.srv import ResetSim, ResetSimRequest
@@ -56,6 +56,11 @@ class SimGraph(unittest.TestCase):
         scan = rospy.wait_for_message("scan", LaserScan, timeout=10)
         self.assertEqual(scan.header.frame_id, "laser")
         self.assertEqual(len(scan.ranges), 720)
+
+    def test_temperature_at_the_robot(self):
+        msg = rospy.wait_for_message("temperature", Temperature, timeout=10)
+        self.assertEqual(msg.header.frame_id, "base_link")
+        self.assertAlmostEqual(msg.temperature, rospy.get_param("test_expected_temperature"), places=6)
 
     def test_clipped_scans_never_exceed_their_limit(self):
         got = {"scan_local": [], "scan_cloud": []}

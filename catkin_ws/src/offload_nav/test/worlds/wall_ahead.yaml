@@ -6,3 +6,4 @@ cylinders: [[0.0, 2.0, 0.3]]
 start: [0.0, 0.0, 0.0]
 goal: [2.0, 0.0]
 network: {access_point: [0.0, 0.0], range: 15.0}
+temperature: {ambient: 20.0, optimal: 25.0, zones: [{center: [1.0, 0.0], radius: 20.0, celsius: 31.5}]}

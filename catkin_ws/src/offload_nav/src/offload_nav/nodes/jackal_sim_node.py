@@ -10,6 +10,7 @@ import tf2_ros
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Temperature
 from visualization_msgs.msg import MarkerArray
 
 from offload_nav.jackal_sim import JackalSim, SimConfig
@@ -45,6 +46,8 @@ class JackalSimNode:
         self.odom_pub = rospy.Publisher("odom", Odometry, queue_size=10)
         self.gt_pub = rospy.Publisher("ground_truth/odom", Odometry, queue_size=10)
         self.collision_pub = rospy.Publisher("collision", Collision, queue_size=10)
+        self.temperature_pub = rospy.Publisher("temperature", Temperature, queue_size=2)
+        self.next_temperature_t = 0.0
         self.marker_pub = rospy.Publisher("~world_markers", MarkerArray, queue_size=1, latch=True)
         self.tf = tf2_ros.TransformBroadcaster()
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
@@ -115,6 +118,12 @@ class JackalSimNode:
             self.scan_pub.publish(convert.laser_scan(
                 rospy.Time.from_sec(res.scan_time), self.frames["laser"], res.scan, lid.angle_min,
                 lid.angle_increment, lid.range_min, lid.range_max, 1.0 / self.config.scan_rate))
+        if res.time >= self.next_temperature_t:  # the robot's thermometer, 1 Hz
+            self.next_temperature_t = res.time + 1.0
+            t = Temperature()
+            t.header.stamp, t.header.frame_id = stamp, self.frames["base_link"]
+            t.temperature = self.world.temperature.at(truth[0], truth[1])
+            self.temperature_pub.publish(t)
         if res.new_collision:
             msg = Collision()
             msg.header.stamp = stamp
