@@ -216,7 +216,14 @@ class GridSlam
 		CPose2D fed_incr = incr;
 		std::vector<uint8_t> builder_valid(match);
 		last_degenerate_ = false;
-		if (min_constraint_ > 0 && std::count(match.begin(), match.end(), 1) > 0)
+		const auto n_match = static_cast<size_t>(std::count(match.begin(), match.end(), 1));
+		if (n_match < min_match_points_)
+		{
+			// too few matchable hits (short scans in open space): dead-reckon on odometry, map anyway
+			last_degenerate_ = true;
+			std::fill(builder_valid.begin(), builder_valid.end(), 0);
+		}
+		else if (min_constraint_ > 0 && n_match > 0)
 		{
 			double lambda_min = 0, vx = 1, vy = 0;
 			Normals nm;
@@ -689,6 +696,7 @@ class GridSlam
 		// offload_nav's own keys, in the builder section (see process()).
 		overlap_radius_ = cfg_.read_double(opts_.section, "overlap_radius", 0.15);
 		min_constraint_ = cfg_.read_double(opts_.section, "min_constraint", 8.0);
+		min_match_points_ = static_cast<size_t>(cfg_.read_int(opts_.section, "min_match_points", 0));
 	}
 
 	// Applies our overrides and the grid ownership rules to every occupancy-grid definition.
@@ -807,6 +815,7 @@ class GridSlam
 	bool last_inserted_ = false;
 	double overlap_radius_ = 0.15;
 	double min_constraint_ = 8.0;
+	size_t min_match_points_ = 0;
 	bool last_degenerate_ = false;
 };
 

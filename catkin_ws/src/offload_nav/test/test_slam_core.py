@@ -259,6 +259,20 @@ def test_clipped_rays_clear_free_space_only_within_range(method):
     assert np.mean(prob[known] < 0.5) >= 0.98
 
 
+@pytest.mark.parametrize("method", ["icp", "rbpf"])
+def test_short_scans_are_not_worse_than_odometry(method):
+    """1.2 m scans give too few matchable hits (ini min_match_points): the pose follows odometry
+    instead of drifting on poorly constrained matches."""
+    sl = make(method)
+    path, odom = drive(sl, range_max=1.2)
+    start, final = path[0], path[-1]
+    est = compose(start, sl.pose)
+    odo_est = compose(start, compose(inverse(odom[0]), odom[-1]))
+    err = math.hypot(est[0] - final[0], est[1] - final[1])
+    odo_err = math.hypot(odo_est[0] - final[0], odo_est[1] - final[1])
+    assert err <= odo_err + 0.03, f"{method}: SLAM {err:.3f} m vs odometry {odo_err:.3f} m"
+
+
 # --------------------------------------------------------------------------------------------------
 # Reset and memory
 # --------------------------------------------------------------------------------------------------
