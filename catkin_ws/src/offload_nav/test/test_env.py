@@ -1,0 +1,129 @@
+"""OffloadNavEnv: gymnasium's and stable-baselines3's env checkers, seeded determinism, the effect the
+offloading decision exists for, the link down, and episode reports."""
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from offload_nav import mdp
+from offload_nav.env import ENV_IDS, EnvConfig, OffloadNavEnv, make_env
+from offload_nav.params import ConfigError
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = make_env("OffloadNav-DeadEnd-v0", max_episode_time=20.0)
+    yield e
+    e.close()
+
+
+def test_gymnasium_env_checker(env):
+    from gymnasium.utils.env_checker import check_env
+    check_env(env, skip_render_check=True)
+
+
+def test_stable_baselines3_check_env(env):
+    from stable_baselines3.common.env_checker import check_env
+    check_env(env, warn=True)
+
+
+def test_registered_ids_make_envs():
+    assert {"OffloadNav-DeadEnd-v0", "OffloadNav-Mixed-v0"} <= set(ENV_IDS)
+    e = gym.make("OffloadNav-OpenRoom-v0", max_episode_time=5.0)
+    obs, info = e.reset(seed=0)
+    assert obs.shape == (mdp.STATE_SIZE,) and info["world"] == "open_room"
+    e.close()
+    with pytest.raises(ValueError, match="unknown env id"):
+        make_env("OffloadNav-Moon-v0")
+    with pytest.raises(ConfigError, match="worlds"):
+        EnvConfig(worlds=[])
+
+
+def rollout(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards), info
+
+
+def test_same_seed_same_episode(env):
+    actions = [1, 0, 0, 1, 0, 1, 1, 0]
+    a = rollout(env, 7, actions)
+    b = rollout(env, 7, actions)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert a[2]["pose"] == b[2]["pose"]
+    other = make_env("OffloadNav-DeadEnd-v0", max_episode_time=20.0)   # a fresh env, same seed: same too
+    c = rollout(other, 7, actions)
+    other.close()
+    np.testing.assert_array_equal(a[0], c[0])
+
+
+def test_cloud_step_knows_more_than_robot_step(env):
+    """The offloading effect at the start of the dead end: one 12 m scan maps far more than 1.2 m ones."""
+    obs_r, _, info_r = rollout(env, 3, [0, 0, 0])
+    known_robot = env._known_cells()
+    obs_c, _, info_c = rollout(env, 3, [1, 1, 1])
+    known_cloud = env._known_cells()
+    assert known_cloud > 5 * known_robot
+    stale = mdp.STATE_NAMES.index("cloud_staleness")
+    assert obs_r[-1][stale] == 1.0 and obs_c[-1][stale] < 0.2   # a cloud map arrived and is fresh
+    assert env.costs.cloud_queries == 3 and env.costs.bytes_up > 0 and env.costs.bytes_down > 0
+    assert info_c["reward_terms"]["cloud_query"] < 0
+
+
+def test_link_down_costs_the_attempt_and_yields_nothing():
+    e = make_env("OffloadNav-DeadEnd-v0", network_range=0.3, max_episode_time=10.0)  # robot starts 0.5 m away
+    obs, info = e.reset(seed=1)
+    for _ in range(3):
+        obs, r, term, trunc, info = e.step(mdp.CLOUD)
+    assert not info["link_up"]
+    assert e.costs.cloud_queries == 3 and e.costs.cloud_queries_link_down == 3
+    assert e.costs.bytes_up == 0 and e.costs.cloud_maps_received == 0
+    assert obs[mdp.STATE_NAMES.index("cloud_staleness")] == 1.0
+    assert info["reward_terms"]["offload_benefit"] == 0.0 and info["reward_terms"]["cloud_query"] < 0
+    e.close()
+
+
+def test_episode_reports_costs_and_truncates():
+    e = make_env("OffloadNav-OpenRoom-v0", max_episode_time=4.0)
+    obs, info = e.reset(seed=2)
+    done, steps = False, 0
+    while not done:
+        obs, r, term, trunc, info = e.step(steps % 2)
+        steps += 1
+        done = term or trunc
+    ep = info["episode"]
+    for key in ("success", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
+                "scan_computation", "energy_j", "robot_slam_cpu_s"):
+        assert key in ep
+    assert steps == 4 and trunc and not ep["success"] and math.isnan(ep["time_to_goal"])
+    assert ep["cloud_queries"] == 2 and ep["energy_j"] > 0 and ep["robot_slam_cpu_s"] > 0
+    assert ep["scan_computation"] > 0
+    e.close()
+
+
+def test_random_start_goal_and_randomisation_options():
+    e = make_env("OffloadNav-OpenRoom-v0", random_start_goal=True, randomize_access_point=True,
+                 randomize_temperature=True, max_episode_time=2.0)
+    starts = set()
+    for seed in range(3):
+        obs, info = e.reset(seed=seed)
+        starts.add(tuple(round(v, 3) for v in e.start))
+        assert math.hypot(e.goal_world[0] - e.start[0], e.goal_world[1] - e.start[1]) >= 6.0
+        assert e.observation_space.contains(obs)
+    assert len(starts) == 3
+    e.close()
+
+
+def test_bad_action_is_refused(env):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(2)
