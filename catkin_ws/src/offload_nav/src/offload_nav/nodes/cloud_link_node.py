@@ -16,6 +16,7 @@ import rospy
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
+from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.delay_line import DelayLine
 from offload_nav.msg import LinkState
@@ -51,6 +52,7 @@ class CloudLinkNode:
         self.scan_throttle = Throttle(c.max_scan_rate)
         self.latest_map = None
         self.bad_positions = 0
+        self.unanswered_stamp = None    # stamp of the newest scan delivered to the cloud not yet answered
 
         self.cloud_scan_pub = rospy.Publisher("cloud/scan", LaserScan, queue_size=10)
         self.cloud_map_pub = rospy.Publisher("cloud_map", OccupancyGrid, queue_size=1, latch=True)
@@ -60,6 +62,7 @@ class CloudLinkNode:
         rospy.Subscriber("cloud_slam/map", OccupancyGrid, self.on_map, queue_size=2)
         if c.force == "auto":
             rospy.Subscriber("offload_request", Bool, self.on_request, queue_size=10)
+        rospy.Service("~reset", Trigger, self.on_reset)
         ch, net = self.model.channel, self.world.network
         mode = f"forced {c.force}" if c.force != "auto" else f"on request ({rospy.resolve_name('offload_request')})"
         rospy.loginfo("%s: world '%s' (%s): access point (%.2f, %.2f), range %.1f m; B %.3g Hz, P %.3g W, "
@@ -101,7 +104,11 @@ class CloudLinkNode:
         now, size = rospy.Time.now().to_sec(), serialized_size(msg)
         with self.lock:
             self.latest_map = (msg, size)
-            if self.offloading:
+            # while offloading every map goes down; after it stopped, the map that answers the last
+            # scans sent (stamped at or after them) still does: a query gets its result
+            answers = self.unanswered_stamp is not None and msg.header.stamp >= self.unanswered_stamp
+            if self.offloading or answers:
+                self.unanswered_stamp = None
                 self.send_map_locked(msg, size, now)
 
     def send_map_locked(self, msg: OccupancyGrid, size: int, now: float) -> None:
@@ -160,6 +167,9 @@ class CloudLinkNode:
             scans, maps = self.up_line.pop_due(now), self.down_line.pop_due(now)
         for m in scans:
             self.cloud_scan_pub.publish(m)
+        if scans:
+            with self.lock:
+                self.unanswered_stamp = scans[-1].header.stamp
         for m in maps:
             self.cloud_map_pub.publish(m)
 
@@ -169,7 +179,20 @@ class CloudLinkNode:
             self.up_line.clear()
             self.down_line.clear()
             self.scan_throttle.reset()
+            self.unanswered_stamp = None
         rospy.logwarn("%s: sim time moved backwards: link emptied and counters reset", rospy.get_name())
+
+    def on_reset(self, _req) -> TriggerResponse:
+        """New episode: messages in flight are dropped, counters zeroed, the held map forgotten."""
+        with self.lock:
+            self.model.reset()
+            self.up_line.clear()
+            self.down_line.clear()
+            self.scan_throttle.reset()
+            self.unanswered_stamp = None
+            self.latest_map = None
+        rospy.loginfo("%s: reset", rospy.get_name())
+        return TriggerResponse(True, "link emptied, counters zeroed")
 
     def spin(self) -> None:
         rate = rospy.Rate(self.config.delivery_rate)

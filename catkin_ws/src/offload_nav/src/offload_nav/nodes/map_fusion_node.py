@@ -13,6 +13,7 @@ import rospy
 import tf2_ros
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from rospy.numpy_msg import numpy_msg
+from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.fusion import FusionConfig, fuse
 from offload_nav.grid import Grid
@@ -43,6 +44,7 @@ class MapFusionNode:
                          queue_size=1)
         rospy.Subscriber("cloud_map", numpy_msg(OccupancyGrid), self.on_map, callback_args="cloud_map",
                          queue_size=1)
+        rospy.Service("~reset", Trigger, self.on_reset)
         self.timer = rospy.Timer(rospy.Duration(1.0 / self.config.rate), self.on_timer)
         rospy.loginfo("%s: fusing %s and %s into %s at %.1f Hz (cloud maps older than %.0f s not merged)",
                       rospy.get_name(), rospy.resolve_name("robot_map"), rospy.resolve_name("cloud_map"),
@@ -77,6 +79,15 @@ class MapFusionNode:
                 return
             self.cloud = (grid, stamp)
             self.dirty = True
+
+    def on_reset(self, _req) -> TriggerResponse:
+        """New episode: forgets both maps and the feature tracker until new maps arrive."""
+        with self.lock:
+            self.robot = self.cloud = self.cloud_stamp = None
+            self.dirty = False
+            self.tracker.reset()
+        rospy.loginfo("%s: reset", rospy.get_name())
+        return TriggerResponse(True, "maps forgotten")
 
     # --- output ------------------------------------------------------------------------------------
     def on_timer(self, _event) -> None:
