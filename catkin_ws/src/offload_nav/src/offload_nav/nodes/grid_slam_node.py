@@ -3,6 +3,18 @@
 The map frame of both instances is the odom frame's origin (the robot's start pose), so their maps
 agree and map_fusion can merge them cell by cell. Odometry comes from tf (odom -> base_link at the
 scan's stamp), as gmapping takes it; the laser's mount from tf (base_link -> laser).
+
+Timing topics (std_msgs/Float64, one message each per processed scan, published together right after
+the scan's pose; dropped scans publish neither):
+
+``~update_time_ms``
+    Wall time of the whole per-scan work of the scan callback, ms: scan check, odometry tf lookup
+    (including any wait for the tf at the scan's stamp), conversion of the ranges to numpy, SLAM
+    update and the pose publication. Not counted: the one-off SLAM construction on the first scan
+    (laser mount from tf) and the map publication every ``map_update_interval``.
+``~core_time_ms``
+    :attr:`offload_nav.slam.GridSlam.last_update_ms` of the same scan: the C++ core's own wall time
+    (MRPT's work). ``update_time_ms - core_time_ms`` is the node's overhead per scan.
 """
 from __future__ import annotations
 
@@ -14,6 +26,7 @@ import time
 
 import numpy as np
 import rospy
+from rospy.numpy_msg import numpy_msg
 import tf2_ros
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid
@@ -70,10 +83,11 @@ class GridSlamNode:
         self.pose_pub = rospy.Publisher("~pose", PoseStamped, queue_size=5)
         self.entropy_pub = rospy.Publisher("~entropy", Float64, queue_size=5)
         self.time_pub = rospy.Publisher("~update_time_ms", Float64, queue_size=5)
+        self.core_time_pub = rospy.Publisher("~core_time_ms", Float64, queue_size=5)
         rospy.Service("~dynamic_map", GetMap, self.on_get_map)
         rospy.Service("~save_map", Trigger, self.on_save_map)
         rospy.Service("~reset", Trigger, self.on_reset)
-        rospy.Subscriber("scan", LaserScan, self.on_scan, queue_size=1, buff_size=2 ** 20)
+        rospy.Subscriber("scan", numpy_msg(LaserScan), self.on_scan, queue_size=1, buff_size=2 ** 20)
         if self.config.publish_tf:
             rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), self.publish_tf)
         if self.config.save_map_on_shutdown:
@@ -103,6 +117,7 @@ class GridSlamNode:
 
     # --- scans -----------------------------------------------------------------------------
     def on_scan(self, msg: LaserScan) -> None:
+        t0 = time.perf_counter()
         c = self.config
         try:
             check_scan(len(msg.ranges), len(msg.intensities), msg.angle_min, msg.angle_max,
@@ -112,11 +127,11 @@ class GridSlamNode:
         try:
             if self.slam is None:
                 self.build_slam(msg.header.frame_id, msg.header.stamp)
+                t0 = time.perf_counter()  # the one-off construction is not per-scan work
             ox, oy, oyaw, _ = self.lookup_pose(c.odom_frame, c.base_frame, msg.header.stamp, c.tf_timeout)
         except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException) as exc:
             return self.warn_drop(f"no odometry tf at the scan's stamp ({exc})")
         odom = (ox, oy, oyaw)
-        t0 = time.perf_counter()
         with self.lock:
             try:
                 self.slam.process(np.asarray(msg.ranges, dtype=np.float32), msg.angle_min, msg.angle_increment,
@@ -124,11 +139,13 @@ class GridSlamNode:
                                   angle_max=msg.angle_max)
             except ValueError as exc:
                 return self.warn_drop(str(exc))
+            core_ms = self.slam.last_update_ms
             pose = self.slam.pose
             self.map_to_odom = compose(pose, inverse(odom))
-            ms = (time.perf_counter() - t0) * 1e3
-        self.time_pub.publish(Float64(ms))
         self.publish_pose(pose, msg.header.stamp)
+        ms = (time.perf_counter() - t0) * 1e3
+        self.time_pub.publish(Float64(ms))
+        self.core_time_pub.publish(Float64(core_ms))
         due = self.last_map_stamp is None or \
             (msg.header.stamp - self.last_map_stamp).to_sec() >= c.map_update_interval
         if due:
