@@ -120,7 +120,7 @@ def to_dict(obj: Any) -> dict[str, Any]:
 
 def commented_yaml(cls: type, title: str) -> str:
     """The defaults of ``cls`` as YAML with each field's doc as a comment (config/*.yaml files)."""
-    lines = [f"# {title}", f"# Defaults of offload_nav.{cls.__module__.split('.')[-1]}.{cls.__name__}; "
+    lines = [f"# {title}", f"# Defaults of {cls.__module__}.{cls.__name__}; "
              "a test checks that this file and the dataclass agree.", ""]
     defaults = cls()
     for f in dataclasses.fields(cls):

@@ -1,0 +1,166 @@
+"""Atomic files and the training checkpoint.
+
+Every file the agents write goes through :func:`atomic_write`: the bytes go to a temp file in the
+target's directory, are flushed and fsync'ed, and ``os.replace`` puts them in place. A process killed
+at any moment (SIGKILL included) leaves either the previous file or the new one, never a mix; a
+leftover ``.<name>.*.tmp`` is ignored.
+
+A checkpoint is one file, ``<checkpoint_dir>/checkpoint.pt``, written by ``torch.save`` and read back
+with ``torch.load(weights_only=True)`` (tensors and plain data only: loading never runs code). It
+holds everything a run needs to continue exactly: networks, optimizer state, the replay buffer (DQN)
+or the partial rollout (PPO) as tensors, numpy's generator state (as JSON), torch's RNG state, the
+step and episode counters and the schedule position (the global step), plus the config, the
+``total_steps`` of the run and the spaces, which a resume checks. Trainers write it between episodes,
+so a resumed run repeats the straight run bit for bit (the env is reseeded at every reset).
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any, BinaryIO, Callable
+
+import numpy as np
+import torch
+
+CHECKPOINT_NAME = "checkpoint.pt"
+CHECKPOINT_FORMAT = "offload_nav.checkpoint"
+CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint cannot be read or does not belong to the run trying to resume from it."""
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], Any]) -> Path:
+    """Calls ``write(fh)`` on a temp file beside ``path`` and renames it to ``path`` once complete."""
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    directory.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with _suppress_os_error():
+            os.unlink(tmp)
+        raise
+    with _suppress_os_error():  # make the rename itself durable
+        dfd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    return path
+
+
+class _suppress_os_error:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, tb):
+        return kind is not None and issubclass(kind, OSError)
+
+
+def torch_save_atomic(path: str | os.PathLike, obj: Any) -> Path:
+    return atomic_write(path, lambda fh: torch.save(obj, fh))
+
+
+def safe_torch_load(path: str | os.PathLike) -> tuple[Any, str | None]:
+    """``torch.load(path, weights_only=True)`` that never unpickles anything but tensors and plain data
+    and never goes through torch's legacy (non-zip) reader. Returns (object, None) or (None, problem)."""
+    path = os.fspath(path)
+    try:
+        if not os.path.isfile(path):
+            return None, "does not exist" if not os.path.exists(path) else "is not a regular file"
+        if os.path.getsize(path) == 0:
+            return None, "is empty (truncated)"
+        if not zipfile.is_zipfile(path):
+            return None, ("is not a torch zip archive: truncated, corrupt, or a plain pickle "
+                          "(which is never unpickled)")
+    except OSError as exc:
+        return None, f"cannot be read: {exc.strerror or exc}"
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True), None
+    except OSError as exc:
+        return None, f"cannot be read: {exc.strerror or exc}"
+    except Exception as exc:  # noqa: BLE001 - every failure of a foreign file is reported, not raised raw
+        text = str(exc)
+        if "Weights only load failed" in text:
+            reason = text.split("WeightsUnpickler error:")[-1].strip().splitlines()[0] \
+                if "WeightsUnpickler error:" in text else ""
+            if any(w in reason for w in _FOREIGN_OBJECT_ERRORS):
+                return None, ("refused: it holds objects other than tensors and plain data (a pickle that "
+                              f"could run code); nothing was executed: {reason[:200]}")
+            return None, f"is truncated or corrupt (its pickle is damaged: {reason[:200] or 'unreadable'})"
+        return None, f"is truncated or corrupt ({type(exc).__name__}: {text.splitlines()[0] if text else ''})"
+
+
+_FOREIGN_OBJECT_ERRORS = ("GLOBAL", "global", "Can only", "allowlist", "safe_globals")
+"""Phrases of torch's weights-only unpickler refusing an object (as opposed to damaged bytes)."""
+
+
+# --- RNG states ---------------------------------------------------------------------------
+def numpy_rng_state(rng: np.random.Generator) -> str:
+    return json.dumps(rng.bit_generator.state)
+
+
+def set_numpy_rng_state(rng: np.random.Generator, state: str) -> None:
+    rng.bit_generator.state = json.loads(state)
+
+
+# --- numpy <-> tensor trees (weights_only loads tensors, not numpy arrays) -----------------
+def arrays_to_tensors(d: dict) -> dict:
+    return {k: torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else v for k, v in d.items()}
+
+
+def tensors_to_arrays(d: dict) -> dict:
+    return {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in d.items()}
+
+
+# --- checkpoint ---------------------------------------------------------------------------
+def checkpoint_path(checkpoint_dir: str | os.PathLike) -> Path:
+    return Path(checkpoint_dir) / CHECKPOINT_NAME
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict) -> Path:
+    """Writes a training state dict (see the module doc) atomically."""
+    return torch_save_atomic(path, {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **state})
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict:
+    """Reads a checkpoint; CheckpointError naming the file and the problem."""
+    obj, problem = safe_torch_load(path)
+    if problem is not None:
+        raise CheckpointError(f"checkpoint {os.fspath(path)} {problem}")
+    if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"checkpoint {os.fspath(path)} is not an offload_nav training checkpoint")
+    if obj.get("version") != CHECKPOINT_VERSION:
+        raise CheckpointError(f"checkpoint {os.fspath(path)} has version {obj.get('version')!r}, "
+                              f"this code reads version {CHECKPOINT_VERSION}")
+    return obj
+
+
+def check_resumable(ckpt: dict, path: str | os.PathLike, algorithm: str, config: dict, total_steps: int,
+                    obs_size: int, n_actions: int, ignore: tuple[str, ...] = ("checkpoint_interval",)) -> None:
+    """CheckpointError unless ``ckpt`` was written by a run of the same algorithm, config (up to
+    ``ignore``), total_steps and spaces."""
+    where = f"checkpoint {os.fspath(path)}"
+    if ckpt.get("algorithm") != algorithm:
+        raise CheckpointError(f"{where} is from a {ckpt.get('algorithm')!r} run, not {algorithm!r}")
+    if (ckpt.get("obs_size"), ckpt.get("n_actions")) != (obs_size, n_actions):
+        raise CheckpointError(f"{where} is for {ckpt.get('obs_size')} observation values and "
+                              f"{ckpt.get('n_actions')} actions; the env has {obs_size} and {n_actions}")
+    if ckpt.get("total_steps") != total_steps:
+        raise CheckpointError(f"{where} is from a run of total_steps={ckpt.get('total_steps')}, not {total_steps} "
+                              "(the exploration schedule depends on it); use another checkpoint_dir")
+    saved = ckpt.get("config", {})
+    diff = sorted(k for k in set(saved) | set(config) if k not in ignore and saved.get(k) != config.get(k))
+    if diff:
+        detail = ", ".join(f"{k}: {saved.get(k)!r} -> {config.get(k)!r}" for k in diff)
+        raise CheckpointError(f"{where} was written with another config ({detail}); use another checkpoint_dir")

@@ -1,0 +1,320 @@
+"""DQN and Double DQN (Mnih et al. 2015; van Hasselt et al. 2016), after CleanRL's ``dqn.py``.
+
+Pieces apart, as in stable-baselines3: the network is :class:`~.networks.QNetwork`, the buffer
+:class:`~.replay.ReplayBuffer`, the update :class:`DQNAgent`, and :func:`train` is the loop, readable
+top to bottom. One update on a batch (s, a, r, s', done) regresses Q(s, a) onto the target
+
+    DQN:         y = r + gamma * (1 - done) * max_a' Q_target(s', a')
+    Double DQN:  y = r + gamma * (1 - done) * Q_target(s', argmax_a' Q_online(s', a'))
+
+(the online net selects, the target net evaluates) with the Huber loss (or MSE) and the gradient
+norm clipped to ``max_grad_norm``. The target net follows the online one by a soft update
+``theta_target <- tau * theta + (1 - tau) * theta_target`` every ``target_update_interval`` steps
+(tau = 1 is a hard copy). Exploration is epsilon-greedy with epsilon falling linearly from
+``start_e`` to ``end_e`` (default 0: the end of training is greedy) over ``exploration_fraction`` of
+``total_steps``. Before learning, ``warm_start_episodes`` episodes of an optional heuristic policy
+fill the buffer (they are not counted in ``total_steps``); learning starts once the buffer holds
+``learning_starts`` transitions, warm-start ones included.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import inspect
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..params import param, validate
+from .checkpoint import (arrays_to_tensors, check_resumable, checkpoint_path, load_checkpoint,
+                         numpy_rng_state, save_checkpoint, set_numpy_rng_state, tensors_to_arrays)
+from .common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
+                     deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
+from .networks import QNetwork
+from .policies import Policy
+from .replay import Batch, ReplayBuffer
+
+
+@dataclass
+class DQNConfig:
+    """Hyperparameters of DQN / Double DQN; see config/dqn.yaml."""
+    learning_rate: float = param(5e-4, "Adam learning rate", lo=0.0, lo_open=True, hi=1.0)
+    gamma: float = param(0.99, "Discount factor", lo=0.0, hi=1.0)
+    buffer_size: int = param(50000, "Replay buffer capacity, transitions (the oldest are overwritten)",
+                             lo=1, hi=100_000_000)
+    batch_size: int = param(64, "Transitions per gradient step", lo=1, hi=65536)
+    learning_starts: int = param(1000, "Learning starts once the buffer holds this many transitions "
+                                       "(warm-start ones count)", lo=1)
+    train_frequency: int = param(1, "Env steps per gradient step", lo=1)
+    tau: float = param(0.005, "Soft target update rate: target <- tau * online + (1 - tau) * target "
+                              "(1 = hard copy)", lo=0.0, lo_open=True, hi=1.0)
+    target_update_interval: int = param(1, "Env steps between target updates", lo=1)
+    exploration_fraction: float = param(0.5, "Fraction of total_steps over which epsilon falls from "
+                                             "start_e to end_e", lo=0.0, hi=1.0)
+    start_e: float = param(1.0, "Initial exploration rate epsilon", lo=0.0, hi=1.0)
+    end_e: float = param(0.0, "Final exploration rate epsilon (0: greedy at the end of training)",
+                         lo=0.0, hi=1.0)
+    hidden: list = param([64, 64], "Widths of the Q-network's ReLU hidden layers")
+    double: bool = param(True, "Double DQN target (online net selects, target net evaluates); "
+                               "false: the DQN max target")
+    huber: bool = param(True, "Huber (smooth L1, delta 1) TD loss; false: squared error")
+    max_grad_norm: float = param(10.0, "Clip the gradient's global L2 norm to this (0: no clipping)",
+                                 lo=0.0, hi=1e6)
+    warm_start_episodes: int = param(5, "Episodes of the warm-start policy (when one is given) put in "
+                                        "the buffer before learning", lo=0, hi=100000)
+    seed: int = param(0, "Seed of the network initialisation, exploration, sampling and env resets",
+                      lo=0, hi=2**31 - 1)
+    checkpoint_interval: int = param(5000, "With a checkpoint_dir: write a checkpoint at the first "
+                                           "episode end after this many steps since the last one", lo=1)
+
+    def __post_init__(self):
+        validate(self, "DQNConfig")
+        check_hidden(self.hidden, "hidden", "DQNConfig")
+
+
+def linear_schedule(start_e: float, end_e: float, duration: float, t: int) -> float:
+    """CleanRL's schedule: start_e at t = 0, falling linearly to end_e at t = duration, then flat."""
+    if duration <= 0:
+        return end_e
+    slope = (end_e - start_e) / duration
+    return max(slope * t + start_e, end_e) if end_e <= start_e else min(slope * t + start_e, end_e)
+
+
+class DQNAgent:
+    """The online and target Q-networks, their optimizer and one gradient update.
+
+    ``act(obs)`` is greedy (the policy after training); exploration lives in :func:`train`."""
+
+    def __init__(self, obs_size: int, n_actions: int, config: Optional[DQNConfig] = None,
+                 observation_names: Optional[Sequence[str]] = None):
+        self.config = config or DQNConfig()
+        self.obs_size, self.n_actions = int(obs_size), int(n_actions)
+        self.observation_names = list(observation_names) if observation_names is not None else None
+        self.hidden = tuple(self.config.hidden)
+        with seeded_init(self.config.seed):
+            self.q_net = QNetwork(self.obs_size, self.n_actions, self.hidden)
+        self.target_net = copy.deepcopy(self.q_net)
+        self.target_net.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=self.config.learning_rate)
+        self.trained_steps = 0
+        self.last_q_mean: Optional[float] = None
+        self._obs = torch.zeros(1, self.obs_size)
+
+    @property
+    def algorithm(self) -> str:
+        return "ddqn" if self.config.double else "dqn"
+
+    # --- acting ---------------------------------------------------------------------------
+    def q_values(self, obs) -> np.ndarray:
+        """Q(obs, .) of the online net as a float32 vector."""
+        x = check_observation(obs, self.obs_size, "DQNAgent")
+        with torch.inference_mode():
+            self._obs[0] = torch.from_numpy(x)
+            return self.q_net(self._obs)[0].numpy().copy()
+
+    def act(self, obs, info=None) -> int:
+        return int(np.argmax(self.q_values(obs)))
+
+    # --- learning -------------------------------------------------------------------------
+    def td_target(self, batch: Batch) -> torch.Tensor:
+        """The regression target y of every transition of ``batch`` (see the module doc)."""
+        with torch.no_grad():
+            q_next = self.target_net(batch.next_obs)
+            if self.config.double:
+                best = self.q_net(batch.next_obs).argmax(dim=1, keepdim=True)
+                next_value = q_next.gather(1, best).squeeze(1)
+            else:
+                next_value = q_next.max(dim=1).values
+            return batch.rewards + self.config.gamma * (1.0 - batch.dones) * next_value
+
+    def train_step(self, batch: Batch) -> float:
+        """One gradient step on ``batch``; returns the TD loss."""
+        target = self.td_target(batch)
+        q = self.q_net(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        loss = F.smooth_l1_loss(q, target) if self.config.huber else F.mse_loss(q, target)
+        self.optimizer.zero_grad()
+        loss.backward()
+        if self.config.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.config.max_grad_norm)
+        self.optimizer.step()
+        self.last_q_mean = float(q.detach().mean())
+        return float(loss.detach())
+
+    def update_target(self) -> None:
+        """The soft update theta_target <- tau * theta + (1 - tau) * theta_target."""
+        tau = self.config.tau
+        with torch.no_grad():
+            for target, online in zip(self.target_net.parameters(), self.q_net.parameters()):
+                if tau >= 1.0:
+                    target.copy_(online)
+                else:
+                    target.copy_(tau * online + (1.0 - tau) * target)
+
+    # --- state ----------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"q_net": self.q_net.state_dict(), "target_net": self.target_net.state_dict(),
+                "optimizer": self.optimizer.state_dict(), "trained_steps": self.trained_steps}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.q_net.load_state_dict(state["q_net"])
+        self.target_net.load_state_dict(state["target_net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.trained_steps = int(state.get("trained_steps", 0))
+
+
+def observation_names_of(env, obs_size: int) -> Optional[list[str]]:
+    """The env's ``observation_names`` (on it or its unwrapped env) when it has one name per value."""
+    for e in (env, getattr(env, "unwrapped", env)):
+        names = getattr(e, "observation_names", None)
+        if names is not None:
+            names = [str(n) for n in names]
+            return names if len(names) == obs_size else None
+    return None
+
+
+def _acts_with_info(policy) -> bool:
+    """Whether ``policy.act`` takes a second argument (``act(observation, info=None)``, the interface
+    of :mod:`offload_nav.policies`, whose privileged baselines read the env's info)."""
+    try:
+        params = list(inspect.signature(policy.act).parameters.values())
+    except (TypeError, ValueError):
+        return False
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    return len(positional) >= 2 or any(p.kind == p.VAR_POSITIONAL for p in params)
+
+
+def _check_action(action, n_actions: int, who: str) -> int:
+    a = int(action)
+    if not 0 <= a < n_actions:
+        raise ValueError(f"{who} returned action {action!r}, outside range({n_actions})")
+    return a
+
+
+def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback: Optional[Callback] = None,
+          checkpoint_dir=None, warm_start_policy: Optional[Policy] = None, resume: bool = True) -> DQNAgent:
+    """Trains a (Double) DQN agent on ``env`` for ``total_steps`` env steps and returns it.
+
+    ``env``: any gymnasium env with a 1-D Box observation and a Discrete action space; it is reset
+    with a seed drawn from the run's generator at every episode. ``callback(EpisodeInfo)`` runs after
+    each episode (see :mod:`.common`); returning False stops. ``checkpoint_dir``: checkpoints go to
+    ``checkpoint_dir/checkpoint.pt`` (see :mod:`.checkpoint`) every ``config.checkpoint_interval``
+    steps (at the next episode end), on a stop and at the end; with ``resume`` and an existing
+    checkpoint the run continues from it (CheckpointError when it is from another run: algorithm,
+    config, total_steps or spaces differ). A finished checkpoint returns its agent at once.
+    ``warm_start_policy``: anything with ``act(obs)`` (called ``act(obs, info)`` with the env's info
+    when it takes a second argument; its ``reset()``, if any, before each episode);
+    ``config.warm_start_episodes`` of its
+    episodes go into the buffer first (fresh runs only; a stop requested during them writes no
+    checkpoint). Training runs single-threaded with
+    deterministic torch: the same config and env give bit-identical weights.
+    """
+    config = config or DQNConfig()
+    validate(config, "DQNConfig")
+    if int(total_steps) < 1:
+        raise ValueError(f"total_steps must be >= 1, got {total_steps}")
+    total_steps = int(total_steps)
+    obs_size, n_actions = space_sizes(env)
+    config_dict = dataclasses.asdict(config)
+    with deterministic_torch():
+        rng = np.random.default_rng(config.seed)
+        agent = DQNAgent(obs_size, n_actions, config, observation_names_of(env, obs_size))
+        buffer = ReplayBuffer(config.buffer_size, obs_size)
+        count = {"global_step": 0, "episodes": 0, "warm_episodes": 0, "gradient_steps": 0,
+                 "last_checkpoint_step": 0}
+        ckpt_file = checkpoint_path(checkpoint_dir) if checkpoint_dir is not None else None
+        exploration_steps = config.exploration_fraction * total_steps
+
+        def save(finished: bool) -> None:
+            if ckpt_file is None:
+                return
+            count["last_checkpoint_step"] = count["global_step"]
+            save_checkpoint(ckpt_file, {
+                "algorithm": "dqn", "config": config_dict, "total_steps": total_steps,
+                "obs_size": obs_size, "n_actions": n_actions, "observation_names": agent.observation_names,
+                "agent": agent.state_dict(), "replay": arrays_to_tensors(buffer.state_dict()),
+                "numpy_rng": numpy_rng_state(rng), "torch_rng": torch.get_rng_state(),
+                "counters": dict(count), "finished": finished})
+
+        # --- resume, or warm-start the buffer --------------------------------------------------
+        if ckpt_file is not None and resume and ckpt_file.exists():
+            ckpt = load_checkpoint(ckpt_file)
+            check_resumable(ckpt, ckpt_file, "dqn", config_dict, total_steps, obs_size, n_actions)
+            agent.load_state_dict(ckpt["agent"])
+            buffer.load_state_dict(tensors_to_arrays(ckpt["replay"]))
+            set_numpy_rng_state(rng, ckpt["numpy_rng"])
+            torch.set_rng_state(ckpt["torch_rng"])
+            count.update({k: int(v) for k, v in ckpt["counters"].items()})
+            if ckpt["finished"]:
+                return agent
+        elif warm_start_policy is not None:
+            with_info = _acts_with_info(warm_start_policy)
+            for _ in range(config.warm_start_episodes):
+                if hasattr(warm_start_policy, "reset"):
+                    warm_start_policy.reset()
+                obs, info = env.reset(seed=episode_seed(rng))
+                obs = check_observation(obs, obs_size, "env.reset")
+                ret, length, done = 0.0, 0, False
+                while not done:
+                    chosen = warm_start_policy.act(obs, info) if with_info else warm_start_policy.act(obs)
+                    action = _check_action(chosen, n_actions, "warm_start_policy.act")
+                    next_obs, reward, terminated, truncated, info = env.step(action)
+                    next_obs = check_observation(next_obs, obs_size, "env.step")
+                    buffer.add(obs, action, float(reward), next_obs, terminated)
+                    ret, length, done, obs = ret + float(reward), length + 1, terminated or truncated, next_obs
+                stop = callback_says_stop(callback, EpisodeInfo(
+                    "warm_start", count["warm_episodes"], ret, length, 0, total_steps, bool(terminated),
+                    bool(truncated), info=dict(info)))
+                count["warm_episodes"] += 1
+                if stop:  # nothing learnt yet: no checkpoint, a new run starts afresh
+                    return agent
+
+        # --- the loop --------------------------------------------------------------------------
+        obs = None
+        while count["global_step"] < total_steps:
+            if obs is None:  # a new episode
+                obs, _ = env.reset(seed=episode_seed(rng))
+                obs = check_observation(obs, obs_size, "env.reset")
+                ret, length, losses, q_means = 0.0, 0, [], []
+            # epsilon-greedy action
+            epsilon = linear_schedule(config.start_e, config.end_e, exploration_steps, count["global_step"])
+            if rng.random() < epsilon:
+                action = int(rng.integers(n_actions))
+            else:
+                action = agent.act(obs)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            next_obs = check_observation(next_obs, obs_size, "env.step")
+            buffer.add(obs, action, float(reward), next_obs, terminated)  # done = terminated only
+            obs = next_obs
+            ret, length = ret + float(reward), length + 1
+            count["global_step"] += 1
+            agent.trained_steps = count["global_step"]
+
+            # learning
+            if len(buffer) >= config.learning_starts:
+                if count["global_step"] % config.train_frequency == 0:
+                    losses.append(agent.train_step(buffer.sample(config.batch_size, rng)))
+                    q_means.append(agent.last_q_mean)
+                    count["gradient_steps"] += 1
+                if count["global_step"] % config.target_update_interval == 0:
+                    agent.update_target()
+
+            # end of an episode: report, maybe checkpoint (between episodes, so resumes are exact)
+            if terminated or truncated:
+                obs = None
+                stop = callback_says_stop(callback, EpisodeInfo(
+                    "train", count["episodes"], ret, length, count["global_step"], total_steps,
+                    bool(terminated), bool(truncated), epsilon=float(epsilon), loss=mean_or_none(losses),
+                    stats={"q_mean": mean_or_none(q_means), "gradient_steps": count["gradient_steps"]},
+                    info=dict(info)))
+                count["episodes"] += 1
+                if stop:
+                    save(finished=False)
+                    return agent
+                if (count["global_step"] - count["last_checkpoint_step"] >= config.checkpoint_interval
+                        and count["global_step"] < total_steps):
+                    save(finished=False)
+        save(finished=True)
+        return agent

@@ -1,0 +1,316 @@
+"""PPO with a clipped objective (Schulman et al. 2017), for the comparison the thesis made.
+
+Actor and critic are separate ReLU MLPs (default widths (64, 32)) trained by one Adam optimizer
+(learning rate 1e-3). Every ``n_steps`` env steps the rollout is turned into advantages with GAE(lambda)
+and used for ``n_epochs`` passes of minibatches of ``batch_size``::
+
+    ratio = pi(a|s) / pi_old(a|s)
+    loss  = -min(ratio * A, clip(ratio, 1 - clip_range, 1 + clip_range) * A)
+            + vf_coef * 0.5 * (V(s) - R)^2 - ent_coef * entropy
+
+(advantages normalized per minibatch when ``normalize_advantage``; gradient norm clipped to
+``max_grad_norm``; with ``target_kl`` > 0 the epochs stop early once the policy has moved too far,
+which keeps a converged policy on a near-deterministic env from being thrown off by normalized noise). A transition cut by a time limit bootstraps: its reward gets gamma * V(s_final)
+added, as in stable-baselines3. Actions are sampled from pi with the run's numpy generator, so the
+whole run is reproducible from ``seed``; ``act(obs)`` of the trained agent is greedy (argmax pi).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ..params import ConfigError, param, validate
+from .checkpoint import (arrays_to_tensors, check_resumable, checkpoint_path, load_checkpoint,
+                         numpy_rng_state, save_checkpoint, set_numpy_rng_state, tensors_to_arrays)
+from .common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
+                     deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
+from .dqn import observation_names_of
+from .networks import Actor, Critic
+
+
+@dataclass
+class PPOConfig:
+    """Hyperparameters of PPO; see config/ppo.yaml."""
+    learning_rate: float = param(1e-3, "Adam learning rate (actor and critic)", lo=0.0, lo_open=True, hi=1.0)
+    n_steps: int = param(512, "Env steps per rollout (between updates)", lo=2, hi=10_000_000)
+    batch_size: int = param(64, "Minibatch size (<= n_steps)", lo=1, hi=10_000_000)
+    n_epochs: int = param(10, "Passes over each rollout", lo=1, hi=1000)
+    gamma: float = param(0.99, "Discount factor", lo=0.0, hi=1.0)
+    gae_lambda: float = param(0.95, "GAE lambda (1: Monte-Carlo advantages, 0: one-step TD)", lo=0.0, hi=1.0)
+    clip_range: float = param(0.2, "PPO ratio clipping epsilon", lo=0.0, lo_open=True, hi=1.0)
+    ent_coef: float = param(0.0, "Entropy bonus coefficient", lo=0.0, hi=10.0)
+    vf_coef: float = param(0.5, "Value loss coefficient", lo=0.0, hi=100.0)
+    max_grad_norm: float = param(0.5, "Clip the gradient's global L2 norm to this (0: no clipping)", lo=0.0, hi=1e6)
+    target_kl: float = param(0.01, "Stop an update's epochs once a minibatch's approximate KL to the rollout "
+                                  "policy exceeds 1.5 * target_kl, as SB3 (0: off, SB3's default)",
+                             lo=0.0, hi=10.0)
+    normalize_advantage: bool = param(True, "Normalize the advantages of each minibatch to mean 0, std 1")
+    actor_hidden: list = param([64, 32], "Widths of the actor's ReLU hidden layers")
+    critic_hidden: list = param([64, 32], "Widths of the critic's ReLU hidden layers")
+    seed: int = param(0, "Seed of the network initialisation, action sampling, minibatches and env resets",
+                      lo=0, hi=2**31 - 1)
+    checkpoint_interval: int = param(5000, "With a checkpoint_dir: write a checkpoint at the first "
+                                           "episode end after this many steps since the last one", lo=1)
+
+    def __post_init__(self):
+        validate(self, "PPOConfig")
+        check_hidden(self.actor_hidden, "actor_hidden", "PPOConfig")
+        check_hidden(self.critic_hidden, "critic_hidden", "PPOConfig")
+        if self.batch_size > self.n_steps:
+            raise ConfigError(f"PPOConfig: parameter 'batch_size' = {self.batch_size}: must be <= n_steps "
+                              f"({self.n_steps})")
+
+
+class RolloutBuffer:
+    """``n_steps`` transitions of the current policy (numpy arrays) and their GAE advantages."""
+
+    FIELDS = ("obs", "actions", "logps", "rewards", "values", "dones")
+
+    def __init__(self, n_steps: int, obs_size: int):
+        self.n_steps, self.obs_size = n_steps, obs_size
+        self.obs = np.zeros((n_steps, obs_size), np.float32)
+        self.actions = np.zeros(n_steps, np.int64)
+        self.logps = np.zeros(n_steps, np.float32)
+        self.rewards = np.zeros(n_steps, np.float32)
+        self.values = np.zeros(n_steps, np.float32)
+        self.dones = np.zeros(n_steps, np.float32)   # the episode ended after this step
+        self.pos = 0
+
+    @property
+    def full(self) -> bool:
+        return self.pos >= self.n_steps
+
+    def add(self, obs, action: int, logp: float, reward: float, value: float, done: bool) -> None:
+        i = self.pos
+        self.obs[i], self.actions[i], self.logps[i] = obs, action, logp
+        self.rewards[i], self.values[i], self.dones[i] = reward, value, float(done)
+        self.pos += 1
+
+    def advantages(self, last_value: float, gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
+        """GAE(lambda) advantages and the returns (advantage + value) of the full rollout."""
+        adv = np.zeros(self.n_steps, np.float64)
+        gae = 0.0
+        for t in reversed(range(self.n_steps)):
+            next_value = last_value if t == self.n_steps - 1 else float(self.values[t + 1])
+            nonterminal = 1.0 - float(self.dones[t])
+            delta = float(self.rewards[t]) + gamma * next_value * nonterminal - float(self.values[t])
+            gae = delta + gamma * lam * nonterminal * gae
+            adv[t] = gae
+        return adv.astype(np.float32), (adv + self.values).astype(np.float32)
+
+    def state_dict(self) -> dict:
+        n = self.pos
+        state = {name: getattr(self, name)[:n].copy() for name in self.FIELDS}
+        state["meta"] = np.array([self.n_steps, self.obs_size, self.pos], np.int64)
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        n_steps, obs_size, pos = (int(v) for v in state["meta"])
+        if (n_steps, obs_size) != (self.n_steps, self.obs_size) or not 0 <= pos <= n_steps:
+            raise ValueError(f"rollout state for n_steps {n_steps}, obs {obs_size}, pos {pos} does not fit")
+        for name in self.FIELDS:
+            getattr(self, name)[:pos] = state[name]
+        self.pos = pos
+
+
+class PPOAgent:
+    """Actor, critic, their optimizer and the PPO update. ``act(obs)`` is greedy."""
+
+    def __init__(self, obs_size: int, n_actions: int, config: Optional[PPOConfig] = None,
+                 observation_names: Optional[Sequence[str]] = None):
+        self.config = config or PPOConfig()
+        self.obs_size, self.n_actions = int(obs_size), int(n_actions)
+        self.observation_names = list(observation_names) if observation_names is not None else None
+        self.hidden = tuple(self.config.actor_hidden)
+        with seeded_init(self.config.seed):
+            self.actor = Actor(self.obs_size, self.n_actions, self.config.actor_hidden)
+            self.critic = Critic(self.obs_size, self.config.critic_hidden)
+        self.optimizer = torch.optim.Adam(list(self.actor.parameters()) + list(self.critic.parameters()),
+                                          lr=self.config.learning_rate, eps=1e-5)
+        self.trained_steps = 0
+        self._obs = torch.zeros(1, self.obs_size)
+
+    algorithm = "ppo"
+
+    # --- acting ---------------------------------------------------------------------------
+    def _one(self, obs) -> torch.Tensor:
+        self._obs[0] = torch.from_numpy(check_observation(obs, self.obs_size, "PPOAgent"))
+        return self._obs
+
+    def probabilities(self, obs) -> np.ndarray:
+        """pi(.|obs) as a float64 vector."""
+        with torch.inference_mode():
+            logits = self.actor(self._one(obs))[0].double()
+            return torch.softmax(logits, dim=0).numpy().copy()
+
+    def value(self, obs) -> float:
+        with torch.inference_mode():
+            return float(self.critic(self._one(obs))[0])
+
+    def act(self, obs, info=None) -> int:
+        with torch.inference_mode():
+            return int(torch.argmax(self.actor(self._one(obs))[0]))
+
+    def sample(self, obs, rng: np.random.Generator) -> tuple[int, float, float]:
+        """(action drawn from pi with ``rng``, its log-probability, V(obs))."""
+        with torch.inference_mode():
+            x = self._one(obs)
+            logp = torch.log_softmax(self.actor(x)[0], dim=0)
+            value = float(self.critic(x)[0])
+        cdf = np.cumsum(np.exp(logp.double().numpy()))
+        action = min(int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right")), self.n_actions - 1)
+        return action, float(logp[action]), value
+
+    # --- learning -------------------------------------------------------------------------
+    def update(self, rollout: RolloutBuffer, last_value: float, rng: np.random.Generator) -> dict:
+        """The PPO update on a full rollout; returns the mean losses and diagnostics."""
+        c = self.config
+        adv, ret = rollout.advantages(last_value, c.gamma, c.gae_lambda)
+        obs, actions = torch.from_numpy(rollout.obs), torch.from_numpy(rollout.actions)
+        old_logp = torch.from_numpy(rollout.logps)
+        adv_t, ret_t = torch.from_numpy(adv), torch.from_numpy(ret)
+        params = list(self.actor.parameters()) + list(self.critic.parameters())
+        sums = dict(loss=0.0, policy_loss=0.0, value_loss=0.0, entropy=0.0, approx_kl=0.0, clip_fraction=0.0)
+        n_batches, epochs, stop = 0, 0, False
+        for _ in range(c.n_epochs):
+            if stop:
+                break
+            epochs += 1
+            order = rng.permutation(rollout.n_steps)
+            for start in range(0, rollout.n_steps, c.batch_size):
+                idx = torch.from_numpy(order[start:start + c.batch_size])
+                logp_all = torch.log_softmax(self.actor(obs[idx]), dim=1)
+                logp = logp_all.gather(1, actions[idx].unsqueeze(1)).squeeze(1)
+                entropy = -(logp_all.exp() * logp_all).sum(dim=1).mean()
+                log_ratio = logp - old_logp[idx]
+                ratio = log_ratio.exp()
+                a = adv_t[idx]
+                if c.normalize_advantage and len(idx) > 1:
+                    a = (a - a.mean()) / (a.std() + 1e-8)
+                policy_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - c.clip_range, 1 + c.clip_range)).mean()
+                value_loss = 0.5 * F.mse_loss(self.critic(obs[idx]), ret_t[idx])
+                loss = policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy
+                with torch.no_grad():
+                    approx_kl = float(((ratio - 1) - log_ratio).mean())
+                if c.target_kl > 0 and approx_kl > 1.5 * c.target_kl:
+                    stop = True  # the policy moved too far from the one that collected the rollout
+                    break
+                self.optimizer.zero_grad()
+                loss.backward()
+                if c.max_grad_norm > 0:
+                    torch.nn.utils.clip_grad_norm_(params, c.max_grad_norm)
+                self.optimizer.step()
+                with torch.no_grad():
+                    sums["approx_kl"] += approx_kl
+                    sums["clip_fraction"] += float(((ratio - 1).abs() > c.clip_range).float().mean())
+                sums["loss"] += float(loss.detach())
+                sums["policy_loss"] += float(policy_loss.detach())
+                sums["value_loss"] += float(value_loss.detach())
+                sums["entropy"] += float(entropy.detach())
+                n_batches += 1
+        stats = {k: v / max(n_batches, 1) for k, v in sums.items()}
+        stats["epochs"] = epochs
+        return stats
+
+    # --- state ----------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                "optimizer": self.optimizer.state_dict(), "trained_steps": self.trained_steps}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.trained_steps = int(state.get("trained_steps", 0))
+
+
+def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback: Optional[Callback] = None,
+          checkpoint_dir=None, resume: bool = True) -> PPOAgent:
+    """Trains a PPO agent on ``env`` for ``total_steps`` env steps and returns it.
+
+    Same contract as :func:`offload_nav.agents.dqn.train` (env reseeded every episode, the callback
+    after each episode, checkpoints between episodes holding the partial rollout, exact resume,
+    deterministic single-threaded torch), without the warm start.
+    """
+    config = config or PPOConfig()
+    validate(config, "PPOConfig")
+    if int(total_steps) < 1:
+        raise ValueError(f"total_steps must be >= 1, got {total_steps}")
+    total_steps = int(total_steps)
+    obs_size, n_actions = space_sizes(env)
+    config_dict = dataclasses.asdict(config)
+    with deterministic_torch():
+        rng = np.random.default_rng(config.seed)
+        agent = PPOAgent(obs_size, n_actions, config, observation_names_of(env, obs_size))
+        rollout = RolloutBuffer(config.n_steps, obs_size)
+        count = {"global_step": 0, "episodes": 0, "updates": 0, "last_checkpoint_step": 0}
+        last_stats: dict = {}
+        ckpt_file = checkpoint_path(checkpoint_dir) if checkpoint_dir is not None else None
+
+        def save(finished: bool) -> None:
+            if ckpt_file is None:
+                return
+            count["last_checkpoint_step"] = count["global_step"]
+            save_checkpoint(ckpt_file, {
+                "algorithm": "ppo", "config": config_dict, "total_steps": total_steps,
+                "obs_size": obs_size, "n_actions": n_actions, "observation_names": agent.observation_names,
+                "agent": agent.state_dict(), "rollout": arrays_to_tensors(rollout.state_dict()),
+                "numpy_rng": numpy_rng_state(rng), "torch_rng": torch.get_rng_state(),
+                "counters": dict(count), "last_stats": dict(last_stats), "finished": finished})
+
+        if ckpt_file is not None and resume and ckpt_file.exists():
+            ckpt = load_checkpoint(ckpt_file)
+            check_resumable(ckpt, ckpt_file, "ppo", config_dict, total_steps, obs_size, n_actions)
+            agent.load_state_dict(ckpt["agent"])
+            rollout.load_state_dict(tensors_to_arrays(ckpt["rollout"]))
+            set_numpy_rng_state(rng, ckpt["numpy_rng"])
+            torch.set_rng_state(ckpt["torch_rng"])
+            count.update({k: int(v) for k, v in ckpt["counters"].items()})
+            last_stats = dict(ckpt.get("last_stats", {}))
+            if ckpt["finished"]:
+                return agent
+
+        obs = None
+        while count["global_step"] < total_steps:
+            if obs is None:  # a new episode
+                obs, _ = env.reset(seed=episode_seed(rng))
+                obs = check_observation(obs, obs_size, "env.reset")
+                ret, length, losses = 0.0, 0, []
+            action, logp, value = agent.sample(obs, rng)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            next_obs = check_observation(next_obs, obs_size, "env.step")
+            stored_reward = float(reward)
+            if truncated and not terminated:  # cut by a time limit: bootstrap from the final state
+                stored_reward += config.gamma * agent.value(next_obs)
+            rollout.add(obs, action, logp, stored_reward, value, terminated or truncated)
+            ret, length = ret + float(reward), length + 1
+            count["global_step"] += 1
+            agent.trained_steps = count["global_step"]
+            obs = None if (terminated or truncated) else next_obs
+
+            if rollout.full:
+                last_value = 0.0 if obs is None else agent.value(obs)
+                last_stats = agent.update(rollout, last_value, rng)
+                rollout.pos = 0
+                count["updates"] += 1
+                losses.append(last_stats["loss"])
+
+            if obs is None:  # the episode ended: report, maybe checkpoint
+                stop = callback_says_stop(callback, EpisodeInfo(
+                    "train", count["episodes"], ret, length, count["global_step"], total_steps,
+                    bool(terminated), bool(truncated), loss=mean_or_none(losses),
+                    stats={**last_stats, "updates": count["updates"]}, info=dict(info)))
+                count["episodes"] += 1
+                if stop:
+                    save(finished=False)
+                    return agent
+                if (count["global_step"] - count["last_checkpoint_step"] >= config.checkpoint_interval
+                        and count["global_step"] < total_steps):
+                    save(finished=False)
+        save(finished=True)
+        return agent
