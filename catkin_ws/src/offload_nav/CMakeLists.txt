@@ -6,7 +6,7 @@ find_package(catkin REQUIRED COMPONENTS
 
 catkin_python_setup()
 
-add_message_files(FILES Collision.msg LinkState.msg MapFeatures.msg)
+add_message_files(FILES Collision.msg LinkState.msg MapFeatures.msg OffloadDecision.msg)
 add_service_files(FILES ResetSim.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs nav_msgs)
 

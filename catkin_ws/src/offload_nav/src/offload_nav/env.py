@@ -99,6 +99,7 @@ def slam_grid(slam: GridSlam) -> Grid:
 class OffloadNavEnv(gym.Env):
     """The offloading MDP (see the module docstring and :mod:`offload_nav.mdp`)."""
     metadata = {"render_modes": []}
+    observation_names = mdp.STATE_NAMES
 
     def __init__(self, config: Optional[EnvConfig] = None, reward: Optional[mdp.RewardConfig] = None,
                  state: Optional[mdp.StateConfig] = None, costs: Optional[CostConfig] = None,

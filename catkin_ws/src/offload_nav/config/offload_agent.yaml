@@ -1,0 +1,19 @@
+# offload_agent node ~params
+# Defaults of offload_nav.offload_agent_config.OffloadAgentConfig; a test checks that this file and the dataclass agree.
+
+# all-robot, all-cloud, oracle, heuristic, or a policy file (.pt; relative paths are looked up in the package's models/)
+policy: heuristic
+# Decisions per sim second (the training env's decision_period is 1 / this) [>= 0.01; <= 100.0]
+decision_rate: 1.0
+# World file: its temperature optimum (state s3) and access point (markers)
+world: dead_end.yaml
+# Range of the robot's own scans, m (the oracle's threshold) [>= 0.1; <= 100.0]
+robot_range: 1.2
+# Frame of the robot pose, the goal and the markers
+map_frame: map
+# Robot base frame
+base_frame: base_link
+# Most trajectory points kept in the markers [>= 10; <= 1000000]
+trajectory_points: 5000
+# Seconds between repeated warnings [>= 0.1; <= 3600.0]
+warn_period: 5.0

@@ -1,0 +1,11 @@
+# One decision of the offload agent (published by offload_agent on ~decision).
+Header header                 # stamp: sim time of the decision; frame_id: map
+uint8 ROBOT=0                 # robot computation: 1.2 m scan, robot SLAM, fused with past cloud maps
+uint8 CLOUD=1                 # query the cloud: the 12 m scan goes over the link to cloud_slam
+uint8 action
+string policy                 # policy name (baseline) or file stem
+string[] state_names          # offload_nav.mdp.STATE_NAMES
+float32[] state               # the state vector the decision was made on
+float32[] scores              # Q-values (DQN) or probabilities (PPO) per action; empty for rule-based policies
+string reason                 # a short human-readable explanation
+float64 inference_ms          # wall time of the policy's decision

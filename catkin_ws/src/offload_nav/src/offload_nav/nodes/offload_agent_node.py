@@ -1,0 +1,136 @@
+"""The offload agent: runs any offloading policy on the live state and drives the cloud link.
+
+At ``~decision_rate`` (sim time) it builds the state with :class:`LiveState` (the training env's own
+:func:`offload_nav.mdp.build_state`), asks the policy, publishes ``offload_request`` (std_msgs/Bool, for
+cloud_link), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, reason) and
+``~markers`` (visualization_msgs/MarkerArray: the trajectory coloured by action, the access point and
+its range, a text panel with the state and scores). A policy file that is missing, corrupt or made for
+another state size stops the node at start with a message saying which.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import rospy
+from geometry_msgs.msg import Point
+from std_msgs.msg import Bool, ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from offload_nav import mdp
+from offload_nav.msg import OffloadDecision
+from offload_nav.nodes import convert
+from offload_nav.nodes.live_state import LiveState
+from offload_nav.offload_agent_config import OffloadAgentConfig
+from offload_nav.params import ConfigError, from_mapping
+from offload_nav.paths import package_dir, resolve
+from offload_nav.policies import make_policy
+from offload_nav.world import WorldError, load_world
+
+COLORS = {mdp.ROBOT: ColorRGBA(0.2, 0.5, 1.0, 1.0), mdp.CLOUD: ColorRGBA(1.0, 0.55, 0.0, 1.0)}
+
+
+def resolve_policy(name: str) -> str:
+    """Baseline names stay; a relative policy file is looked up in models/ (then the cwd)."""
+    if not (name.endswith(".pt") or os.sep in name):
+        return name
+    if os.path.isabs(name) or os.path.exists(name):
+        return name
+    return str(package_dir() / "models" / name)
+
+
+class OffloadAgentNode:
+    def __init__(self):
+        name = rospy.get_name()
+        self.config = c = from_mapping(OffloadAgentConfig, convert.private_params(), f"{name} ~params")
+        self.world = load_world(resolve(c.world, "worlds"))
+        self.policy = make_policy(resolve_policy(c.policy), robot_range=c.robot_range)
+        self.state = LiveState(mdp.StateConfig(), optimal_temperature=self.world.temperature.optimal,
+                               map_frame=c.map_frame, base_frame=c.base_frame, warn_period=c.warn_period)
+        self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
+        self.decision_pub = rospy.Publisher("~decision", OffloadDecision, queue_size=10)
+        self.marker_pub = rospy.Publisher("~markers", MarkerArray, queue_size=1)
+        self.last_action = mdp.ROBOT
+        self.trajectory: list[tuple[float, float, int]] = []
+        self.decisions = {mdp.ROBOT: 0, mdp.CLOUD: 0}
+        self.request_pub.publish(Bool(False))
+        rospy.Timer(rospy.Duration(1.0 / c.decision_rate), self.decide)
+        rospy.loginfo("%s: policy %s at %.2f Hz", name, self.policy.name, c.decision_rate)
+
+    def decide(self, _event) -> None:
+        missing = self.state.missing()
+        if missing:
+            rospy.loginfo_throttle(self.config.warn_period, "%s: waiting for %s" % (rospy.get_name(),
+                                                                                   ", ".join(missing)))
+            return
+        now = rospy.Time.now()
+        state, info = self.state.take_state(self.last_action, now.to_sec())
+        t0 = time.perf_counter()
+        try:
+            action = int(self.policy.act(state, info))
+            scores, reason = self.policy.explain(state, info)
+        except Exception as exc:  # a policy must never take the node down: fall back to the robot
+            rospy.logerr_throttle(self.config.warn_period, f"{rospy.get_name()}: policy failed ({exc}); "
+                                  "using robot computation")
+            action, scores, reason = mdp.ROBOT, [], f"policy error: {exc}"
+        ms = (time.perf_counter() - t0) * 1e3
+        self.last_action = action
+        self.decisions[action] += 1
+        self.request_pub.publish(Bool(action == mdp.CLOUD))
+        msg = OffloadDecision()
+        msg.header.stamp, msg.header.frame_id = now, self.config.map_frame
+        msg.action, msg.policy, msg.reason, msg.inference_ms = action, self.policy.name, reason, ms
+        msg.state_names, msg.state, msg.scores = list(mdp.STATE_NAMES), [float(v) for v in state], scores
+        self.decision_pub.publish(msg)
+        pose = info["pose"]
+        self.trajectory.append((pose[0], pose[1], action))
+        del self.trajectory[:-self.config.trajectory_points]
+        self.marker_pub.publish(self.markers(now, pose, state, scores, reason, action))
+
+    def markers(self, stamp, pose, state, scores, reason, action) -> MarkerArray:
+        frame = self.config.map_frame
+        out = MarkerArray()
+        traj = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, ns="trajectory", id=0)
+        traj.header.frame_id, traj.header.stamp = frame, stamp
+        traj.pose.orientation.w, traj.scale.x = 1.0, 0.06
+        for x, y, a in self.trajectory:
+            traj.points.append(Point(x, y, 0.05))
+            traj.colors.append(COLORS[a])
+        traj.color = COLORS[action]
+        out.markers.append(traj)
+        net = self.world.network
+        if net is not None:
+            # the access point lives in the world frame (jackal_sim publishes world -> map)
+            ring = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, ns="network_range", id=0)
+            ring.header.frame_id, ring.header.stamp = "world", stamp
+            ring.pose.orientation.w, ring.scale.x = 1.0, 0.04
+            ring.color = ColorRGBA(0.9, 0.3, 0.9, 0.6)
+            for k in range(73):
+                a = 2 * math.pi * k / 72
+                ring.points.append(Point(net.access_point[0] + net.range * math.cos(a),
+                                         net.access_point[1] + net.range * math.sin(a), 0.03))
+            out.markers.append(ring)
+        text = Marker(type=Marker.TEXT_VIEW_FACING, action=Marker.ADD, ns="panel", id=0)
+        text.header.frame_id, text.header.stamp = frame, stamp
+        text.pose.position.x, text.pose.position.y, text.pose.position.z = pose[0], pose[1], 1.5
+        text.pose.orientation.w, text.scale.z = 1.0, 0.25
+        text.color = COLORS[action]
+        lines = [f"{self.policy.name}: {mdp.ACTION_NAMES[action].upper()}  ({reason})"]
+        if scores:
+            lines.append("scores: " + "  ".join(f"{n}={s:.3f}" for n, s in zip(mdp.ACTION_NAMES, scores)))
+        lines += [f"{n} = {v:+.2f}" for n, v in zip(mdp.STATE_NAMES, state)]
+        lines.append(f"decisions: robot {self.decisions[mdp.ROBOT]}, cloud {self.decisions[mdp.CLOUD]}")
+        text.text = "\n".join(lines)
+        out.markers.append(text)
+        return out
+
+
+def main() -> None:
+    rospy.init_node("offload_agent")
+    try:
+        OffloadAgentNode()
+    except (ConfigError, WorldError, ValueError, FileNotFoundError, ImportError) as exc:
+        rospy.logfatal("%s: %s", rospy.get_name(), exc)
+        raise SystemExit(1)
+    rospy.spin()

@@ -1,0 +1,175 @@
+"""``NavigationEnvROS``: the offloading MDP driven through the running ROS graph, as in the thesis.
+
+The same observation (:class:`LiveState`, i.e. :func:`offload_nav.mdp.build_state`) and reward
+(:func:`offload_nav.mdp.compute_reward`) as :class:`offload_nav.env.OffloadNavEnv`, but every quantity
+comes from topics of the live graph (``launch/offload_nav.launch`` with ``agent:=false``): reset calls
+the simulator's, both SLAMs', the link's and the fusion's ``~reset`` services and sends the goal to
+``move_base``; a step publishes ``offload_request`` and waits ``decision_period`` seconds of sim time.
+Use it to check that a policy trained in the fast env behaves the same through ROS.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import actionlib
+import gymnasium as gym
+import numpy as np
+import rospy
+from actionlib_msgs.msg import GoalStatus
+from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
+from nav_msgs.msg import OccupancyGrid, Odometry
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from offload_nav import mdp
+from offload_nav.costs import CostConfig, EpisodeCosts, compute_energy, scan_computation
+from offload_nav.msg import Collision, LinkState
+from offload_nav.network import LinkConfig, effective_channel
+from offload_nav.nodes.live_state import LiveState
+from offload_nav.srv import ResetSim, ResetSimRequest
+from offload_nav.world import World
+
+
+class NavigationEnvROS(gym.Env):
+    metadata = {"render_modes": []}
+
+    def __init__(self, world: World, decision_period: float = 1.0, max_episode_time: float = 150.0,
+                 reward: Optional[mdp.RewardConfig] = None, state: Optional[mdp.StateConfig] = None,
+                 costs: Optional[CostConfig] = None, link: Optional[LinkConfig] = None, beams: int = 720,
+                 robot_range: float = 1.2, cloud_range: float = 12.0, success_radius: float = 1.0,
+                 service_timeout: float = 30.0):
+        self.world = world
+        self.decision_period, self.max_episode_time = decision_period, max_episode_time
+        self.reward_config = (reward or mdp.RewardConfig()).resolved()
+        self.state_config = state or mdp.StateConfig(max_laser_range=cloud_range)
+        self.cost_config = costs or CostConfig()
+        self.beams, self.robot_range, self.cloud_range = beams, robot_range, cloud_range
+        self.success_radius = success_radius
+        self.capacity_at_ap = max(effective_channel(link or LinkConfig(), world.network).capacity(0.0), 1e-9)
+        self.observation_space = gym.spaces.Box(mdp.STATE_LOW, mdp.STATE_HIGH, dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(2)
+        self.live = LiveState(self.state_config, optimal_temperature=world.temperature.optimal)
+        self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
+        self.counts = {"robot_scans": 0, "cloud_scans": 0, "cloud_maps": 0, "collisions": 0}
+        self.truth = None
+        rospy.Subscriber("scan_local", LaserScan, self._count, callback_args="robot_scans", queue_size=20)
+        rospy.Subscriber("cloud/scan", LaserScan, self._count, callback_args="cloud_scans", queue_size=20)
+        rospy.Subscriber("cloud_map", OccupancyGrid, self._count, callback_args="cloud_maps", queue_size=5)
+        rospy.Subscriber("collision", Collision, self._count, callback_args="collisions", queue_size=20)
+        rospy.Subscriber("ground_truth/odom", Odometry, self._on_truth, queue_size=1)
+        self.resets = {}
+        for name in ("robot_slam/reset", "cloud_slam/reset", "cloud_link/reset", "map_fusion/reset"):
+            rospy.wait_for_service(name, timeout=service_timeout)
+            self.resets[name] = rospy.ServiceProxy(name, Trigger)
+        rospy.wait_for_service("jackal_sim/reset", timeout=service_timeout)
+        self.sim_reset = rospy.ServiceProxy("jackal_sim/reset", ResetSim)
+        self.move_base = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+        if not self.move_base.wait_for_server(rospy.Duration(service_timeout)):
+            raise RuntimeError("NavigationEnvROS: no move_base action server (is the navigator running?)")
+
+    def _count(self, _msg, key: str) -> None:
+        self.counts[key] += 1
+
+    def _on_truth(self, msg) -> None:
+        self.truth = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+
+    def _goal_map(self):
+        sx, sy, syaw = self.start
+        gx, gy = self.world.goal[0] - sx, self.world.goal[1] - sy
+        c, s = math.cos(-syaw), math.sin(-syaw)
+        return c * gx - s * gy, s * gx + c * gy
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        self.request_pub.publish(Bool(False))
+        self.move_base.cancel_all_goals()
+        res = self.sim_reset(ResetSimRequest())
+        if not res.success:
+            raise RuntimeError(f"NavigationEnvROS: jackal_sim/reset failed: {res.message}")
+        for name, srv in self.resets.items():
+            srv()
+        self.start = self.world.start
+        goal = MoveBaseGoal()
+        goal.target_pose.header.frame_id = "map"
+        goal.target_pose.header.stamp = rospy.Time.now()
+        goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = self._goal_map()
+        goal.target_pose.pose.orientation.w = 1.0
+        self.live.goal = None
+        self.t0 = rospy.Time.now().to_sec()
+        deadline = rospy.Time.now() + rospy.Duration(20.0)
+        while self.live.robot_pose() is None or self.live.link is None:
+            if rospy.Time.now() > deadline:
+                raise RuntimeError(f"NavigationEnvROS: still waiting for {', '.join(self.live.missing())}")
+            rospy.sleep(0.1)
+        self.move_base.send_goal(goal)
+        self.live.on_goal(goal.target_pose)
+        self.costs = EpisodeCosts()
+        self.last_action = mdp.ROBOT
+        self.cloud_scan_pose = None
+        rospy.sleep(self.decision_period)
+        obs, info = self.live.take_state(mdp.ROBOT, rospy.Time.now().to_sec())
+        return obs, info
+
+    def step(self, action):
+        action = int(action)
+        if action not in (0, 1):
+            raise ValueError(f"action must be 0 (robot) or 1 (cloud), got {action!r}")
+        before = dict(self.counts)
+        state_before = self.live.take_state(self.last_action, rospy.Time.now().to_sec())[1]
+        pose0 = state_before["pose"]
+        d_before = math.hypot(self.live.goal[0] - pose0[0], self.live.goal[1] - pose0[1])
+        link = self.live.link
+        self.request_pub.publish(Bool(action == mdp.CLOUD))
+        if action == mdp.CLOUD:
+            self.costs.cloud_queries += 1
+            self.costs.cloud_queries_link_down += int(not link.up)
+        rospy.sleep(self.decision_period)
+        now = rospy.Time.now().to_sec()
+        self.last_action = action
+        obs, info = self.live.take_state(action, now)
+        inputs = info["inputs"]
+        pose = info["pose"]
+        d = {k: self.counts[k] - before[k] for k in self.counts}
+        comp = scan_computation(self.robot_range, self.beams) * d["robot_scans"] + \
+            scan_computation(self.cloud_range, self.beams) * d["cloud_scans"]
+        self.costs.scan_computation += comp
+        self.costs.collisions += d["collisions"]
+        self.costs.cloud_maps_received += d["cloud_maps"]
+        self.costs.steps += 1
+        self.costs.sim_time = now - self.t0
+        self.costs.energy_compute_j += compute_energy(self.decision_period, action == mdp.CLOUD and link.up,
+                                                      self.cost_config)
+        if d["cloud_maps"]:
+            self.cloud_scan_pose = pose
+        from_cloud = math.inf if self.cloud_scan_pose is None else \
+            math.hypot(pose[0] - self.cloud_scan_pose[0], pose[1] - self.cloud_scan_pose[1])
+        state = self.move_base.get_state()
+        arrived = state == GoalStatus.SUCCEEDED
+        failed = state in (GoalStatus.ABORTED, GoalStatus.REJECTED)
+        outcome = mdp.StepOutcome(
+            action=action, dt=self.decision_period, collided=d["collisions"] > 0,
+            goal_distance_before=d_before, goal_distance_after=inputs.goal_distance,
+            scan_computation=comp, beams=self.beams,
+            cloud_result_gain_m2=inputs.information_gain_m2 if d["cloud_maps"] else 0.0,
+            capacity_ratio=link.capacity_bps / self.capacity_at_ap, temperature=inputs.temperature,
+            optimal_temperature=inputs.optimal_temperature, cloud_staleness=inputs.cloud_staleness,
+            distance_from_cloud_scan=from_cloud, reached_goal=arrived)
+        reward, terms = mdp.compute_reward(outcome, self.reward_config, self.state_config.max_laser_range)
+        terminated = arrived or failed
+        truncated = not terminated and self.costs.sim_time >= self.max_episode_time
+        info.update(reward_terms=terms, link_up=link.up, arrived=arrived, nav_failed=failed)
+        if terminated or truncated:
+            true_d = math.inf if self.truth is None else \
+                math.hypot(self.truth[0] - self.world.goal[0], self.truth[1] - self.world.goal[1])
+            success = arrived and true_d <= self.success_radius
+            ep = self.costs.as_dict()
+            ep.update(world=self.world.name, success=success, nav_failed=failed, final_goal_distance=true_d,
+                      time_to_goal=self.costs.sim_time if success else math.nan)
+            link_now = self.live.link
+            ep["bytes_up"], ep["bytes_down"] = int(link_now.bytes_up), int(link_now.bytes_down)
+            ep["bytes_offloaded"] = ep["bytes_up"] + ep["bytes_down"]
+            info["episode"] = ep
+            self.request_pub.publish(Bool(False))
+        return obs, reward, terminated, truncated, info

@@ -1,0 +1,216 @@
+"""``rosrun offload_nav train``: trains an offloading policy in the fast env (no ROS needed).
+
+    train --algo ddqn --priority balance --env OffloadNav-DeadEnd-v0 --steps 3000 --seed 0 --out results/train/ddqn
+
+Writes to ``--out``: ``episodes.csv`` (one row per episode, appended as it ends), ``reward_curve.png``
+(episode return and its moving average, like the thesis' figures 3.3-3.5), ``checkpoint.pt``
+(atomic; an interrupted run started again with the same arguments resumes from it), ``policy.pt``
+(the final weights, loaded with ``torch.load(weights_only=True)``), ``policy.ts`` (TorchScript, for the
+robot) and ``run.json`` (the arguments and the command line). TensorBoard scalars too when the
+``tensorboard`` package is installed.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+from . import mdp
+
+ALGOS = ("dqn", "ddqn", "ppo")
+
+
+def parse_args(argv=None):
+    from .env import ENV_IDS
+    p = argparse.ArgumentParser(prog="train", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--algo", choices=ALGOS, default="ddqn", help="dqn, ddqn (Double DQN) or ppo")
+    p.add_argument("--priority", choices=tuple(mdp.PRIORITY_PRESETS), default="balance",
+                   help="reward weight preset (the thesis' NavigationEnvROS priority)")
+    p.add_argument("--env", default="OffloadNav-DeadEnd-v0", choices=tuple(ENV_IDS), help="registered env id")
+    p.add_argument("--worlds", nargs="+", help="world files instead of the env id's")
+    p.add_argument("--steps", type=int, default=3000, help="env steps (decisions) to train for")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-episode-time", type=float, default=None, help="sim seconds per episode")
+    p.add_argument("--random-start-goal", action="store_true", help="random start and goal each episode")
+    p.add_argument("--warm-start", type=int, default=None, help="DQN: heuristic episodes in the buffer first "
+                   "(default: dqn.yaml's warm_start_episodes, 5)")
+    p.add_argument("--out", default=None, help="output folder (default results/train/<algo>_<priority>_s<seed>)")
+    p.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    if args.steps < 1:
+        p.error("--steps must be >= 1")
+    if args.out is None:
+        args.out = os.path.join("results", "train", f"{args.algo}_{args.priority}_s{args.seed}")
+    return args
+
+
+class Progress:
+    """A one-line progress bar: steps, episodes, last and mean return, epsilon, speed."""
+
+    def __init__(self, total: int, quiet: bool = False):
+        self.total, self.quiet = total, quiet
+        self.t0 = time.monotonic()
+        self.returns: list[float] = []
+
+    def update(self, info) -> None:
+        self.returns.append(info.episode_return)
+        if self.quiet:
+            return
+        done = info.global_step if info.phase == "train" else 0
+        frac = min(1.0, done / self.total)
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        recent = self.returns[-10:]
+        eps = "" if info.epsilon is None else f" eps {info.epsilon:.2f}"
+        rate = done / max(1e-9, time.monotonic() - self.t0)
+        sys.stderr.write(f"\r[{bar}] {done}/{self.total} {info.phase} ep {info.episode} return "
+                         f"{info.episode_return:8.2f} (mean10 {sum(recent) / len(recent):8.2f}){eps} "
+                         f"{rate:5.1f} steps/s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if not self.quiet:
+            sys.stderr.write("\n")
+
+
+class EpisodeLog:
+    """episodes.csv, appended and flushed per episode so an interruption loses nothing finished."""
+    FIELDS = ("phase", "episode", "episode_return", "length", "global_step", "epsilon", "loss", "success",
+              "time_to_goal", "cloud_queries", "scan_computation", "collisions", "world")
+
+    def __init__(self, path: Path, resume: bool):
+        self.path = path
+        if not resume or not path.exists():
+            with open(path, "w", newline="") as fh:
+                csv.writer(fh).writerow(self.FIELDS)
+
+    def write(self, info) -> dict:
+        ep = info.info.get("episode", {})
+        row = {"phase": info.phase, "episode": info.episode, "episode_return": info.episode_return,
+               "length": info.length, "global_step": info.global_step, "epsilon": info.epsilon,
+               "loss": info.loss, "success": ep.get("success"), "time_to_goal": ep.get("time_to_goal"),
+               "cloud_queries": ep.get("cloud_queries"), "scan_computation": ep.get("scan_computation"),
+               "collisions": ep.get("collisions"), "world": ep.get("world")}
+        with open(self.path, "a", newline="") as fh:
+            csv.writer(fh).writerow([row[k] for k in self.FIELDS])
+            fh.flush()
+            os.fsync(fh.fileno())
+        return row
+
+
+def read_returns(path: Path) -> list[tuple[str, float]]:
+    with open(path, newline="") as fh:
+        return [(r["phase"], float(r["episode_return"])) for r in csv.DictReader(fh)]
+
+
+def plot_reward_curve(csv_path: Path, png_path: Path, title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = read_returns(csv_path)
+    if not rows:
+        return
+    fig, ax = plt.subplots(figsize=(7, 4))
+    warm = [r for ph, r in rows if ph == "warm_start"]
+    train = [r for ph, r in rows if ph == "train"]
+    if warm:
+        ax.plot(range(len(warm)), warm, "o", color="tab:gray", label="warm start (heuristic)")
+    xs = range(len(warm), len(warm) + len(train))
+    ax.plot(xs, train, color="tab:blue", alpha=0.5, label="episode return")
+    if len(train) >= 2:
+        k = max(2, min(10, len(train) // 3))
+        avg = [sum(train[max(0, i - k + 1):i + 1]) / len(train[max(0, i - k + 1):i + 1]) for i in range(len(train))]
+        ax.plot(xs, avg, color="tab:red", label=f"moving average ({k})")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("return")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    tmp = png_path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, png_path)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from .agents import dqn, ppo
+    from .agents.policy_io import export_torchscript, save_policy
+    from .env import make_env
+    from .params import load_yaml
+    from .paths import package_dir
+    from .policies import Heuristic
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    overrides = {}
+    if args.worlds:
+        overrides["worlds"] = list(args.worlds)
+    if args.max_episode_time:
+        overrides["max_episode_time"] = args.max_episode_time
+    if args.random_start_goal:
+        overrides["random_start_goal"] = True
+    env = make_env(args.env, reward=mdp.RewardConfig(priority=args.priority), seed=args.seed, **overrides)
+    config_dir = package_dir() / "config"
+    resume = not args.no_resume
+    log = EpisodeLog(out / "episodes.csv", resume and (out / "checkpoint.pt").exists())
+    progress = Progress(args.steps, args.quiet)
+    writer = None
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+        writer = SummaryWriter(str(out / "tensorboard"))
+    except ImportError:
+        pass
+    run = {"command": " ".join(["rosrun offload_nav train"] + (argv if argv is not None else sys.argv[1:])),
+           **vars(args)}
+    tmp = out / "run.json.tmp"
+    tmp.write_text(json.dumps(run, indent=2))
+    os.replace(tmp, out / "run.json")
+
+    last_plot = [time.monotonic()]
+
+    def on_episode(info):
+        log.write(info)
+        progress.update(info)
+        if writer is not None:
+            writer.add_scalar(f"{info.phase}/episode_return", info.episode_return, info.global_step)
+        if time.monotonic() - last_plot[0] > 30:
+            plot_reward_curve(out / "episodes.csv", out / "reward_curve.png", f"{args.algo} ({args.priority})")
+            last_plot[0] = time.monotonic()
+        return True
+
+    t0 = time.monotonic()
+    if args.algo in ("dqn", "ddqn"):
+        cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
+        from dataclasses import replace
+        cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed,
+                      **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
+        agent = dqn.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out,
+                          warm_start_policy=Heuristic(), resume=resume)
+    else:
+        from dataclasses import replace
+        cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed)
+        agent = ppo.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out, resume=resume)
+    progress.close()
+    minutes = (time.monotonic() - t0) / 60.0
+    meta = {"algo": args.algo, "priority": args.priority, "env": args.env, "steps": args.steps,
+            "seed": args.seed, "train_minutes": round(minutes, 2), "command": run["command"]}
+    save_policy(out / "policy.pt", agent, observation_names=mdp.STATE_NAMES, extra=meta)
+    export_torchscript(out / "policy.ts", agent, observation_names=mdp.STATE_NAMES)
+    plot_reward_curve(out / "episodes.csv", out / "reward_curve.png", f"{args.algo} ({args.priority})")
+    if writer is not None:
+        writer.close()
+    env.close()
+    print(f"train: {args.algo} {args.steps} steps in {minutes:.1f} min; policy {out / 'policy.pt'}, "
+          f"TorchScript {out / 'policy.ts'}, curve {out / 'reward_curve.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
