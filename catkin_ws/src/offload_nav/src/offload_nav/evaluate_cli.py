@@ -1,0 +1,310 @@
+"""``rosrun offload_nav evaluate``: every offloading policy over worlds and seeds, the thesis' comparison.
+
+    evaluate --policies all-robot all-cloud oracle heuristic models/offload_ddqn.pt --worlds dead_end.yaml \\
+             office.yaml --seeds 5 --out results/eval
+
+Runs each (policy, world, seed) episode in the fast env (``--ros``: through the running ROS graph,
+see :class:`offload_nav.nodes.ros_env.NavigationEnvROS`), appends it to ``episodes.csv`` and its
+trajectory to ``trajectories.jsonl`` as soon as it ends (an interrupted run started again skips the
+episodes already there), then writes ``summary.csv`` and ``summary.md`` (per policy and split: mean
+and standard error of success rate, time to goal, path length, collisions, cloud queries, bytes,
+scan computation, energy; the headline ratios of the learned policy against all-cloud and oracle),
+``comparison.png`` (the bars of the thesis' figure 3.6) and ``trajectories_<world>.png`` (figure 3.7).
+``--held-out`` adds the held-out split: worlds and network conditions not used in training.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from . import mdp
+
+METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
+           "scan_computation", "energy_j")
+EPISODE_FIELDS = ("split", "policy", "world", "seed", "success", "time_to_goal", "path_length", "collisions",
+                  "cloud_queries", "bytes_offloaded", "scan_computation", "energy_j", "robot_slam_cpu_s",
+                  "steps", "sim_time", "final_goal_distance", "nav_reason", "wall_s")
+DEFAULT_POLICIES = ("all-robot", "all-cloud", "oracle", "heuristic")
+LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt")
+# held-out: a world never trained on, and the training worlds with a shrunken network range
+HELD_OUT = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 8.0))
+
+
+def parse_args(argv=None):
+    from .paths import package_dir
+    p = argparse.ArgumentParser(prog="evaluate", description=__doc__.split("\n\n")[0])
+    models = package_dir() / "models"
+    default = list(DEFAULT_POLICIES) + [str(models / f) for f in LEARNED_FILES if (models / f).exists()]
+    p.add_argument("--policies", nargs="+", default=default,
+                   help="baseline names and/or policy files (default: the baselines and models/*.pt)")
+    p.add_argument("--worlds", nargs="+", default=["dead_end.yaml", "office.yaml", "open_room.yaml",
+                                                  "cylinders.yaml"])
+    p.add_argument("--seeds", type=int, default=3, help="episodes per (policy, world): seeds 0..N-1")
+    p.add_argument("--held-out", action="store_true", help="also evaluate the held-out split")
+    p.add_argument("--max-episode-time", type=float, default=None)
+    p.add_argument("--out", default="results/eval")
+    p.add_argument("--ros", action="store_true", help="run the episodes through the running ROS graph "
+                   "(roslaunch offload_nav offload_nav.launch agent:=false world:=...) instead of the fast env")
+    p.add_argument("--quiet", action="store_true")
+    return p.parse_args(argv)
+
+
+def policy_label(name: str) -> str:
+    return Path(name).stem if name.endswith(".pt") else name
+
+
+def done_keys(path: Path) -> set:
+    if not path.exists():
+        return set()
+    with open(path, newline="") as fh:
+        return {(r["split"], r["policy"], r["world"], r["seed"]) for r in csv.DictReader(fh)}
+
+
+def append_row(path: Path, fields, row: dict) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as fh:
+        w = csv.writer(fh)
+        if new:
+            w.writerow(fields)
+        w.writerow([row.get(k) for k in fields])
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def append_json(path: Path, obj: dict) -> None:
+    with open(path, "a") as fh:
+        fh.write(json.dumps(obj) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def run_episode(env, policy, seed: int, options: Optional[dict] = None):
+    policy.reset()
+    obs, info = env.reset(seed=seed, options=options)
+    while True:
+        obs, r, term, trunc, info = env.step(policy.act(obs, info))
+        if term or trunc:
+            return info["episode"], list(getattr(env, "trajectory", []))
+
+
+# --- summary -------------------------------------------------------------------------------------
+
+def mean_se(values) -> tuple[float, float]:
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
+    if v.size == 0:
+        return math.nan, math.nan
+    se = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else 0.0
+    return float(v.mean()), se
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    out = []
+    keys = sorted({(r["split"], r["policy"]) for r in rows}, key=lambda k: (k[0], k[1]))
+    for split, policy in keys:
+        sel = [r for r in rows if r["split"] == split and r["policy"] == policy]
+        s = {"split": split, "policy": policy, "episodes": len(sel)}
+        for m in METRICS:
+            if m == "success_rate":
+                vals = [1.0 if str(r["success"]) == "True" else 0.0 for r in sel]
+            else:
+                vals = [float(r[m]) if r[m] not in ("", None) else math.nan for r in sel]
+            s[m], s[m + "_se"] = mean_se(vals)
+        out.append(s)
+    return out
+
+
+def headline(summary: list[dict], split: str = "train") -> list[str]:
+    """The thesis' ratios: learned policy computation / all-cloud (about 1/3) and / oracle (about 1/2)."""
+    by = {s["policy"]: s for s in summary if s["split"] == split}
+    lines = []
+    learned = [p for p in by if p not in DEFAULT_POLICIES]
+    for p in learned:
+        for ref, thesis in (("all-cloud", "about 1/3"), ("oracle", "about 1/2")):
+            if ref in by and by[ref]["scan_computation"] > 0:
+                lines.append(f"{p}: scan computation / {ref} = {by[p]['scan_computation'] / by[ref]['scan_computation']:.2f}"
+                             f" (thesis: {thesis}); time to goal / {ref} = "
+                             f"{by[p]['time_to_goal'] / by[ref]['time_to_goal']:.2f}; success {by[p]['success_rate']:.2f}"
+                             f" vs {by[ref]['success_rate']:.2f}")
+    return lines
+
+
+def write_summary(out: Path, summary: list[dict], lines: list[str]) -> None:
+    fields = ["split", "policy", "episodes"] + [x for m in METRICS for x in (m, m + "_se")]
+    tmp = out / "summary.csv.tmp"
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        for s in summary:
+            w.writerow({k: s[k] for k in fields})
+    os.replace(tmp, out / "summary.csv")
+    md = ["| split | policy | episodes | " + " | ".join(METRICS) + " |",
+          "|---|---|---|" + "---|" * len(METRICS)]
+    for s in summary:
+        md.append(f"| {s['split']} | {s['policy']} | {s['episodes']} | " +
+                  " | ".join(f"{s[m]:.3g} ± {s[m + '_se']:.2g}" for m in METRICS) + " |")
+    md += ["", "mean ± standard error per episode; time to goal over successful episodes only.", ""]
+    md += [f"- {line}" for line in lines]
+    tmp = out / "summary.md.tmp"
+    tmp.write_text("\n".join(md) + "\n")
+    os.replace(tmp, out / "summary.md")
+
+
+def plot_comparison(out: Path, summary: list[dict]) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    panels = ("scan_computation", "cloud_queries", "time_to_goal", "success_rate")
+    splits = sorted({s["split"] for s in summary})
+    fig, axes = plt.subplots(len(splits), len(panels), figsize=(4 * len(panels), 3.5 * len(splits)), squeeze=False)
+    for i, split in enumerate(splits):
+        sel = [s for s in summary if s["split"] == split]
+        names = [s["policy"] for s in sel]
+        for j, m in enumerate(panels):
+            ax = axes[i][j]
+            ax.bar(range(len(sel)), [s[m] for s in sel], yerr=[s[m + "_se"] for s in sel], capsize=3,
+                   color=["tab:blue" if n in DEFAULT_POLICIES else "tab:orange" for n in names])
+            ax.set_xticks(range(len(sel)))
+            ax.set_xticklabels(names, rotation=30, ha="right", fontsize=8)
+            ax.set_title(f"{m} ({split})", fontsize=9)
+    fig.tight_layout()
+    tmp = out / "comparison.tmp.png"
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    os.replace(tmp, out / "comparison.png")
+
+
+def plot_trajectories(out: Path, trajectories: list[dict]) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Polygon
+    from .paths import resolve
+    from .world import Box, Cylinder, Sphere, load_world, quat_to_matrix
+    for world_file in sorted({t["world_file"] for t in trajectories}):
+        world = load_world(resolve(world_file, "worlds"))
+        sel = [t for t in trajectories if t["world_file"] == world_file and t["seed"] == min(
+            x["seed"] for x in trajectories if x["world_file"] == world_file)]
+        fig, ax = plt.subplots(figsize=(8, 6))
+        for ob in world.obstacles:
+            if isinstance(ob, Box):
+                r = quat_to_matrix(ob.orientation)
+                hx, hy = ob.size[0] / 2, ob.size[1] / 2
+                pts = [(ob.center[0] + r[0][0] * a + r[0][1] * b, ob.center[1] + r[1][0] * a + r[1][1] * b)
+                       for a, b in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
+                ax.add_patch(Polygon(pts, color="0.4"))
+            elif isinstance(ob, (Cylinder, Sphere)):
+                ax.add_patch(Circle(ob.center[:2], ob.radius, color="0.4"))
+        colors = plt.cm.tab10.colors
+        for k, t in enumerate(sorted(sel, key=lambda t: t["policy"])):
+            xy = np.asarray([(p[0], p[1]) for p in t["trajectory"]])
+            if len(xy) == 0:
+                continue
+            ax.plot(xy[:, 0], xy[:, 1], color=colors[k % 10], lw=1.5,
+                    label=f"{t['policy']} ({'ok' if t['success'] else 'failed'})")
+            cloud = np.asarray([p[2] == mdp.CLOUD for p in t["trajectory"]])
+            ax.scatter(xy[cloud, 0], xy[cloud, 1], s=12, color=colors[k % 10], marker="^")
+        ax.plot(*world.start[:2], "bs", ms=8, label="start")
+        ax.plot(*world.goal, "g*", ms=14, label="goal")
+        if world.network is not None:
+            ax.add_patch(Circle(world.network.access_point, world.network.range, fill=False, ls="--", color="m"))
+        xmin, ymin, xmax, ymax = world.bounds
+        ax.set_xlim(xmin, xmax)
+        ax.set_ylim(ymin, ymax)
+        ax.set_aspect("equal")
+        ax.set_title(f"{world.name}: trajectories (triangles: cloud queries)")
+        ax.legend(fontsize=7, loc="best")
+        fig.tight_layout()
+        name = f"trajectories_{Path(world_file).stem}.png"
+        tmp = out / f".{name}"
+        fig.savefig(tmp, dpi=90, format="png")
+        plt.close(fig)
+        os.replace(tmp, out / name)
+
+
+def load_rows(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from .policies import make_policy
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    episodes_csv, traj_file = out / "episodes.csv", out / "trajectories.jsonl"
+    done = done_keys(episodes_csv)
+    policies = [(policy_label(p), make_policy(p)) for p in args.policies]   # fail early on a bad file
+    jobs = [("train", w, 0.0) for w in args.worlds]
+    if args.held_out:
+        jobs += [("held_out", w, r) for w, r in HELD_OUT]
+    total = len(jobs) * len(policies) * args.seeds
+    count, t_start = 0, time.monotonic()
+    envs = {}
+    for split, world, net_range in jobs:
+        for label, policy in policies:
+            for seed in range(args.seeds):
+                count += 1
+                key = (split, label, world, str(seed))
+                if key in done:
+                    continue
+                env_key = (world, net_range)
+                if env_key not in envs:
+                    envs[env_key] = make_eval_env(args, world, net_range)
+                t0 = time.monotonic()
+                ep, traj = run_episode(envs[env_key], policy, seed)
+                row = {k: ep.get(k) for k in EPISODE_FIELDS}
+                row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2))
+                append_row(episodes_csv, EPISODE_FIELDS, row)
+                append_json(traj_file, {"split": split, "policy": label, "world_file": world, "seed": seed,
+                                        "success": bool(ep["success"]), "trajectory": traj})
+                if not args.quiet:
+                    eta = (time.monotonic() - t_start) / count * (total - count)
+                    sys.stderr.write(f"\r[{count}/{total}] {split} {label} {world} seed {seed}: "
+                                     f"{'success' if ep['success'] else 'failed '} in {ep['sim_time']:.0f} s, "
+                                     f"{ep['cloud_queries']} queries; eta {eta / 60:.1f} min   ")
+                    sys.stderr.flush()
+    if not args.quiet:
+        sys.stderr.write("\n")
+    for env in envs.values():
+        env.close()
+    rows = load_rows(episodes_csv)
+    summary = summarise(rows)
+    lines = headline(summary, "train")
+    write_summary(out, summary, lines)
+    plot_comparison(out, summary)
+    trajectories = [json.loads(line) for line in open(traj_file)] if traj_file.exists() else []
+    plot_trajectories(out, [t for t in trajectories if t["split"] == "train"])
+    print((out / "summary.md").read_text())
+    return 0
+
+
+def make_eval_env(args, world: str, net_range: float):
+    if args.ros:
+        import rospy
+        from .nodes.ros_env import NavigationEnvROS
+        from .paths import resolve
+        from .world import load_world
+        if not rospy.core.is_initialized():
+            rospy.init_node("evaluate", anonymous=True)
+        return NavigationEnvROS(load_world(resolve(world, "worlds")),
+                                max_episode_time=args.max_episode_time or 150.0)
+    from .env import EnvConfig, OffloadNavEnv
+    kw = {"worlds": [world], "network_range": net_range}
+    if args.max_episode_time:
+        kw["max_episode_time"] = args.max_episode_time
+    return OffloadNavEnv(EnvConfig(**kw))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
