@@ -27,7 +27,8 @@
   </node>
 
   <!-- In the cloud: 12 m scans that crossed the link (cloud/scan). -->
-  <node pkg="offload_nav" type="grid_slam" name="cloud_slam" output="screen">
+  <!-- the cloud server: respawned if it dies (the robot keeps navigating on its own map meanwhile) -->
+  <node pkg="offload_nav" type="grid_slam" name="cloud_slam" output="screen" respawn="true" respawn_delay="2">
     <rosparam file="$(find offload_nav)/config/slam.yaml" command="load"/>
     <rosparam file="$(find offload_nav)/config/grid_slam.yaml" command="load"/>
     <param name="method" value="$(arg cloud_slam_method)"/>

@@ -1,0 +1,40 @@
+<!-- The full system: simulator, range clippers, robot and cloud SLAM, the cloud link, the fused map,
+     the navigator (move_base drop-in) and the offload agent running a policy. Headless by default.
+       roslaunch offload_nav offload_nav.launch world:=dead_end.yaml policy:=offload_ddqn.pt rviz:=true
+     then give a goal with rviz's 2D Nav Goal, or mission:=true to send the world's goal and report.
+     agent:=false leaves offload_request to someone else (NavigationEnvROS, evaluate with the ros option). -->
+<launch>
+  <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
+  <arg name="policy" default="offload_ddqn.pt" doc="all-robot, all-cloud, oracle, heuristic or a policy file (models/)"/>
+  <arg name="goal" default="[]" doc="mission goal [x, y] in the world frame; [] = the world's goal"/>
+  <arg name="rviz" default="false"/>
+  <arg name="real_time_factor" default="1.0"/>
+  <arg name="agent" default="true" doc="run the offload agent"/>
+  <arg name="mission" default="false" doc="send the goal, wait for the result, print and write the report, then stop"/>
+  <arg name="mission_timeout" default="240.0" doc="sim seconds"/>
+  <arg name="out_dir" default="$(env PWD)/results/demo" doc="where the mission writes its report and map"/>
+  <arg name="ns" default="/" doc="namespace of this robot's graph (topics are relative)"/>
+
+  <group ns="$(arg ns)">
+    <include file="$(find offload_nav)/launch/navigation.launch">
+      <arg name="world" value="$(arg world)"/>
+      <arg name="real_time_factor" value="$(arg real_time_factor)"/>
+      <arg name="link" value="auto"/>
+      <arg name="rviz" value="$(arg rviz)"/>
+    </include>
+
+    <node if="$(arg agent)" pkg="offload_nav" type="offload_agent" name="offload_agent" output="screen">
+      <rosparam file="$(find offload_nav)/config/offload_agent.yaml" command="load"/>
+      <param name="policy" value="$(arg policy)"/>
+      <param name="world" value="$(arg world)"/>
+    </node>
+
+    <node if="$(arg mission)" pkg="offload_nav" type="mission" name="mission" output="screen" required="true">
+      <param name="world" value="$(arg world)"/>
+      <rosparam param="goal" subst_value="true">$(arg goal)</rosparam>
+      <param name="policy" value="$(arg policy)"/>
+      <param name="timeout" value="$(arg mission_timeout)"/>
+      <param name="out_dir" value="$(arg out_dir)"/>
+    </node>
+  </group>
+</launch>

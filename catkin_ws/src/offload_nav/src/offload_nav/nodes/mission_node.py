@@ -1,0 +1,153 @@
+"""The mission: sends the world's goal to ``move_base``, waits for the result or a timeout, then prints
+the one-screen report and writes it with the final map and trajectory (PNG) to ``~out_dir``.
+
+Collects: ``ground_truth/odom`` (true path, final distance), ``collision``, ``offload_agent/decision``
+(queries), ``link_state`` (bytes), ``scan_local`` and ``cloud/scan`` (scan computation), ``map``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import threading
+from pathlib import Path
+
+import actionlib
+import rospy
+from actionlib_msgs.msg import GoalStatus
+from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rospy.numpy_msg import numpy_msg
+from sensor_msgs.msg import LaserScan
+
+from offload_nav.costs import CostConfig, compute_energy, radio_energy, scan_computation
+from offload_nav.mission_report import MissionReport, save_report
+from offload_nav.msg import Collision, LinkState, OffloadDecision
+from offload_nav.nodes.grid_convert import grid_from_msg
+from offload_nav.paths import resolve
+from offload_nav.world import load_world
+
+STATUS = {v: k for k, v in vars(GoalStatus).items() if isinstance(v, int) and k.isupper()}
+
+
+class Mission:
+    def __init__(self):
+        self.world_file = rospy.get_param("~world", "dead_end.yaml")
+        goal = rospy.get_param("~goal", [])
+        overrides = {}
+        if goal:
+            if len(goal) != 2 or not all(math.isfinite(float(v)) for v in goal):
+                raise ValueError(f"mission ~goal: expected [x, y] in the world frame, got {goal!r}")
+            overrides["goal"] = (float(goal[0]), float(goal[1]))
+        self.world = load_world(resolve(self.world_file, "worlds"), **overrides)
+        self.timeout = float(rospy.get_param("~timeout", 240.0))
+        self.out_dir = Path(os.path.expanduser(rospy.get_param("~out_dir", "results/demo")))
+        self.success_radius = float(rospy.get_param("~success_radius", 1.0))
+        self.policy = rospy.get_param("~policy", "?")
+        self.beams = int(rospy.get_param("~beams", 720))
+        self.robot_range = float(rospy.get_param("~robot_range", 1.2))
+        self.cloud_range = float(rospy.get_param("~cloud_range", 12.0))
+        self.lock = threading.Lock()
+        self.truth = None
+        self.path_length = 0.0
+        self.trajectory = []           # map frame (x, y, action)
+        self.action = 0
+        self.counts = {"collisions": 0, "robot_scans": 0, "cloud_scans": 0, "decisions": 0, "queries": 0}
+        self.energy = 0.0
+        self.link = None
+        self.map = None
+        self.costs = CostConfig()
+        self.last_decision_t = None
+        rospy.Subscriber("ground_truth/odom", Odometry, self.on_truth, queue_size=20)
+        rospy.Subscriber("collision", Collision, lambda m: self.bump("collisions"), queue_size=20)
+        rospy.Subscriber("scan_local", LaserScan, lambda m: self.bump("robot_scans"), queue_size=20)
+        rospy.Subscriber("cloud/scan", LaserScan, lambda m: self.bump("cloud_scans"), queue_size=20)
+        rospy.Subscriber("offload_agent/decision", OffloadDecision, self.on_decision, queue_size=20)
+        rospy.Subscriber("link_state", LinkState, lambda m: setattr(self, "link", m), queue_size=5)
+        rospy.Subscriber("map", numpy_msg(OccupancyGrid), lambda m: setattr(self, "map", m), queue_size=1)
+
+    def bump(self, key: str) -> None:
+        with self.lock:
+            self.counts[key] += 1
+
+    def to_map(self, x, y):
+        sx, sy, syaw = self.world.start
+        c, s = math.cos(syaw), math.sin(syaw)
+        dx, dy = x - sx, y - sy
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def on_truth(self, msg: Odometry) -> None:
+        x, y = msg.pose.pose.position.x, msg.pose.pose.position.y
+        with self.lock:
+            if self.truth is not None:
+                self.path_length += math.hypot(x - self.truth[0], y - self.truth[1])
+            self.truth = (x, y)
+            mx, my = self.to_map(x, y)
+            if not self.trajectory or math.hypot(mx - self.trajectory[-1][0], my - self.trajectory[-1][1]) > 0.05:
+                self.trajectory.append((mx, my, self.action))
+
+    def on_decision(self, msg: OffloadDecision) -> None:
+        now = msg.header.stamp.to_sec()
+        with self.lock:
+            if self.last_decision_t is not None:
+                self.energy += compute_energy(now - self.last_decision_t, self.action == 1, self.costs)
+            self.last_decision_t = now
+            self.action = msg.action
+            self.counts["decisions"] += 1
+            self.counts["queries"] += int(msg.action == 1)
+
+    def run(self) -> int:
+        client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+        rospy.loginfo("mission: waiting for move_base")
+        if not client.wait_for_server(rospy.Duration(60.0)):
+            rospy.logfatal("mission: no move_base action server after 60 s")
+            return 1
+        rospy.sleep(2.0)      # the first maps and decisions
+        goal = MoveBaseGoal()
+        goal.target_pose.header.frame_id = "map"
+        goal.target_pose.header.stamp = rospy.Time.now()
+        gx, gy = self.to_map(*self.world.goal)
+        goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = gx, gy
+        goal.target_pose.pose.orientation.w = 1.0
+        t0 = rospy.Time.now()
+        rospy.loginfo("mission: goal (%.2f, %.2f) in the world = (%.2f, %.2f) in map; timeout %.0f s sim",
+                      self.world.goal[0], self.world.goal[1], gx, gy, self.timeout)
+        client.send_goal(goal)
+        finished = client.wait_for_result(rospy.Duration(self.timeout))
+        elapsed = (rospy.Time.now() - t0).to_sec()
+        state = client.get_state()
+        if not finished:
+            client.cancel_goal()
+        with self.lock:
+            truth = self.truth or self.world.start[:2]
+            final_d = math.hypot(truth[0] - self.world.goal[0], truth[1] - self.world.goal[1])
+            reached = state == GoalStatus.SUCCEEDED and final_d <= self.success_radius
+            link = self.link
+            up, down = (int(link.bytes_up), int(link.bytes_down)) if link is not None else (0, 0)
+            c = dict(self.counts)
+            energy = self.energy + radio_energy(up + down, self.costs)
+            report = MissionReport(
+                world=self.world.name, policy=self.policy, reached=reached,
+                navigator_result=STATUS.get(state, str(state)) + ("" if finished else " (timeout)"),
+                time_to_goal=elapsed if reached else math.nan, elapsed=elapsed, path_length=self.path_length,
+                final_goal_distance=final_d, collisions=c["collisions"], cloud_queries=c["queries"],
+                decisions=c["decisions"], bytes_up=up, bytes_down=down,
+                scan_computation=scan_computation(self.robot_range, self.beams) * c["robot_scans"]
+                + scan_computation(self.cloud_range, self.beams) * c["cloud_scans"], energy_j=energy)
+            trajectory = list(self.trajectory)
+            grid = grid_from_msg(self.map) if self.map is not None else None
+        paths = save_report(self.out_dir, report, grid, trajectory, start=(0.0, 0.0), goal=(gx, gy))
+        print("\n" + report.text())
+        print("  written: " + ", ".join(str(p) for p in paths) + "\n", flush=True)
+        return 0 if reached else 2
+
+
+def main() -> None:
+    rospy.init_node("mission")
+    try:
+        mission = Mission()
+    except (ValueError, OSError) as exc:
+        rospy.logfatal("mission: %s", exc)
+        raise SystemExit(1)
+    code = mission.run()
+    rospy.signal_shutdown("mission finished")
+    raise SystemExit(code)

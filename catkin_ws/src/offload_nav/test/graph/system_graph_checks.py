@@ -1,0 +1,82 @@
+#!/usr/bin/env python3
+"""rostest checks of the full system through NavigationEnvROS (launched by system.test)."""
+import math
+import subprocess
+import time
+import unittest
+
+import rospy
+import rostest
+from nav_msgs.msg import OccupancyGrid, Odometry
+
+from offload_nav import mdp
+from offload_nav.nodes.ros_env import NavigationEnvROS
+from offload_nav.paths import package_dir, resolve
+from offload_nav.policies import AllCloud, make_policy
+from offload_nav.world import load_world
+
+SHIPPED = str(package_dir() / "models" / "offload_ddqn.pt")
+RESULTS = {}
+
+
+def run(env, policy, on_step=None):
+    obs, info = env.reset()
+    while True:
+        obs, r, term, trunc, info = env.step(policy.act(obs, info))
+        if on_step is not None:
+            on_step(env, info)
+        if term or trunc:
+            return info["episode"]
+
+
+class SystemGraph(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("system_graph_checks")
+        cls.env = NavigationEnvROS(load_world(resolve("dead_end.yaml", "worlds")), max_episode_time=120.0)
+
+    def test_1_shipped_policy_reaches_the_goal(self):
+        ep = run(self.env, make_policy(SHIPPED))
+        RESULTS["learned"] = ep
+        print(f"shipped policy: success {ep['success']} in {ep['sim_time']:.1f} s, {ep['cloud_queries']} queries, "
+              f"{ep['collisions']} collisions", flush=True)
+        self.assertTrue(ep["success"], f"the shipped policy did not reach the goal: {ep}")
+        self.assertEqual(ep["collisions"], 0)
+        self.assertGreater(ep["cloud_queries"], 0)
+
+    def test_2_all_robot_does_worse(self):
+        ep = run(self.env, make_policy("all-robot"))
+        learned = RESULTS.get("learned")
+        print(f"all-robot: success {ep['success']} in {ep['sim_time']:.1f} s", flush=True)
+        self.assertEqual(ep["cloud_queries"], 0)
+        if learned is not None and learned["success"]:
+            self.assertTrue(not ep["success"] or ep["sim_time"] > 1.3 * learned["sim_time"],
+                            f"all-robot {ep['sim_time']:.1f} s vs learned {learned['sim_time']:.1f} s")
+
+    def test_3_cloud_slam_killed_mid_run_is_survived(self):
+        maps = []
+        rospy.Subscriber("cloud_map", OccupancyGrid, lambda m: maps.append(rospy.Time.now().to_sec()), queue_size=5)
+        truth = []
+        rospy.Subscriber("ground_truth/odom", Odometry,
+                         lambda m: truth.append((rospy.Time.now().to_sec(), m.pose.pose.position.x,
+                                                 m.pose.pose.position.y)), queue_size=50)
+        state = {"killed_at": None, "respawned": False}
+
+        def on_step(env, info):
+            t = rospy.Time.now().to_sec()
+            if state["killed_at"] is None and env.costs.steps == 8:
+                subprocess.run(["rosnode", "kill", "/cloud_slam"], check=False, capture_output=True)
+                state["killed_at"] = t
+        ep = run(self.env, AllCloud(), on_step)
+        self.assertIsNotNone(state["killed_at"], "the episode ended before cloud_slam was killed")
+        k = state["killed_at"]
+        moved = [(x, y) for (t, x, y) in truth if k <= t <= k + 3.0]
+        self.assertGreater(len(moved), 10)
+        span = math.hypot(moved[-1][0] - moved[0][0], moved[-1][1] - moved[0][1])
+        self.assertGreater(span, 0.3, "the robot stopped navigating when cloud_slam died")
+        self.assertTrue(any(t > k + 2.5 for t in maps), "cloud maps did not resume after cloud_slam respawned")
+        self.assertTrue(ep["success"], f"the run with cloud_slam killed did not reach the goal: {ep}")
+
+
+if __name__ == "__main__":
+    rostest.rosrun("offload_nav", "system_graph", SystemGraph)
