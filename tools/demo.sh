@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# The main job: the simulator headless in the default world with a scripted drive, then a report.
+# The main job: the full offloading system headless in the dead-end world with the shipped policy.
+# The mission node sends the world's goal, waits for the result, prints the report and writes
+# results/demo/{report.txt,report.json,map.png}. Extra args go to roslaunch (e.g. policy:=heuristic).
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck disable=SC1091
@@ -7,5 +9,11 @@ source "$ROOT/env.sh"
 export ROS_LOG_DIR="$ROOT/catkin_ws/logs/ros"
 PORT="${OFFLOAD_NAV_DEMO_PORT:-11411}"
 export ROS_MASTER_URI="http://127.0.0.1:$PORT"
-echo "[demo] roslaunch offload_nav demo_drive.launch (master on port $PORT, headless) $*"
-exec roslaunch -p "$PORT" offload_nav demo_drive.launch "$@"
+OUT="$ROOT/results/demo"
+echo "[demo] roslaunch offload_nav offload_nav.launch world:=dead_end.yaml policy:=offload_ddqn.pt mission:=true"
+echo "[demo] (master on port $PORT, headless, 2x real time; report and map go to $OUT)"
+roslaunch -p "$PORT" offload_nav offload_nav.launch world:=dead_end.yaml policy:=offload_ddqn.pt \
+  mission:=true real_time_factor:=2.0 out_dir:="$OUT" "$@" 2>&1 \
+  | grep --line-buffered -v -e '^argv\[0\]=' -e '^pybullet build time'
+test -s "$OUT/report.json" || { echo "[demo] error: no report written (see $ROS_LOG_DIR)" >&2; exit 1; }
+python3 -c "import json,sys; sys.exit(0 if json.load(open('$OUT/report.json'))['reached'] else 2)"

@@ -8,7 +8,7 @@ them to the same :func:`offload_nav.mdp.build_state` the training env uses.
 | front range, scan range | ``scan_local`` (robot step) or ``scan_cloud`` (cloud step): the scan processed |
 | speed | ``odom`` twist |
 | temperature | ``temperature`` (sensor_msgs/Temperature); the optimum is ``optimal_temperature`` |
-| goal distance, angle | the goal of ``move_base/goal`` or ``move_base_simple/goal``, robot pose from tf |
+| goal distance, angle | the goal of ``navigator/current_goal`` (latched), ``move_base/goal`` or ``move_base_simple/goal``; robot pose from tf |
 | distance to the network edge, range | ``link_state`` (offload_nav/LinkState) |
 | known fraction near, information gain, cloud staleness | ``map_features`` (offload_nav/MapFeatures) |
 """
@@ -59,6 +59,8 @@ class LiveState:
         rospy.Subscriber("temperature", Temperature, self.on_temperature, queue_size=1)
         rospy.Subscriber("move_base/goal", MoveBaseActionGoal, self.on_action_goal, queue_size=1)
         rospy.Subscriber("move_base_simple/goal", PoseStamped, self.on_goal, queue_size=1)
+        # latched by the navigator: a node started after the goal was sent still gets it
+        rospy.Subscriber("navigator/current_goal", PoseStamped, self.on_goal, queue_size=1)
         rospy.Subscriber("link_state", LinkState, self.on_link, queue_size=1)
         rospy.Subscriber("map_features", MapFeatures, self.on_features, queue_size=10)
 
