@@ -23,6 +23,7 @@ from offload_nav.msg import OffloadDecision
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
 from offload_nav.offload_agent_config import OffloadAgentConfig
+from offload_nav.agents.policy_io import PolicyFileError
 from offload_nav.params import ConfigError, from_mapping
 from offload_nav.paths import package_dir, resolve
 from offload_nav.policies import make_policy
@@ -130,7 +131,7 @@ def main() -> None:
     rospy.init_node("offload_agent")
     try:
         OffloadAgentNode()
-    except (ConfigError, WorldError, ValueError, FileNotFoundError, ImportError) as exc:
+    except (ConfigError, WorldError, ValueError, FileNotFoundError, ImportError, PolicyFileError) as exc:
         rospy.logfatal("%s: %s", rospy.get_name(), exc)
         raise SystemExit(1)
     rospy.spin()

@@ -1,0 +1,61 @@
+#!/usr/bin/env python3
+"""rostest checks of the offload agent node (launched by agent.test)."""
+import subprocess
+import time
+import unittest
+
+import rospy
+import rostest
+from geometry_msgs.msg import PoseStamped
+from std_msgs.msg import Bool
+from visualization_msgs.msg import MarkerArray
+
+from offload_nav import mdp
+from offload_nav.msg import OffloadDecision
+
+
+class AgentGraph(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("agent_graph_checks")
+        cls.decisions, cls.requests = [], []
+        rospy.Subscriber("offload_agent/decision", OffloadDecision, cls.decisions.append, queue_size=50)
+        rospy.Subscriber("offload_request", Bool, cls.requests.append, queue_size=50)
+        goal = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
+        rospy.sleep(3.0)
+        g = PoseStamped()
+        g.header.frame_id, g.header.stamp = "map", rospy.Time.now()
+        g.pose.position.x, g.pose.orientation.w = 6.0, 1.0
+        goal.publish(g)
+        cls.markers = rospy.wait_for_message("offload_agent/markers", MarkerArray, timeout=60)
+
+    def test_decisions_carry_state_scores_and_drive_the_link(self):
+        deadline = time.monotonic() + 60
+        while len(self.decisions) < 5 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        self.assertGreaterEqual(len(self.decisions), 5)
+        d = self.decisions[-1]
+        self.assertEqual(list(d.state_names), list(mdp.STATE_NAMES))
+        self.assertEqual(len(d.state), mdp.STATE_SIZE)
+        self.assertEqual(len(d.scores), 2, "the shipped DQN policy reports two Q-values")
+        self.assertIn(d.action, (0, 1))
+        self.assertLess(max(x.inference_ms for x in self.decisions), 1.0)
+        self.assertTrue(d.reason)
+        rospy.sleep(0.5)
+        self.assertEqual(self.requests[-1].data, self.decisions[-1].action == 1)
+        self.assertEqual(self.decisions[0].state[mdp.STATE_NAMES.index("cloud_staleness")], 1.0)
+
+    def test_markers_show_trajectory_range_and_panel(self):
+        ns = {m.ns for m in self.markers.markers}
+        self.assertTrue({"trajectory", "network_range", "panel"} <= ns, ns)
+        panel = [m for m in self.markers.markers if m.ns == "panel"][0]
+        self.assertIn("s1_front_range", panel.text)
+
+    def test_bad_policy_file_stops_the_node_at_start(self):
+        nodes = subprocess.run(["rosnode", "list"], capture_output=True, text=True).stdout.split()
+        self.assertIn("/offload_agent", nodes)
+        self.assertNotIn("/bad/offload_agent", nodes)
+
+
+if __name__ == "__main__":
+    rostest.rosrun("offload_nav", "agent_graph", AgentGraph)
