@@ -1,7 +1,20 @@
 """Which config/*.yaml file mirrors which config dataclass."""
+from .agents.dqn import DQNConfig
+from .agents.ppo import PPOConfig
+from .costmap import CostmapConfig
+from .costs import CostConfig
+from .dwa import DWAConfig
+from .env import EnvConfig
 from .fusion import FusionConfig
+from .global_planner import PlannerConfig
 from .jackal_sim import SimConfig
+from .mdp import RewardConfig, StateConfig
+from .navigation import NavigatorConfig
+from .navigator_node_config import NavigatorNodeConfig
 from .network import LinkConfig
+from .offload_agent_config import OffloadAgentConfig
+from .policies import HeuristicConfig
+from .recovery import RecoveryConfig
 from .scan import ClipperConfig
 from .slam import SlamConfig
 from .slam_node_config import GridSlamNodeConfig
@@ -16,4 +29,18 @@ CONFIG_FILES = {
                               "MRPT's own options are in config/slam_<method>.ini"),
     "grid_slam.yaml": (GridSlamNodeConfig, "grid_slam node-level ~params (launch sets publish_tf per instance)"),
     "scan_clipper.yaml": (ClipperConfig, "scan_clipper node ~params (launch sets max_range per instance)"),
+    "dqn.yaml": (DQNConfig, "DQN / Double DQN hyperparameters of the offloading agent (offload_nav.agents.dqn)"),
+    "ppo.yaml": (PPOConfig, "PPO hyperparameters of the offloading agent, for the comparison (offload_nav.agents.ppo)"),
+    "navigator.yaml": (NavigatorConfig, "navigator ~params: replanning (the move_base drop-in of offload_nav.navigation)"),
+    "navigator_node.yaml": (NavigatorNodeConfig, "navigator node-level ~params: frames, tf, markers"),
+    "costmap.yaml": (CostmapConfig, "navigator ~params: the costmap (costmap_2d's inflation of the Jackal footprint)"),
+    "global_planner.yaml": (PlannerConfig, "navigator ~params: the global planner (navfn-like Dijkstra potential)"),
+    "dwa.yaml": (DWAConfig, "navigator ~params: the DWA local planner (dwa_local_planner's names, Jackal values)"),
+    "offload_env.yaml": (EnvConfig, "OffloadNavEnv options: the fast ROS-free training env (offload_nav.env)"),
+    "reward.yaml": (RewardConfig, "Offloading reward weights (thesis eq. 2.6); priority presets override them"),
+    "state.yaml": (StateConfig, "Normalisations of the offloading state (offload_nav.mdp)"),
+    "costs.yaml": (CostConfig, "Energy model and temperature throttling of the cost accounting (offload_nav.costs)"),
+    "heuristic.yaml": (HeuristicConfig, "The thesis' heuristic offloading policy (also the DQN warm start)"),
+    "offload_agent.yaml": (OffloadAgentConfig, "offload_agent node ~params"),
+    "recovery.yaml": (RecoveryConfig, "navigator ~params: stuck detection and recovery behaviours"),
 }

@@ -1,0 +1,137 @@
+"""Costmap: costmap_2d-style inflation of the padded Jackal footprint, unknown space, footprint collision."""
+import math
+
+import numpy as np
+import pytest
+
+from offload_nav.costmap import INSCRIBED, LETHAL, Costmap, CostmapConfig, world_grid
+from offload_nav.grid import Grid
+from offload_nav.params import ConfigError, from_mapping
+from offload_nav.world import Box, World
+
+RES = 0.05
+
+
+def free_grid(w=100, h=100, value=0):
+    return Grid(np.full((h, w), value, dtype=np.int8), RES, 0.0, 0.0)
+
+
+def test_footprint_defaults_are_jackals():
+    c = CostmapConfig()
+    assert (c.footprint_length, c.footprint_width, c.footprint_padding) == (0.42, 0.33, 0.1)
+    assert c.inscribed_radius == pytest.approx(0.265)
+    assert c.circumscribed_radius == pytest.approx(math.hypot(0.31, 0.265))
+    # the padded footprint covers the simulator's 0.508 x 0.43 m chassis
+    a, b = c.half_extents
+    assert 2 * a >= 0.508 and 2 * b >= 0.43
+
+
+def test_inflation_profile_around_one_obstacle():
+    g = free_grid()
+    g.data[50, 50] = 100
+    cfg = CostmapConfig()
+    cm = Costmap(g, cfg)
+    assert cm.cost[50, 50] == LETHAL
+    xs = (np.arange(100) + 0.5) * RES
+    d = np.abs(xs - xs[50])                       # along the obstacle's row
+    row = cm.cost[50]
+    assert np.all(row[(d > 0) & (d <= cfg.inscribed_radius)] == INSCRIBED)
+    band = (d > cfg.inscribed_radius + 1e-9) & (d <= cfg.inflation_radius)
+    expected = 252 * np.exp(-cfg.cost_scaling_factor * (d[band] - cfg.inscribed_radius))
+    assert np.allclose(row[band], expected, atol=1.0)
+    assert np.all(np.diff(row[51:].astype(int)) <= 0)         # decays with distance
+    assert np.all(row[d > cfg.inflation_radius + 1e-9] == 0)
+
+
+def test_unknown_cells_are_traversable_at_their_cost():
+    g = free_grid(value=-1)
+    cm = Costmap(g, CostmapConfig(unknown_cost=30))
+    assert not cm.lethal.any()
+    assert np.all(cm.cost == 30)
+    assert not cm.footprint_collides(2.5, 2.5, 0.3)
+
+
+def test_lethal_threshold_of_probabilistic_maps():
+    g = free_grid()
+    g.data[10, 10] = 64
+    g.data[20, 20] = 65
+    cm = Costmap(g, CostmapConfig())
+    assert not cm.lethal[10, 10] and cm.lethal[20, 20]
+
+
+def test_costmap_grows_to_include_a_goal_beyond_the_map():
+    g = free_grid(40, 40)
+    cfg = CostmapConfig(unknown_margin=1.0)
+    cm = Costmap(g, cfg, include=[(1.0, 1.0), (6.0, -3.0)])
+    x0, y0, x1, y1 = cm.extent()
+    assert x0 <= 0.0 and y0 <= -4.0 + 1e-9 and x1 >= 7.0 - 1e-9 and y1 >= 2.0
+    assert cm.contains(6.0, -3.0, 0.9)
+    # the grid's own cells are copied 1:1 onto the same lattice, the rest is unknown
+    r, c, inside = cm.cells(1.0, 1.0)
+    assert inside and cm.occupancy[r, c] == 0
+    r, c, inside = cm.cells(6.0, -3.0)
+    assert inside and cm.occupancy[r, c] == -1
+    assert (cm.origin_x / RES) == pytest.approx(round(cm.origin_x / RES))
+
+
+def test_rectangular_footprint_collision_depends_on_heading():
+    g = free_grid()
+    g.data[:, 60] = 100                            # a wall at x = 3.0 .. 3.05
+    cm = Costmap(g, CostmapConfig())
+    # 0.34 m from the wall face: parallel to it the padded half-width 0.265 clears it (with the
+    # heading bin's and the cell's margins), facing it the half-length 0.31 does not
+    x = 3.0 - 0.34
+    assert not cm.footprint_collides(x, 2.5, math.pi / 2)
+    assert not cm.footprint_collides(x, 2.5, -math.pi / 2)
+    x = 3.0 - 0.30
+    assert cm.footprint_collides(x, 2.5, 0.0)
+    assert cm.footprint_collides(x, 2.5, math.pi)
+    assert not cm.footprint_collides(1.0, 2.5, 0.0)
+    # vectorised, and the same answer from the whole-map stack and the local window
+    xs = np.linspace(2.0, 3.5, 31)
+    yaws = np.linspace(-math.pi, math.pi, 31)
+    local = cm.footprint_collides(xs, np.full_like(xs, 2.5), yaws)
+    full = cm.cspace[cm.heading_bin(yaws), *cm.cells(xs, np.full_like(xs, 2.5))[:2]]
+    assert np.array_equal(local, full)
+
+
+def test_footprint_collision_is_conservative_for_the_chassis():
+    """Wherever the simulator's 0.508 x 0.43 m chassis touches a lethal cell, the padded footprint's
+    configuration space says collision (heading bins and cells are covered by the padding)."""
+    rng = np.random.default_rng(1)
+    g = free_grid()
+    cells = rng.integers(0, 100, size=(40, 2))
+    g.data[cells[:, 0], cells[:, 1]] = 100
+    cfg = CostmapConfig()
+    cm = Costmap(g, cfg)
+    a, b = 0.254, 0.215
+    u, v = np.meshgrid(np.linspace(-a, a, 15), np.linspace(-b, b, 13))
+    for _ in range(400):
+        x, y, yaw = rng.uniform(0.5, 4.5), rng.uniform(0.5, 4.5), rng.uniform(-math.pi, math.pi)
+        px = x + math.cos(yaw) * u - math.sin(yaw) * v
+        py = y + math.sin(yaw) * u + math.cos(yaw) * v
+        touches = bool(cm.lethal_at(px, py).any())
+        if touches:
+            assert cm.footprint_collides(x, y, yaw), (x, y, yaw)
+
+
+def test_world_grid_marks_obstacles_in_the_map_frame():
+    world = World(name="t", bounds=(0.0, 0.0, 6.0, 4.0), obstacles=(Box((4.0, 2.0, 0.5), (0.2, 2.0, 1.0)),),
+                  start=(1.0, 2.0, 0.0), goal=(5.0, 2.0))
+    g = world_grid(world, RES)
+    r, c = g.world_to_cell(3.0, 0.0)          # world (4, 2) is map (3, 0)
+    assert g.data[r, c] == 100
+    r, c = g.world_to_cell(0.0, 0.0)
+    assert g.data[r, c] == 0
+    rotated = World(name="t", bounds=world.bounds, obstacles=world.obstacles, start=(1.0, 2.0, math.pi / 2),
+                    goal=(5.0, 2.0))
+    g2 = world_grid(rotated, RES)
+    r, c = g2.world_to_cell(0.0, -3.0)        # the wall is now to the robot's right
+    assert g2.data[r, c] == 100
+
+
+def test_config_errors_name_the_parameter():
+    with pytest.raises(ConfigError, match="inflation_radius"):
+        from_mapping(CostmapConfig, {"inflation_radius": -1.0}, "test")
+    with pytest.raises(ConfigError, match="unknown_cost"):
+        CostmapConfig(unknown_cost=300)

@@ -1,0 +1,159 @@
+"""Global planner: shortest paths around walls (checked against a heapq Dijkstra), inflation, no path."""
+import heapq
+import math
+
+import numpy as np
+import pytest
+
+from offload_nav.costmap import INSCRIBED, Costmap, CostmapConfig
+from offload_nav.global_planner import BLOCKED, GlobalPlanner, PlannerConfig, wavefront
+from offload_nav.grid import Grid
+
+RES = 0.05
+
+
+def grid(w=120, h=80, value=0):
+    return Grid(np.full((h, w), value, dtype=np.int8), RES, 0.0, 0.0)
+
+
+def wall_grid():
+    """6 x 4 m, a wall at x = 3 from y = 0 to y = 3 (the way round is above it)."""
+    g = grid()
+    g.data[0:60, 59:61] = 100
+    return g
+
+
+def reference_dijkstra(step, goal):
+    H, W = step.shape
+    D = np.full((H, W), np.inf)
+    D[goal] = 0.0
+    pq = [(0.0, goal)]
+    nb = [(dr, dc, math.hypot(dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    while pq:
+        d, (r, c) = heapq.heappop(pq)
+        if d > D[r, c]:
+            continue
+        for dr, dc, length in nb:
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < H and 0 <= cc < W and step[rr, cc] < BLOCKED:
+                nd = d + length * 0.5 * (step[r, c] + step[rr, cc])
+                if nd < D[rr, cc]:
+                    D[rr, cc] = nd
+                    heapq.heappush(pq, (nd, (rr, cc)))
+    return D
+
+
+def reference_lattice_cost(cm, start, goal, k=2):
+    from offload_nav.global_planner import _pool_max
+    cost = _pool_max(cm.cost, k)
+    step = np.where(cost >= INSCRIBED, BLOCKED, 1.0)
+    res = cm.resolution * k
+    cell = lambda p: (int((p[1] - cm.origin_y) // res), int((p[0] - cm.origin_x) // res))
+    return reference_dijkstra(step, cell(goal))[cell(start)] * res
+
+
+def test_wavefront_equals_dijkstra():
+    rng = np.random.default_rng(0)
+    step = 1.0 + rng.random((40, 50)) * 2.0
+    step[5:35, 20] = BLOCKED
+    step[20, 25:50] = BLOCKED
+    step[rng.random((40, 50)) < 0.08] = BLOCKED
+    step[3, 3] = 1.0
+    pot, iters = wavefront(step, (3, 3), max_iterations=500)
+    ref = reference_dijkstra(step, (3, 3))
+    assert np.array_equal(np.isfinite(pot), np.isfinite(ref))
+    fin = np.isfinite(ref)
+    assert np.max(np.abs(pot[fin] - ref[fin])) < 1e-6
+    assert iters < 500
+
+
+def test_shortest_path_around_a_wall_respects_inflation():
+    g = wall_grid()
+    cfg = CostmapConfig()
+    cm = Costmap(g, cfg)                  # no unknown margin: the wall closes the bottom edge
+    plan = GlobalPlanner().plan(cm, (1.0, 1.0), (5.0, 1.0))
+    assert plan.ok, plan.reason
+    assert np.allclose(plan.path[0], (1.0, 1.0)) and np.allclose(plan.path[-1], (5.0, 1.0))
+    # goes round the top of the wall (y = 3), keeping its centre out of the inscribed zone
+    assert plan.path[:, 1].max() > 3.0 + cfg.inscribed_radius - 0.1
+    cost = cm.cost_at(plan.path[1:-1, 0], plan.path[1:-1, 1])
+    assert np.all(cost < INSCRIBED)
+    occ_y, occ_x = np.nonzero(g.data >= 65)
+    ox, oy = (occ_x + 0.5) * RES, (occ_y + 0.5) * RES
+    clearance = np.sqrt(((plan.path[:, None, 0] - ox) ** 2 + (plan.path[:, None, 1] - oy) ** 2).min(axis=1))
+    assert clearance.min() >= cfg.inscribed_radius
+    # near-shortest: the tight way round the wall's end (with the inscribed clearance) is the bound
+    top = 3.0 + cfg.inscribed_radius
+    tight = 2 * math.hypot(2.0, top - 1.0)
+    assert tight <= plan.length <= tight * 1.25
+    # steps are between 8-connected neighbours of the planning lattice
+    steps = np.hypot(*np.diff(plan.path[1:-1], axis=0).T)
+    assert steps.max() <= math.sqrt(2) * RES * PlannerConfig().downsample + 1e-9
+
+
+def test_path_is_the_shortest_one_on_its_lattice():
+    g = wall_grid()
+    cm = Costmap(g, CostmapConfig())
+    plan = GlobalPlanner(PlannerConfig(cost_factor=0.0)).plan(cm, (1.0, 1.0), (5.0, 1.0))
+    assert plan.ok
+    # with cost_factor 0 the potential at the start is the length of the path's cells (descent is
+    # optimal): the inner steps plus the first and last cell steps
+    inner = np.hypot(*np.diff(plan.path[1:-1], axis=0).T).sum()
+    cell = RES * PlannerConfig().downsample
+    assert inner + 2 * cell - 1e-9 <= plan.cost <= inner + 2 * math.sqrt(2) * cell + 1e-9
+    # and the lattice optimum: 8-connected distance round the wall's end
+    assert plan.cost == pytest.approx(reference_lattice_cost(cm, (1.0, 1.0), (5.0, 1.0)), rel=1e-6)
+
+
+def test_unknown_space_is_planned_through():
+    g = grid(value=-1)
+    cm = Costmap(g, CostmapConfig(), include=[(0.5, 2.0), (8.0, 2.0)])      # goal beyond the map
+    plan = GlobalPlanner().plan(cm, (0.5, 2.0), (8.0, 2.0))
+    assert plan.ok, plan.reason
+    assert plan.length == pytest.approx(7.5, rel=0.05)
+
+
+def test_no_path_is_a_result_not_an_exception():
+    g = grid()
+    g.data[30:50, 70] = 100
+    g.data[30:50, 90] = 100
+    g.data[30, 70:91] = 100
+    g.data[50, 70:91] = 100                     # a closed box around (4.0, 2.0)
+    cm = Costmap(g, CostmapConfig(), include=[(1.0, 1.0)])
+    planner = GlobalPlanner()
+    plan = planner.plan(cm, (1.0, 1.0), (4.0, 2.0))
+    assert not plan.ok and "no path" in plan.reason
+    assert plan.path.shape == (0, 2)
+    inside = planner.plan(cm, (1.0, 1.0), (3.52, 2.0))
+    assert not inside.ok and "inside an obstacle" in inside.reason
+    nan = planner.plan(cm, (1.0, 1.0), (math.nan, 2.0))
+    assert not nan.ok and "not finite" in nan.reason
+
+
+def test_goal_next_to_a_wall_moves_within_default_tolerance():
+    g = wall_grid()
+    cm = Costmap(g, CostmapConfig(), include=[(1.0, 1.0)])
+    goal = (2.85, 1.0)                           # 0.1 m from the wall: in the inscribed zone
+    plan = GlobalPlanner(PlannerConfig(default_tolerance=0.5)).plan(cm, (1.0, 1.0), goal)
+    assert plan.ok
+    assert 0.0 < math.dist(plan.goal, goal) <= 0.5
+    strict = GlobalPlanner(PlannerConfig(default_tolerance=0.0)).plan(cm, (1.0, 1.0), goal)
+    assert not strict.ok and "too close" in strict.reason
+
+
+def test_start_grazing_a_wall_can_still_plan_out():
+    g = wall_grid()
+    cm = Costmap(g, CostmapConfig(), include=[(1.0, 1.0)])
+    start = (2.85, 1.0)                          # centre within the inscribed radius of the wall
+    plan = GlobalPlanner().plan(cm, start, (1.0, 1.0))
+    assert plan.ok, plan.reason
+
+
+def test_potential_is_the_local_planners_goal_distance():
+    g = grid()
+    cm = Costmap(g, CostmapConfig())
+    plan = GlobalPlanner().plan(cm, (0.5, 2.0), (5.5, 2.0))
+    d = plan.distance_to_goal(np.array([5.5, 3.0, 0.5]), np.array([2.0, 2.0, 2.0]))
+    assert d[0] < 0.2 and d[1] == pytest.approx(2.5, abs=0.15) and d[2] == pytest.approx(5.0, abs=0.15)
+    assert plan.distance_to_path(3.0, 3.0) == pytest.approx(1.0, abs=0.15)
+    assert np.isinf(plan.distance_to_goal(-50.0, 0.0))
