@@ -54,7 +54,7 @@ class EnvConfig:
     beams: int = param(720, "Lidar beams per revolution", lo=8, hi=100000)
     sim_rate: float = param(20.0, "Simulation rate, Hz (the lidar runs at 10 Hz)", lo=10.0, hi=1000.0)
     controller_rate: float = param(10.0, "Navigator (global planner + DWA) rate, Hz", lo=1.0, hi=100.0)
-    map_interval: float = param(0.5, "Sim seconds between robot-map snapshots fused for the planner",
+    map_interval: float = param(1.0, "Sim seconds between robot-map snapshots fused for the planner (robot_slam's map_update_interval)",
                                 lo=0.05, hi=10.0)
     cloud_map_interval: float = param(1.0, "Sim seconds between maps cloud SLAM sends down", lo=0.1, hi=60.0)
     slam_method: str = param("icp", "Robot SLAM back-end", choices=("icp", "rbpf"))
