@@ -8,6 +8,7 @@
   <arg name="slam_method" default="icp" doc="icp (MRPT ICP-SLAM) or rbpf (gmapping-like RBPF)"/>
   <arg name="cloud_slam_method" default="$(arg slam_method)"/>
   <arg name="rviz" default="false"/>
+  <arg name="cloud_slam" default="true" doc="run cloud_slam here; false when it runs on another host"/>
 
   <include file="$(find offload_nav)/launch/sim.launch">
     <arg name="world" value="$(arg world)"/>
@@ -28,7 +29,8 @@
 
   <!-- In the cloud: 12 m scans that crossed the link (cloud/scan). -->
   <!-- the cloud server: respawned if it dies (the robot keeps navigating on its own map meanwhile) -->
-  <node pkg="offload_nav" type="grid_slam" name="cloud_slam" output="screen" respawn="true" respawn_delay="2">
+  <node if="$(arg cloud_slam)" pkg="offload_nav" type="grid_slam" name="cloud_slam" output="screen"
+        respawn="true" respawn_delay="2">
     <rosparam file="$(find offload_nav)/config/slam.yaml" command="load"/>
     <rosparam file="$(find offload_nav)/config/grid_slam.yaml" command="load"/>
     <param name="method" value="$(arg cloud_slam_method)"/>

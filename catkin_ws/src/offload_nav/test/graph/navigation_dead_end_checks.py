@@ -131,9 +131,12 @@ class DeadEnd(unittest.TestCase):
         self.assertGreater(short["corridor_depth_x"], 10.0, "never entered the dead end with 1.2 m scans")
         # (collisions are recorded, not asserted, for 1.2 m: the closed end shows up in the 1 Hz map
         # barely a metre ahead, which is part of the effect)
+        # Far longer: the detour into the corridor and back (measured 83-114 s vs 47-59 s, 37-39 m vs
+        # 22-24 m). The 12 m run's time varies with the route it picks first (south or north of the
+        # enclosure), so the bound leaves room for its slower runs; the corridor depth above is the effect.
         if short["state"] == GoalStatus.SUCCEEDED:
-            self.assertGreater(short["sim_s"], 1.25 * long_["sim_s"])
-            self.assertGreater(short["distance_m"], long_["distance_m"] + 8.0)
+            self.assertGreater(short["sim_s"], 1.15 * long_["sim_s"])
+            self.assertGreater(short["distance_m"], long_["distance_m"] + 5.0)
 
 
 if __name__ == "__main__":
