@@ -2,6 +2,7 @@
      roslaunch offload_nav navigation.launch world:=dead_end.yaml link:=on rviz:=true
      then send goals with rviz's "2D Nav Goal" (move_base_simple/goal) or an actionlib client of move_base. -->
 <launch>
+  <arg name="cloud_slam" default="true" doc="run cloud_slam here; false when it runs on a server"/>
   <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
   <arg name="start" default="[]" doc="start pose [x, y, yaw] replacing the world's"/>
   <arg name="real_time_factor" default="1.0"/>
@@ -17,6 +18,7 @@
     <arg name="link" value="$(arg link)"/>
     <arg name="slam_method" value="$(arg slam_method)"/>
     <arg name="rviz" value="$(arg rviz)"/>
+    <arg name="cloud_slam" value="$(arg cloud_slam)"/>
   </include>
 
   <node pkg="offload_nav" type="navigator" name="navigator" output="screen">

@@ -4,6 +4,7 @@
      then give a goal with rviz's 2D Nav Goal, or mission:=true to send the world's goal and report.
      agent:=false leaves offload_request to someone else (NavigationEnvROS, evaluate with the ros option). -->
 <launch>
+  <arg name="cloud_slam" default="true" doc="run cloud_slam here; false when it runs on a server"/>
   <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
   <arg name="policy" default="offload_ddqn.pt" doc="all-robot, all-cloud, oracle, heuristic or a policy file (models/)"/>
   <arg name="goal" default="[]" doc="mission goal [x, y] in the world frame; [] = the world's goal"/>
@@ -21,6 +22,7 @@
       <arg name="real_time_factor" value="$(arg real_time_factor)"/>
       <arg name="link" value="auto"/>
       <arg name="rviz" value="$(arg rviz)"/>
+      <arg name="cloud_slam" value="$(arg cloud_slam)"/>
     </include>
 
     <node if="$(arg agent)" pkg="offload_nav" type="offload_agent" name="offload_agent" output="screen">
