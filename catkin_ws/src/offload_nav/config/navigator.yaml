@@ -9,3 +9,5 @@ replan_on_map_change: true
 switch_hysteresis: 0.0
 # Length of the remaining path, m, checked for blocking and changes on each new map (0: all of it) [>= 0.0; <= 10000.0]
 lookahead_check: 6.0
+# Goals farther than this, m, from the map (or the robot) are refused: the costmap must cover robot and goal [>= 1.0; <= 100000.0]
+max_goal_distance: 200.0

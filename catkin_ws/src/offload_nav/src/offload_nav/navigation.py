@@ -60,6 +60,9 @@ class NavigatorConfig:
     lookahead_check: float = param(6.0, "Length of the remaining path, m, checked for blocking and changes "
                                         "on each new map (0: all of it)", lo=0.0, hi=1.0e4)
 
+    max_goal_distance: float = param(200.0, "Goals farther than this, m, from the map (or the robot) are refused: "
+                                            "the costmap must cover robot and goal", lo=1.0, hi=1.0e5)
+
     def __post_init__(self):
         validate(self, "NavigatorConfig")
 
@@ -161,6 +164,12 @@ class Navigator:
         """Why a goal is invalid on ``grid`` ('' when it is fine): inside an obstacle."""
         if not (math.isfinite(x) and math.isfinite(y)):
             return f"({x}, {y}) is not finite"
+        if grid.size:
+            x0, y0, x1, y1 = grid.extent()
+            far = math.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1))
+            if far > self.config.max_goal_distance:
+                return (f"({x:.1f}, {y:.1f}) is {far:.0f} m outside the map (max_goal_distance "
+                        f"{self.config.max_goal_distance:.0f} m)")
         r, c = grid.world_to_cell(x, y)
         if grid.contains_cell(r, c) and int(grid.data[r, c]) >= self.costmap_config.lethal_threshold:
             return f"({x:.2f}, {y:.2f}) is inside an obstacle (map value {int(grid.data[r, c])})"
@@ -255,6 +264,11 @@ class Navigator:
         pose3 = (x, y, yaw)
         vel = (vx, wz)
         g = self.goal
+        if math.hypot(g.x - x, g.y - y) > self.config.max_goal_distance:
+            self._finish(NavStatus.FAILED, f"invalid goal: ({g.x:.1f}, {g.y:.1f}) is "
+                         f"{math.hypot(g.x - x, g.y - y):.0f} m from the robot (max_goal_distance "
+                         f"{self.config.max_goal_distance:.0f} m)")
+            return self._out(0.0, 0.0, "done")
         changed = self.update_map(grid, pose3)
         cm = self.costmap
         if self.monitor.anchor is None:
