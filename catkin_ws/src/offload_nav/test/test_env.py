@@ -127,3 +127,24 @@ def test_bad_action_is_refused(env):
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step(2)
+
+
+def test_late_cloud_results_are_discarded_by_their_stamps():
+    """A 5 s latency spike (base RTT 5 s) with max_cloud_age 2 s: the cloud maps arrive, but older than
+    the limit by their stamps, so none is merged as if fresh."""
+    from offload_nav.network import LinkConfig
+    e = make_env("OffloadNav-DeadEnd-v0", max_cloud_age=2.0, max_episode_time=15.0, link=LinkConfig(base_rtt=5.0))
+    e.reset(seed=4)
+    for _ in range(13):
+        obs, r, term, trunc, info = e.step(mdp.CLOUD)
+    assert e.costs.cloud_maps_received >= 2      # they arrived ...
+    assert e.cloud_stamp is None                 # ... and none was merged
+    assert obs[mdp.STATE_NAMES.index("cloud_staleness")] == 1.0
+    assert info["reward_terms"]["offload_benefit"] == 0.0
+    fresh = make_env("OffloadNav-DeadEnd-v0", max_cloud_age=30.0, max_episode_time=15.0, link=LinkConfig(base_rtt=5.0))
+    fresh.reset(seed=4)
+    for _ in range(13):
+        obs, *_ = fresh.step(mdp.CLOUD)
+    assert fresh.cloud_stamp is not None         # the same maps within the limit are merged
+    e.close()
+    fresh.close()
