@@ -12,7 +12,7 @@ import pytest
 
 GRAPH_DIR = Path(__file__).resolve().parent / "graph"
 TESTS = sorted(p.name for p in GRAPH_DIR.glob("*.test"))
-TIMEOUT_S = 600
+TIMEOUT_S = 700
 
 needs_ros = pytest.mark.skipif(shutil.which("rostest") is None or "ROS_PACKAGE_PATH" not in os.environ,
                                reason="rostest graph tests need the built workspace: run them with `make test`")
