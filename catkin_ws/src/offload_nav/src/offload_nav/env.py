@@ -26,6 +26,7 @@ from .costs import CostConfig, EpisodeCosts, compute_energy, radio_energy, scan_
 from .fusion import fuse
 from .grid import Grid
 from .jackal_sim import JackalSim, SimConfig
+from .kinematics import compose, inverse
 from .map_features import known_fraction_near
 from .navigation import Navigator, NavigatorConfig, NavStatus
 from .network import LinkConfig, LinkModel
@@ -78,16 +79,6 @@ class EnvConfig:
         validate(self, "EnvConfig")
         if not self.worlds:
             raise ConfigError("EnvConfig: parameter 'worlds': give at least one world file")
-
-
-def compose(a, b):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], mdp.wrap_angle(a[2] + b[2]))
-
-
-def inverse(a):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
 
 
 def slam_grid(slam: GridSlam) -> Grid:
@@ -214,13 +205,10 @@ class OffloadNavEnv(gym.Env):
         self.next_control_t = 0.0
         self.slam_credit = 1.0
         self.costs = EpisodeCosts()
-        self.known_before = 0
         self.last_scan = None
         self.last_full_front = math.inf
-        self.command = (0.0, 0.0)
         self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
         self.trajectory = [(self.start[0], self.start[1], mdp.ROBOT)]
-        self.prev_action = mdp.ROBOT
         # the first snapshot: the robot's first scan, so the planner starts with a map
         self._advance(mdp.ROBOT, until=self.sim.dt * 2.01 * max(1, self.sim._steps_per_scan))
         obs = self._observation(mdp.ROBOT, gain_m2=0.0)
@@ -276,7 +264,6 @@ class OffloadNavEnv(gym.Env):
         info.update(arrived=arrived, success=success, true_goal_distance=true_d, nav_failed=failed, nav_reason=self.nav_reason, link_up=link_state.up)
         if terminated or truncated:
             info["episode"] = self.episode_summary(success, true_d, failed)
-        self.prev_action = action
         return obs, reward, terminated, truncated, info
 
     def _advance(self, action: int, until: float) -> float:
@@ -326,7 +313,6 @@ class OffloadNavEnv(gym.Env):
         c, sim = self.config, self.sim
         angles = sim.lidar.angles
         self.last_full_front = front_clearance(ranges, angles)
-        lidar = sim.lidar
         angle_min, inc = float(angles[0]), float(angles[1] - angles[0])
         odom = self._odom()
         x, y = self._true_xy()
@@ -337,7 +323,7 @@ class OffloadNavEnv(gym.Env):
         self.last_scan = (local, c.robot_range)
         if self.slam_credit >= 1.0 - 1e-9:     # temperature throttling skips robot SLAM updates
             self.slam_credit -= 1.0
-            self.robot_slam.process(local, angle_min, inc, lidar.range_min, c.robot_range, odom, self.t)
+            self.robot_slam.process(local, angle_min, inc, sim.lidar.range_min, c.robot_range, odom, self.t)
             self.costs.robot_slam_cpu_s += self.robot_slam.last_update_ms * 1e-3
             self.costs.scan_computation += scan_computation(c.robot_range, c.beams)
             pose = self.robot_slam.pose
@@ -411,7 +397,6 @@ class OffloadNavEnv(gym.Env):
         v, w = self.sim.velocity
         out = self.navigator.step(self.fused, self._map_pose(), (v, w), goal=self.goal_map, t=self.t)
         self.nav_status, self.nav_reason = out.status, out.reason
-        self.command = (out.vx, out.wz)
         self.sim.command(out.vx, out.wz)
 
     # --- observation and info ------------------------------------------------------------------

@@ -191,8 +191,9 @@ def plot_trajectories(out: Path, trajectories: list[dict]) -> None:
     from .world import Box, Cylinder, Sphere, load_world, quat_to_matrix
     for world_file in sorted({t["world_file"] for t in trajectories}):
         world = load_world(resolve(world_file, "worlds"))
-        sel = [t for t in trajectories if t["world_file"] == world_file and t["seed"] == min(
-            x["seed"] for x in trajectories if x["world_file"] == world_file)]
+        of_world = [t for t in trajectories if t["world_file"] == world_file]
+        first_seed = min(t["seed"] for t in of_world)
+        sel = [t for t in of_world if t["seed"] == first_seed]
         fig, ax = plt.subplots(figsize=(8, 6))
         for ob in world.obstacles:
             if isinstance(ob, Box):

@@ -52,6 +52,7 @@ from typing import Optional
 
 import numpy as np
 
+from .kinematics import wrap_angle
 from .params import param, validate
 
 ROBOT, CLOUD = 0, 1
@@ -105,10 +106,6 @@ def _clip(v: float, lo: float, hi: float) -> float:
     if math.isnan(v):
         return lo
     return min(hi, max(lo, v))
-
-
-def wrap_angle(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
 
 
 def build_state(x: StateInputs, config: StateConfig = StateConfig()) -> np.ndarray:

@@ -18,6 +18,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from . import mdp
@@ -188,13 +189,11 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     if args.algo in ("dqn", "ddqn"):
         cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
-        from dataclasses import replace
         cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed,
                       **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
         agent = dqn.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out,
                           warm_start_policy=Heuristic(), resume=resume)
     else:
-        from dataclasses import replace
         cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed)
         agent = ppo.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out, resume=resume)
     progress.close()

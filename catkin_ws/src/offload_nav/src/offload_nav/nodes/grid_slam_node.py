@@ -36,6 +36,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.grid import Grid
+from offload_nav.kinematics import compose, inverse
 from offload_nav.map_io import save_map
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_to_msg, metadata
@@ -50,18 +51,6 @@ def split_params(params: dict, source: str) -> tuple[GridSlamNodeConfig, SlamCon
     node = from_mapping(GridSlamNodeConfig, {k: v for k, v in params.items() if k not in slam_keys}, source)
     slam = from_mapping(SlamConfig, {k: v for k, v in params.items() if k in slam_keys}, source)
     return node, slam
-
-
-def compose(a, b):
-    """a (+) b for 2D poses (x, y, yaw)."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.atan2(math.sin(a[2] + b[2]),
-                                                                            math.cos(a[2] + b[2])))
-
-
-def inverse(a):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
 
 
 class GridSlamNode:

@@ -21,6 +21,7 @@ from sensor_msgs.msg import LaserScan
 
 from offload_nav.costs import CostConfig, compute_energy, radio_energy, scan_computation
 from offload_nav.mission_report import MissionReport, save_report
+from offload_nav.kinematics import compose, inverse
 from offload_nav.msg import Collision, LinkState, OffloadDecision
 from offload_nav.nodes.grid_convert import grid_from_msg
 from offload_nav.paths import resolve
@@ -70,10 +71,8 @@ class Mission:
             self.counts[key] += 1
 
     def to_map(self, x, y):
-        sx, sy, syaw = self.world.start
-        c, s = math.cos(syaw), math.sin(syaw)
-        dx, dy = x - sx, y - sy
-        return c * dx + s * dy, -s * dx + c * dy
+        """World -> map frame (jackal_sim puts map at the start pose)."""
+        return compose(inverse(self.world.start), (x, y, 0.0))[:2]
 
     def on_truth(self, msg: Odometry) -> None:
         x, y = msg.pose.pose.position.x, msg.pose.pose.position.y

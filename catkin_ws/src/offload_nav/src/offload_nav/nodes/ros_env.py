@@ -25,6 +25,7 @@ from std_srvs.srv import Trigger
 
 from offload_nav import mdp
 from offload_nav.costs import CostConfig, EpisodeCosts, compute_energy, scan_computation
+from offload_nav.kinematics import compose, inverse
 from offload_nav.msg import Collision, LinkState
 from offload_nav.network import LinkConfig, effective_channel
 from offload_nav.nodes.live_state import LiveState
@@ -76,10 +77,8 @@ class NavigationEnvROS(gym.Env):
         self.truth = (msg.pose.pose.position.x, msg.pose.pose.position.y)
 
     def _goal_map(self):
-        sx, sy, syaw = self.start
-        gx, gy = self.world.goal[0] - sx, self.world.goal[1] - sy
-        c, s = math.cos(-syaw), math.sin(-syaw)
-        return c * gx - s * gy, s * gx + c * gy
+        """The world's goal in the map frame (jackal_sim puts map at the start pose)."""
+        return compose(inverse(self.start), (self.world.goal[0], self.world.goal[1], 0.0))[:2]
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
@@ -110,6 +109,7 @@ class NavigationEnvROS(gym.Env):
         self.cloud_scan_pose = None
         rospy.sleep(self.decision_period)
         obs, info = self.live.take_state(mdp.ROBOT, rospy.Time.now().to_sec())
+        self.last_pose = info["pose"]
         return obs, info
 
     def step(self, action):
@@ -117,8 +117,7 @@ class NavigationEnvROS(gym.Env):
         if action not in (0, 1):
             raise ValueError(f"action must be 0 (robot) or 1 (cloud), got {action!r}")
         before = dict(self.counts)
-        state_before = self.live.take_state(self.last_action, rospy.Time.now().to_sec())[1]
-        pose0 = state_before["pose"]
+        pose0 = self.live.robot_pose() or self.last_pose
         d_before = math.hypot(self.live.goal[0] - pose0[0], self.live.goal[1] - pose0[1])
         link = self.live.link
         self.request_pub.publish(Bool(action == mdp.CLOUD))
@@ -130,7 +129,7 @@ class NavigationEnvROS(gym.Env):
         self.last_action = action
         obs, info = self.live.take_state(action, now)
         inputs = info["inputs"]
-        pose = info["pose"]
+        pose = self.last_pose = info["pose"]
         d = {k: self.counts[k] - before[k] for k in self.counts}
         comp = scan_computation(self.robot_range, self.beams) * d["robot_scans"] + \
             scan_computation(self.cloud_range, self.beams) * d["cloud_scans"]
