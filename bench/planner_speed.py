@@ -95,9 +95,8 @@ def main() -> None:
     }, [f"pinned to core {core}; medians of {args.repeat} runs",
         f"DWA: {n_samples} samples x {n_steps} poses (max_vel_x 1.0, sim_time 1.7 s; vmax 2.0 has "
         f"{figures['dwa_ms_per_cycle_vmax2'][2]} poses), next to a wall; target < 5 ms",
-        f"global planner: 400 x 400 costmap at 0.05 m, route {plan.length:.1f} m in {plan.iterations} sweep "
-        f"iterations at the default downsample 2 (0.1 m cells); full resolution: {full_plan.iterations} "
-        "iterations; target < 50 ms",
+        f"global planner: 400 x 400 costmap at 0.05 m, route {plan.length:.1f} m at the default downsample 2 "
+        f"(0.1 m cells; full resolution: {full_plan.length:.1f} m); target < 50 ms",
         "costmap build: inflation of the whole map (the footprint configuration space is built lazily "
         "for a window around the robot); navigator cycle: a step without a new map (one DWA evaluation)"])
 

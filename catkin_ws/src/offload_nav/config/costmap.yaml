@@ -7,6 +7,8 @@ footprint_length: 0.42
 footprint_width: 0.33
 # Padding added on every side of the footprint, m (covers the 0.508 x 0.43 m chassis) [>= 0.0; <= 2.0]
 footprint_padding: 0.1
+# Padding of the footprint the local planner checks instead when no trajectory clears the full padding (the robot may use the margin, not its chassis, to leave a tight spot), m [>= 0.0; <= 2.0]
+escape_padding: 0.05
 # Distance from an obstacle within which cells get a cost, m. jackal_navigation's 0.30 is below the padded footprint's circumscribed radius (0.41): plans then hug convex corners where the turning robot wedges [>= 0.0; <= 10.0]
 inflation_radius: 0.55
 # Exponential decay rate of the inflation cost beyond the inscribed radius, 1/m (costmap_2d: 10) [>= 0.0; <= 1000.0]

@@ -35,5 +35,5 @@ max_grad_norm: 10.0
 warm_start_episodes: 5
 # Seed of the network initialisation, exploration, sampling and env resets [>= 0; <= 2147483647]
 seed: 0
-# With a checkpoint_dir: write a checkpoint at the first episode end after this many steps since the last one [>= 1]
-checkpoint_interval: 5000
+# With a checkpoint_dir: write a checkpoint at the first episode end after this many steps since the last one (a kill loses at most this much work) [>= 1]
+checkpoint_interval: 500

@@ -9,7 +9,3 @@ cost_factor: 3.0
 default_tolerance: 0.5
 # Cells within this distance of the start that are too close to obstacles are traversable (at the highest cost), so a robot grazing a wall can still plan out, m [>= 0.0; <= 5.0]
 start_escape_radius: 0.4
-# Sweep iterations at most (each relaxes 8 directions); a path found then is valid but may not be the shortest [>= 1; <= 100000]
-max_iterations: 200
-# Sweeps stop when no potential falls by more than this (in cells) [> 0.0; <= 1.0]
-convergence_tolerance: 0.0001

@@ -1,4 +1,5 @@
-# offload_nav._slam_core: the MRPT grid-SLAM core as a pybind11 extension module.
+# offload_nav._slam_core: the MRPT grid-SLAM core as a pybind11 extension module, and
+# offload_nav._planner_core: the global planner's Dijkstra (no MRPT).
 #
 # Built two ways:
 #   * from the package CMakeLists (add_subdirectory(cpp) after catkin_package()): the module goes to the
@@ -59,10 +60,15 @@ target_link_libraries(_slam_core PRIVATE ${_slam_mrpt_targets})
 # buys nothing measurable here; warnings on for our file only.
 target_compile_options(_slam_core PRIVATE -O2 -Wall -Wextra)
 
-if(DEFINED CATKIN_DEVEL_PREFIX AND DEFINED CATKIN_PACKAGE_PYTHON_DESTINATION)
-  set_target_properties(_slam_core PROPERTIES
-    LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_PYTHON_DESTINATION})
-  install(TARGETS _slam_core LIBRARY DESTINATION ${CATKIN_PACKAGE_PYTHON_DESTINATION})
-else()
-  set_target_properties(_slam_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-endif()
+pybind11_add_module(_planner_core MODULE planner_core.cpp)
+target_compile_options(_planner_core PRIVATE -O2 -Wall -Wextra)
+
+foreach(_module _slam_core _planner_core)
+  if(DEFINED CATKIN_DEVEL_PREFIX AND DEFINED CATKIN_PACKAGE_PYTHON_DESTINATION)
+    set_target_properties(${_module} PROPERTIES
+      LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_PYTHON_DESTINATION})
+    install(TARGETS ${_module} LIBRARY DESTINATION ${CATKIN_PACKAGE_PYTHON_DESTINATION})
+  else()
+    set_target_properties(${_module} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+  endif()
+endforeach()

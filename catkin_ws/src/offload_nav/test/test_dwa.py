@@ -169,3 +169,39 @@ def test_config_checks():
         DWAConfig(min_vel_x=1.0, max_vel_x=0.5)
     with pytest.raises(ConfigError, match="sim_time"):
         DWAConfig(sim_time=0.0)
+
+
+def test_wedged_robot_escapes_using_the_padding_not_the_chassis():
+    # moving at 0.5 m/s beside the end of a wall: every trajectory the dynamic window allows grazes
+    # the padded footprint (a robot that wedged at a wall tip in the dead-end world), none the chassis
+    g = world()
+    x0, y0 = 4.025, 2.525
+    row = int((y0 - 0.3) / RES)
+    g.data[row - 1:row + 1, 0:int((x0 - 0.1) / RES) + 1] = 100
+    start, goal, vel = (x0, y0, -0.3), (x0 + 2.0, y0 - 1.5), (0.5, 0.0)
+
+    def plan_and_compute(escape_padding):
+        cfg = CostmapConfig(escape_padding=escape_padding)
+        cm = Costmap(g, cfg, include=[start[:2], goal])
+        plan = GlobalPlanner().plan(cm, start[:2], goal)
+        assert plan.ok and not bool(cm.footprint_collides(*start))
+        return cm, DWAPlanner(DWAConfig()).compute(start, vel, cm, plan)
+
+    cm, strict = plan_and_compute(CostmapConfig().footprint_padding)
+    assert not strict.valid and strict.collides.all()
+    cm, res = plan_and_compute(CostmapConfig().escape_padding)
+    assert res.valid and res.vx > 0.0
+    traj = res.best_trajectory
+    assert cm.footprint_collides(traj[:, 0], traj[:, 1], traj[:, 2]).any()          # uses the margin
+    assert not cm.footprint_collides(traj[:, 0], traj[:, 1], traj[:, 2], cm.config.escape_padding).any()
+
+
+def test_footprint_padding_argument():
+    g = world()
+    g.data[50, :] = 100                                   # a wall at y = 2.5
+    cm = Costmap(g, CostmapConfig())
+    a, b = cm.config.half_extents
+    y = 2.5 - b - 0.02                                    # within the padding of the wall, yaw 0
+    assert bool(cm.footprint_collides(4.0, y, 0.0))
+    assert not bool(cm.footprint_collides(4.0, y, 0.0, padding=0.0))
+    assert bool(cm.footprint_collides(4.0, 2.5 - 0.1, 0.0, padding=0.0))

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from offload_nav.costmap import INSCRIBED, Costmap, CostmapConfig
-from offload_nav.global_planner import BLOCKED, GlobalPlanner, PlannerConfig, wavefront
+from offload_nav._planner_core import cost_to_go
+from offload_nav.global_planner import BLOCKED, GlobalPlanner, PlannerConfig
 from offload_nav.grid import Grid
 
 RES = 0.05
@@ -52,19 +53,32 @@ def reference_lattice_cost(cm, start, goal, k=2):
     return reference_dijkstra(step, cell(goal))[cell(start)] * res
 
 
-def test_wavefront_equals_dijkstra():
+@pytest.mark.parametrize("shape, goal", [((40, 50), (3, 3)), ((1, 7), (0, 6)), ((33, 1), (0, 0))])
+def test_cost_to_go_equals_reference_dijkstra(shape, goal):
     rng = np.random.default_rng(0)
-    step = 1.0 + rng.random((40, 50)) * 2.0
-    step[5:35, 20] = BLOCKED
-    step[20, 25:50] = BLOCKED
-    step[rng.random((40, 50)) < 0.08] = BLOCKED
-    step[3, 3] = 1.0
-    pot, iters = wavefront(step, (3, 3), max_iterations=500)
-    ref = reference_dijkstra(step, (3, 3))
+    step = 1.0 + rng.random(shape) * 2.0
+    if shape == (40, 50):
+        step[5:35, 20] = BLOCKED
+        step[20, 25:50] = BLOCKED
+    step[rng.random(shape) < 0.08] = BLOCKED
+    step[goal] = 1.0
+    pot = cost_to_go(step, goal[0], goal[1], BLOCKED)
+    ref = reference_dijkstra(step, goal)
     assert np.array_equal(np.isfinite(pot), np.isfinite(ref))
+    assert np.isinf(pot).any() or shape != (40, 50)       # the random blocks do cut cells off
     fin = np.isfinite(ref)
-    assert np.max(np.abs(pot[fin] - ref[fin])) < 1e-6
-    assert iters < 500
+    assert np.max(np.abs(pot[fin] - ref[fin])) < 1e-9
+
+
+def test_cost_to_go_blocked_goal_and_bad_input():
+    step = np.ones((3, 3))
+    step[1, 1] = BLOCKED
+    pot = cost_to_go(step, 1, 1, BLOCKED)
+    assert pot[1, 1] == 0.0 and np.isinf(np.delete(pot.ravel(), 4)).all()
+    with pytest.raises(ValueError, match="outside the grid"):
+        cost_to_go(step, 3, 0, BLOCKED)
+    with pytest.raises(ValueError, match="2-D"):
+        cost_to_go(np.ones(4), 0, 0, BLOCKED)
 
 
 def test_shortest_path_around_a_wall_respects_inflation():

@@ -44,6 +44,9 @@ class CostmapConfig:
                                    lo=0.0, lo_open=True, hi=10.0)
     footprint_padding: float = param(0.1, "Padding added on every side of the footprint, m (covers the "
                                           "0.508 x 0.43 m chassis)", lo=0.0, hi=2.0)
+    escape_padding: float = param(0.05, "Padding of the footprint the local planner checks instead when no "
+                                        "trajectory clears the full padding (the robot may use the margin, "
+                                        "not its chassis, to leave a tight spot), m", lo=0.0, hi=2.0)
     inflation_radius: float = param(0.55, "Distance from an obstacle within which cells get a cost, m. "
                                           "jackal_navigation's 0.30 is below the padded footprint's "
                                           "circumscribed radius (0.41): plans then hug convex corners where "
@@ -65,8 +68,11 @@ class CostmapConfig:
     @property
     def half_extents(self) -> tuple[float, float]:
         """Padded footprint half-length (x) and half-width (y), m."""
-        return (0.5 * self.footprint_length + self.footprint_padding,
-                0.5 * self.footprint_width + self.footprint_padding)
+        return self.padded_half_extents(self.footprint_padding)
+
+    def padded_half_extents(self, padding: float) -> tuple[float, float]:
+        """Half-length and half-width of the footprint with ``padding`` on every side, m."""
+        return 0.5 * self.footprint_length + padding, 0.5 * self.footprint_width + padding
 
     @property
     def inscribed_radius(self) -> float:
@@ -133,8 +139,8 @@ class Costmap:
         self.unknown = occ < 0
         self.cost = self._inflate()
         self._cspace: Optional[np.ndarray] = None
-        self._window: Optional[tuple] = None
-        self._kernel_list: Optional[list] = None
+        self._windows: dict[float, tuple] = {}       # padding -> (r0, c0, r1, c1, stack)
+        self._kernel_lists: dict[float, list] = {}
 
     # --- geometry ------------------------------------------------------------------------------
     @property
@@ -196,20 +202,21 @@ class Costmap:
         return cost
 
     # --- footprint collision (configuration space) ---------------------------------------------
-    def _kernels(self) -> list[np.ndarray]:
-        if self._kernel_list is None:
+    def _kernels(self, padding: float) -> list[np.ndarray]:
+        if padding not in self._kernel_lists:
             c = self.config
-            a, b = c.half_extents
+            a, b = c.padded_half_extents(padding)
             n = c.heading_bins
             step = 2.0 * math.pi / n
-            self._kernel_list = [_kernel(a, b, self.resolution, (k * step - 0.5 * step, k * step,
-                                                                 k * step + 0.5 * step)) for k in range(n)]
-        return self._kernel_list
+            self._kernel_lists[padding] = [_kernel(a, b, self.resolution, (k * step - 0.5 * step, k * step,
+                                                                           k * step + 0.5 * step)) for k in range(n)]
+        return self._kernel_lists[padding]
 
-    def _stack(self, r0: int, c0: int, r1: int, c1: int) -> np.ndarray:
-        """bool (heading_bins, r1 - r0, c1 - c0): configuration-space obstacles of that window."""
+    def _stack(self, r0: int, c0: int, r1: int, c1: int, padding: Optional[float] = None) -> np.ndarray:
+        """bool (heading_bins, r1 - r0, c1 - c0): configuration-space obstacles of that window for the
+        footprint with ``padding`` (default: footprint_padding)."""
         n = self.config.heading_bins
-        kernels = self._kernels()
+        kernels = self._kernels(self.config.footprint_padding if padding is None else padding)
         pad = kernels[0].shape[0] // 2 + 1
         R0, C0 = max(0, r0 - pad), max(0, c0 - pad)
         R1, C1 = min(self.height, r1 + pad), min(self.width, c1 + pad)
@@ -239,26 +246,29 @@ class Costmap:
         n = self.config.heading_bins
         return np.mod(np.rint(np.asarray(yaw) / (2.0 * math.pi / n)).astype(np.int64), n)
 
-    def footprint_collides(self, x, y, yaw) -> np.ndarray:
-        """Whether the padded footprint at each pose overlaps an obstacle (vectorised; outside the
-        costmap is unknown, i.e. free). The configuration space is built for a window around the
-        queried poses and cached, so a local planner's queries around the robot cost one gather."""
+    def footprint_collides(self, x, y, yaw, padding: Optional[float] = None) -> np.ndarray:
+        """Whether the footprint padded by ``padding`` (default: footprint_padding) at each pose
+        overlaps an obstacle (vectorised; outside the costmap is unknown, i.e. free). The
+        configuration space is built for a window around the queried poses and cached, so a local
+        planner's queries around the robot cost one gather."""
+        padding = self.config.footprint_padding if padding is None else float(padding)
+        default = padding == self.config.footprint_padding
         r, c, inside = self.cells(x, y)
         bins = self.heading_bin(yaw)
-        if self._cspace is not None:
+        if default and self._cspace is not None:
             return inside & self._cspace[bins, r, c]
         if not np.any(inside):
             return np.zeros(np.shape(r), dtype=bool)
         ri, ci = r[inside] if np.ndim(r) else r, c[inside] if np.ndim(c) else c
         lo_r, hi_r, lo_c, hi_c = int(np.min(ri)), int(np.max(ri)) + 1, int(np.min(ci)), int(np.max(ci)) + 1
-        w = self._window
+        w = self._windows.get(padding)
         if w is None or lo_r < w[0] or lo_c < w[1] or hi_r > w[2] or hi_c > w[3]:
             grow = max(hi_r - lo_r, hi_c - lo_c, int(round(2.0 / self.resolution)))
             r0, c0 = max(0, lo_r - grow), max(0, lo_c - grow)
             r1, c1 = min(self.height, hi_r + grow), min(self.width, hi_c + grow)
-            if (r1 - r0) * (c1 - c0) >= 0.5 * self.height * self.width:
+            if default and (r1 - r0) * (c1 - c0) >= 0.5 * self.height * self.width:
                 return inside & self.cspace[bins, r, c]
-            w = self._window = (r0, c0, r1, c1, self._stack(r0, c0, r1, c1))
+            w = self._windows[padding] = (r0, c0, r1, c1, self._stack(r0, c0, r1, c1, padding))
         return inside & w[4][bins, r - w[0], c - w[1]]
 
 

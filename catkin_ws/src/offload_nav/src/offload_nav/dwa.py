@@ -176,6 +176,10 @@ class DWAPlanner:
         if bool(costmap.footprint_collides(x, y, yaw)):
             # already touching (map noise, a graze): judge by the centre only, so the robot can leave
             collides = (costmap.cost_at(xs, ys) >= 253).any(axis=1)
+        elif collides.all():
+            # wedged (free here, but every motion grazes the padding): the margin may be used to get
+            # out, the chassis may not
+            collides = costmap.footprint_collides(xs, ys, th, costmap.config.escape_padding).any(axis=1)
         xs, ys, th = xs[:, :steps], ys[:, :steps], th[:, :steps]
         ex, ey, eth = xs[:, -1], ys[:, -1], th[:, -1]
         fx = ex + c.forward_point_distance * np.cos(eth)

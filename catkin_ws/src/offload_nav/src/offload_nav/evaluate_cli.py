@@ -70,7 +70,7 @@ def done_keys(path: Path) -> set:
 
 
 def append_row(path: Path, fields, row: dict) -> None:
-    new = not path.exists()
+    new = not path.exists() or path.stat().st_size == 0
     with open(path, "a", newline="") as fh:
         w = csv.writer(fh)
         if new:
@@ -78,6 +78,34 @@ def append_row(path: Path, fields, row: dict) -> None:
         w.writerow([row.get(k) for k in fields])
         fh.flush()
         os.fsync(fh.fileno())
+
+
+def drop_torn_tail(path: Path) -> bool:
+    """Cuts a last line a kill left half-written (no newline yet); True when it did."""
+    if not path.exists():
+        return False
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if not data or data.endswith(b"\n"):
+            return False
+        fh.truncate(data.rfind(b"\n") + 1)
+        fh.flush()
+        os.fsync(fh.fileno())
+    return True
+
+
+def load_trajectories(path: Path, done: set) -> list[dict]:
+    """The trajectory of every finished episode, once: an episode killed after its trajectory was
+    written but before its row (the commit) is played again and written again; the last one counts."""
+    if not path.exists():
+        return []
+    by_key = {}
+    for line in open(path):
+        t = json.loads(line)
+        key = (t["split"], t["policy"], t["world_file"], str(t["seed"]))
+        if key in done:
+            by_key[key] = t
+    return list(by_key.values())
 
 
 def append_json(path: Path, obj: dict) -> None:
@@ -244,6 +272,9 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     episodes_csv, traj_file = out / "episodes.csv", out / "trajectories.jsonl"
+    for path in (episodes_csv, traj_file):
+        if drop_torn_tail(path):
+            print(f"evaluate: {path}: dropped a line left half-written by an interruption", file=sys.stderr)
     done = done_keys(episodes_csv)
     policies = [(policy_label(p), make_policy(p)) for p in args.policies]   # fail early on a bad file
     jobs = [("train", w, 0.0) for w in args.worlds]
@@ -266,9 +297,10 @@ def main(argv=None) -> int:
                 ep, traj = run_episode(envs[env_key], policy, seed)
                 row = {k: ep.get(k) for k in EPISODE_FIELDS}
                 row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2))
-                append_row(episodes_csv, EPISODE_FIELDS, row)
+                # the trajectory first: the episode row is the commit that it is done
                 append_json(traj_file, {"split": split, "policy": label, "world_file": world, "seed": seed,
                                         "success": bool(ep["success"]), "trajectory": traj})
+                append_row(episodes_csv, EPISODE_FIELDS, row)
                 if not args.quiet:
                     eta = (time.monotonic() - t_start) / count * (total - count)
                     sys.stderr.write(f"\r[{count}/{total}] {split} {label} {world} seed {seed}: "
@@ -284,7 +316,7 @@ def main(argv=None) -> int:
     lines = headline(summary, "train")
     write_summary(out, summary, lines)
     plot_comparison(out, summary)
-    trajectories = [json.loads(line) for line in open(traj_file)] if traj_file.exists() else []
+    trajectories = load_trajectories(traj_file, done_keys(episodes_csv))
     plot_trajectories(out, [t for t in trajectories if t["split"] == "train"])
     print((out / "summary.md").read_text())
     return 0

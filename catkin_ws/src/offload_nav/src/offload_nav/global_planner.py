@@ -1,4 +1,4 @@
-"""Global planner: Dijkstra on the costmap (navfn's scheme), vectorised, with a clear no-path result.
+"""Global planner: Dijkstra on the costmap (navfn's scheme), with a clear no-path result.
 
 Like navfn, the planner computes a *potential* from the goal: the cheapest cost-weighted distance of
 every cell to the goal over the 8-connected grid (edge cost = length x mean of the two cells' step
@@ -6,12 +6,10 @@ costs, step cost = ``1 + cost_factor * cost / 252``; cells at ``INSCRIBED`` or `
 traversable), then descends it from the start. The potential is also the local planner's goal-distance
 field, so the local planner is attracted along the plan around obstacles, not through them.
 
-The shortest-path fixed point is found with Gauss-Seidel sweeps instead of a priority queue: along
-every row, column and both diagonals, forward and backward, ``D = min(D, P + cummin(D - P))`` (P the
-prefix sums of edge costs along the line) relaxes every cell from all its predecessors on the line in
-one numpy pass. A few sweeps of the 8 directions converge (one per turn of the optimal paths); the
-result equals Dijkstra's. Planning runs on the costmap down-sampled by ``downsample`` (a coarse cell
-takes the highest cost of its fine cells, so the plan stays conservative).
+The potential is Dijkstra's, exact, computed by the C++ module ``offload_nav._planner_core`` (a
+binary heap: 4 ms on 200 x 180 cells, where numpy relaxation sweeps took 97 ms and were a fifth of the
+training env's time). Planning runs on the costmap down-sampled by ``downsample`` (a coarse cell takes
+the highest cost of its fine cells, so the plan stays conservative).
 """
 from __future__ import annotations
 
@@ -25,6 +23,13 @@ import numpy as np
 
 from .costmap import INSCRIBED, LETHAL, MAX_NON_OBSTACLE, Costmap
 from .params import param, validate
+
+try:
+    from offload_nav._planner_core import cost_to_go
+    _CORE_ERROR: Optional[ImportError] = None
+except ImportError as _exc:  # pragma: no cover - depends on the build
+    cost_to_go = None
+    _CORE_ERROR = _exc
 
 BLOCKED = 1.0e30
 """Step cost marking a non-traversable cell (any value >= the grid's ``blocked_cost`` works)."""
@@ -45,10 +50,6 @@ class PlannerConfig:
     start_escape_radius: float = param(0.4, "Cells within this distance of the start that are too close "
                                             "to obstacles are traversable (at the highest cost), so a robot "
                                             "grazing a wall can still plan out, m", lo=0.0, hi=5.0)
-    max_iterations: int = param(200, "Sweep iterations at most (each relaxes 8 directions); a path "
-                                     "found then is valid but may not be the shortest", lo=1, hi=100000)
-    convergence_tolerance: float = param(1.0e-4, "Sweeps stop when no potential falls by more than this (in cells)",
-                             lo=0.0, lo_open=True, hi=1.0)
 
     def __post_init__(self):
         validate(self, "PlannerConfig")
@@ -68,7 +69,6 @@ class Plan:
     resolution: float = 0.0
     origin_x: float = 0.0
     origin_y: float = 0.0
-    iterations: int = 0
     time_ms: float = 0.0
 
     def _cells(self, x, y):
@@ -128,67 +128,6 @@ def _pool_max(a: np.ndarray, k: int) -> np.ndarray:
     return a.reshape(hp // k, k, wp // k, k).max(axis=(1, 3))
 
 
-def wavefront(step_cost: np.ndarray, goal: tuple[int, int], max_iterations: int = 200,
-              tolerance: float = 1e-6) -> tuple[np.ndarray, int]:
-    """Cheapest 8-connected cost-to-go from ``goal`` (row, col) for every cell.
-
-    ``step_cost`` (H, W) float64: per-cell cost per cell length, ``BLOCKED`` where not traversable.
-    Edge (a, b) costs ``length * (step_cost[a] + step_cost[b]) / 2``. Returns (potential with inf where
-    unreachable, sweep iterations used).
-
-    A blocked cell costs a finite ``big``, larger than any path through free cells, so the prefix sums
-    stay finite; it is kept as small as that allows, so their rounding error stays far below
-    ``tolerance``."""
-    H, W = step_cost.shape
-    free = step_cost < BLOCKED
-    top = float(step_cost[free].max()) if free.any() else 1.0
-    big = 4.0 * _SQRT2 * top * (H * W + 1)
-    Wp = W + 1                                   # a blocked pad column separates the rows
-    L = H * Wp
-    N = L + Wp + 2
-    c = np.full(N, big)
-    c[:L].reshape(H, Wp)[:, :W] = np.minimum(step_cost, big)
-    lines = []
-    for stride, length in ((1, 1.0), (Wp, 1.0), (Wp + 1, _SQRT2), (Wp - 1, _SQRT2)):
-        if stride == 1:
-            rows, n = H, L
-            cv = c[:n].reshape(H, Wp).T          # lines along axis 0 of the transposed view
-        else:
-            rows = -(-L // stride)
-            n = rows * stride
-            cv = c[:n].reshape(rows, stride)
-        edge = np.empty(cv.shape)
-        edge[:-1] = (0.5 * length) * (cv[:-1] + cv[1:])
-        edge[-1] = big
-        prefix = np.zeros(cv.shape)
-        np.cumsum(edge[:-1], axis=0, out=prefix[1:])
-        lines.append((stride, rows, n, prefix, np.empty(cv.shape)))
-    D = np.full(N, np.inf)
-    D[goal[0] * Wp + goal[1]] = 0.0
-    prev = D.copy()
-    it = 0
-    with np.errstate(invalid="ignore"):
-        for it in range(1, max_iterations + 1):
-            for stride, rows, n, P, a in lines:
-                Dv = D[:n].reshape(rows, -1)
-                if stride == 1:
-                    Dv = Dv.T
-                np.subtract(Dv, P, out=a)                       # forward: min over predecessors
-                np.minimum.accumulate(a, axis=0, out=a)
-                a += P
-                np.minimum(Dv, a, out=Dv)
-                np.add(Dv, P, out=a)                            # backward: min over successors
-                ar = a[::-1]
-                np.minimum.accumulate(ar, axis=0, out=ar)
-                a -= P
-                np.minimum(Dv, a, out=Dv)
-            D[D >= 0.5 * big] = np.inf
-            if not ((prev - D) > tolerance).any():
-                break
-            prev[:] = D
-    return D[:L].reshape(H, Wp)[:, :W].copy(), it
-
-
 def _extend_into(potential: np.ndarray, cells: np.ndarray, passes: int, penalty: float) -> None:
     """Gives ``cells`` (too close to obstacles, not planned through) within ``passes`` cells of the
     reachable area a potential growing by ``penalty`` per cell inward, in place: a robot whose
@@ -241,6 +180,9 @@ class GlobalPlanner:
     """Plans on a :class:`~offload_nav.costmap.Costmap`; see the module docstring."""
 
     def __init__(self, config: PlannerConfig | None = None):
+        if cost_to_go is None:
+            raise ImportError("offload_nav._planner_core is not built: run `make setup` "
+                              f"(import failed: {_CORE_ERROR})") from _CORE_ERROR
         self.config = config or PlannerConfig()
 
     def plan(self, costmap: Costmap, start: tuple[float, float], goal: tuple[float, float]) -> Plan:
@@ -290,18 +232,17 @@ class GlobalPlanner:
             g_cell = (int(idx[0]), int(idx[1]))
             goal_xy = (float(xs[g_cell[1]]), float(ys[g_cell[0]]))
         step[blocked] = BLOCKED
-        potential, iterations = wavefront(step, g_cell, cfg.max_iterations, cfg.convergence_tolerance)
+        potential = cost_to_go(step, g_cell[0], g_cell[1], BLOCKED)
         reach = float(costmap.config.circumscribed_radius) + res
         _extend_into(potential, blocked & (cost < LETHAL), int(math.ceil(reach / res)), 2.0 * (1.0 + cfg.cost_factor))
         potential *= res                      # cost-weighted cells -> cost-weighted metres
-        base = dict(goal=goal_xy, potential=potential, resolution=res, origin_x=ox, origin_y=oy,
-                    iterations=iterations)
+        base = dict(goal=goal_xy, potential=potential, resolution=res, origin_x=ox, origin_y=oy)
         if not math.isfinite(potential[s_cell]):
             return Plan(False, f"no path from ({sx:.2f}, {sy:.2f}) to ({gx:.2f}, {gy:.2f}): the goal is "
                                "cut off by obstacles", time_ms=_ms(t0), **base)
         cells = descend(potential, step, s_cell, res)
         if cells[-1] != g_cell:
-            return Plan(False, "descent did not reach the goal (potential not converged)", time_ms=_ms(t0), **base)
+            return Plan(False, "descent did not reach the goal", time_ms=_ms(t0), **base)
         rc = np.array(cells)
         path = np.column_stack([xs[rc[:, 1]], ys[rc[:, 0]]])
         path[0] = (sx, sy)

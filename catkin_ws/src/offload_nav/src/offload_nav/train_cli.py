@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 import os
@@ -20,6 +21,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Optional
 
 from . import mdp
 
@@ -41,6 +43,8 @@ def parse_args(argv=None):
     p.add_argument("--random-start-goal", action="store_true", help="random start and goal each episode")
     p.add_argument("--warm-start", type=int, default=None, help="DQN: heuristic episodes in the buffer first "
                    "(default: dqn.yaml's warm_start_episodes, 5)")
+    p.add_argument("--checkpoint-interval", type=int, default=None, help="steps between checkpoints "
+                   "(default: the algorithm yaml's checkpoint_interval, 500)")
     p.add_argument("--out", default=None, help="output folder (default results/train/<algo>_<priority>_s<seed>)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -81,15 +85,36 @@ class Progress:
 
 
 class EpisodeLog:
-    """episodes.csv, appended and flushed per episode so an interruption loses nothing finished."""
+    """episodes.csv, appended and flushed per episode so an interruption loses nothing finished.
+
+    On a resume the rows the checkpoint does not cover (episodes after it, which the resumed run plays
+    again, and a line torn by a kill) are dropped first, so every episode appears exactly once."""
     FIELDS = ("phase", "episode", "episode_return", "length", "global_step", "epsilon", "loss", "success",
               "time_to_goal", "cloud_queries", "scan_computation", "collisions", "world")
 
-    def __init__(self, path: Path, resume: bool):
+    def __init__(self, path: Path, resume_counters: Optional[dict]):
         self.path = path
-        if not resume or not path.exists():
+        self.dropped = 0
+        if resume_counters is None or not path.exists():
             with open(path, "w", newline="") as fh:
                 csv.writer(fh).writerow(self.FIELDS)
+            return
+        covered = {"warm_start": int(resume_counters.get("warm_episodes", 0)),
+                   "train": int(resume_counters.get("episodes", 0))}
+        text = path.read_text()
+        complete = text[:text.rfind("\n") + 1]            # a kill may have torn the last line
+        rows = list(csv.DictReader(io.StringIO(complete)))
+        keep = [r for r in rows if None not in r.values() and r.get("phase") in covered
+                and r.get("episode", "").isdigit() and int(r["episode"]) < covered[r["phase"]]]
+        self.dropped = len(rows) - len(keep) + (complete != text)
+        if self.dropped:
+            buf = io.StringIO()
+            w = csv.DictWriter(buf, fieldnames=self.FIELDS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(keep)
+            tmp = path.with_suffix(".csv.tmp")
+            tmp.write_text(buf.getvalue())
+            os.replace(tmp, path)
 
     def write(self, info) -> dict:
         ep = info.info.get("episode", {})
@@ -160,7 +185,14 @@ def main(argv=None) -> int:
     env = make_env(args.env, reward=mdp.RewardConfig(priority=args.priority), seed=args.seed, **overrides)
     config_dir = package_dir() / "config"
     resume = not args.no_resume
-    log = EpisodeLog(out / "episodes.csv", resume and (out / "checkpoint.pt").exists())
+    counters = None
+    if resume and (out / "checkpoint.pt").exists():
+        from .agents.checkpoint import load_checkpoint
+        counters = load_checkpoint(out / "checkpoint.pt").get("counters", {})
+    log = EpisodeLog(out / "episodes.csv", counters)
+    if log.dropped:
+        print(f"train: resuming from {out / 'checkpoint.pt'}; {log.dropped} episode row(s) after it "
+              "dropped from episodes.csv (they are played again)", file=sys.stderr)
     progress = Progress(args.steps, args.quiet)
     writer = None
     try:
@@ -187,14 +219,15 @@ def main(argv=None) -> int:
         return True
 
     t0 = time.monotonic()
+    interval = {"checkpoint_interval": args.checkpoint_interval} if args.checkpoint_interval else {}
     if args.algo in ("dqn", "ddqn"):
         cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
-        cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed,
+        cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed, **interval,
                       **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
         agent = dqn.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out,
                           warm_start_policy=Heuristic(), resume=resume)
     else:
-        cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed)
+        cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed, **interval)
         agent = ppo.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out, resume=resume)
     progress.close()
     minutes = (time.monotonic() - t0) / 60.0

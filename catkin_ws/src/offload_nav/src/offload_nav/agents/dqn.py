@@ -67,8 +67,9 @@ class DQNConfig:
                                         "the buffer before learning", lo=0, hi=100000)
     seed: int = param(0, "Seed of the network initialisation, exploration, sampling and env resets",
                       lo=0, hi=2**31 - 1)
-    checkpoint_interval: int = param(5000, "With a checkpoint_dir: write a checkpoint at the first "
-                                           "episode end after this many steps since the last one", lo=1)
+    checkpoint_interval: int = param(500, "With a checkpoint_dir: write a checkpoint at the first "
+                                          "episode end after this many steps since the last one (a kill "
+                                          "loses at most this much work)", lo=1)
 
     def __post_init__(self):
         validate(self, "DQNConfig")

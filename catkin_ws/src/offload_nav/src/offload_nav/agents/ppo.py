@@ -54,8 +54,9 @@ class PPOConfig:
     critic_hidden: list = param([64, 32], "Widths of the critic's ReLU hidden layers")
     seed: int = param(0, "Seed of the network initialisation, action sampling, minibatches and env resets",
                       lo=0, hi=2**31 - 1)
-    checkpoint_interval: int = param(5000, "With a checkpoint_dir: write a checkpoint at the first "
-                                           "episode end after this many steps since the last one", lo=1)
+    checkpoint_interval: int = param(500, "With a checkpoint_dir: write a checkpoint at the first "
+                                          "episode end after this many steps since the last one (a kill "
+                                          "loses at most this much work)", lo=1)
 
     def __post_init__(self):
         validate(self, "PPOConfig")
