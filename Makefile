@@ -1,6 +1,6 @@
 # offload_nav: every target does its own set-up first (idempotent; seconds when done).
 SHELL := /bin/bash
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test reliability bench clean
 
 setup:
 	@bash tools/setup.sh
@@ -10,6 +10,10 @@ demo: setup
 
 test: setup
 	@bash tools/run_tests.sh
+
+# the reliability suite alone (it is part of `make test` too): bad input, faults, kills, load
+reliability: setup
+	@bash tools/run_tests.sh -m reliability
 
 bench: setup
 	@bash tools/run_bench.sh

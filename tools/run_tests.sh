@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Runs every test: pytest units (no master) and the rostest graph tests (each starts its own master).
+# Runs every test: pytest units (no master) and the rostest graph tests (each starts its own master),
+# then prints the reliability suite's figures (what its tests recorded). Arguments go to pytest
+# (`make reliability` passes -m reliability).
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck disable=SC1091
@@ -9,7 +11,14 @@ export PYTHONDONTWRITEBYTECODE=1
 cd "$PKG"
 echo "[test] pytest units and rostest graph tests (see catkin_ws/logs/ for node logs)"
 export ROS_LOG_DIR="$ROOT/catkin_ws/logs/ros"
+mkdir -p "$ROOT/catkin_ws/logs"
+export OFFLOAD_NAV_RELIABILITY_LOG="$ROOT/catkin_ws/logs/reliability.jsonl"
+rm -f "$OFFLOAD_NAV_RELIABILITY_LOG"
 python -m pytest -p no:cacheprovider -q test "$@"
 rc=$?
 if [ $rc -eq 5 ]; then echo "[test] error: no tests were collected" >&2; exit 1; fi
+echo "[test] reliability figures (also in catkin_ws/logs/reliability.txt):"
+python "$ROOT/tools/reliability_summary.py" "$OFFLOAD_NAV_RELIABILITY_LOG" "$ROOT/catkin_ws/logs/reliability.txt"
+rel=$?
+if [ $rc -eq 0 ] && [ $rel -ne 0 ]; then rc=$rel; fi
 exit $rc

@@ -56,3 +56,18 @@ def summary(path: str | Path) -> tuple[dict[str, int], dict[str, dict[str, int]]
             row[k] += v
             totals[k] += v
     return totals, per_test
+
+
+def module_tally(test: str, counts: dict):
+    """A module-scoped autouse pytest fixture recording ``counts`` (a dict of FIELDS the module's tests
+    and helpers add to) once the module's tests are done, with its failed tests counted as crashes (a
+    fuzz or bad-input test fails on a crash or a silently wrong result). Use at module level:
+    ``COUNTS = dict.fromkeys(FIELDS, 0); _tally = module_tally("name", COUNTS)``."""
+    import pytest
+
+    @pytest.fixture(scope="module", autouse=True)
+    def _tally(request):
+        failed = request.session.testsfailed
+        yield counts
+        record(test, **{**counts, "crashes": counts.get("crashes", 0) + request.session.testsfailed - failed})
+    return _tally

@@ -19,6 +19,8 @@ from offload_nav.agents.checkpoint import atomic_write, checkpoint_path
 from offload_nav.agents.replay import ReplayBuffer
 from offload_nav.agents.toy_envs import ChainEnv
 
+from reliability_log import record
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 
@@ -109,6 +111,7 @@ def test_dqn_resumes_after_a_stop_to_the_same_state(tmp_path, straight_dqn):
     assert load_checkpoint(checkpoint_path(tmp_path))["finished"]
 
 
+@pytest.mark.reliability
 def test_dqn_resumes_after_sigkill_to_the_same_state(tmp_path, straight_dqn):
     straight, straight_infos = straight_dqn
     script = textwrap.dedent(f"""
@@ -133,6 +136,7 @@ def test_dqn_resumes_after_sigkill_to_the_same_state(tmp_path, straight_dqn):
     resumed = dqn.train(env(), N, DQNConfig(**CONFIG), checkpoint_dir=tmp_path, callback=second.append)
     assert_same(dqn_state(resumed), dqn_state(straight))
     assert rows(second) == rows([i for i in straight_infos if i.phase == "train" and i.global_step > done])
+    record("dqn_sigkill_resume", faults=1, runs=1)
 
 
 def test_dqn_resumes_after_an_exception(tmp_path, straight_dqn):

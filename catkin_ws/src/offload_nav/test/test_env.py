@@ -10,6 +10,8 @@ from offload_nav import mdp
 from offload_nav.env import ENV_IDS, EnvConfig, OffloadNavEnv, make_env
 from offload_nav.params import ConfigError
 
+from reliability_log import record
+
 
 @pytest.fixture(scope="module")
 def env():
@@ -129,6 +131,7 @@ def test_bad_action_is_refused(env):
         env.step(2)
 
 
+@pytest.mark.reliability
 def test_late_cloud_results_are_discarded_by_their_stamps():
     """A 5 s latency spike (base RTT 5 s) with max_cloud_age 2 s: the cloud maps arrive, but older than
     the limit by their stamps, so none is merged as if fresh."""
@@ -148,3 +151,4 @@ def test_late_cloud_results_are_discarded_by_their_stamps():
     assert fresh.cloud_stamp is not None         # the same maps within the limit are merged
     e.close()
     fresh.close()
+    record("latency_spike_in_env", faults=1, runs=2)

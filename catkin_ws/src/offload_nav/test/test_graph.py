@@ -11,7 +11,10 @@ from pathlib import Path
 import pytest
 
 GRAPH_DIR = Path(__file__).resolve().parent / "graph"
-TESTS = sorted(p.name for p in GRAPH_DIR.glob("*.test"))
+# graph tests of the reliability suite (`make reliability`): malformed messages, killed nodes, faults, load
+RELIABILITY = {"bad_input.test", "sim.test", "system.test", "faults.test", "two_robots.test", "load.test"}
+TESTS = [pytest.param(name, marks=pytest.mark.reliability) if name in RELIABILITY else name
+         for name in sorted(p.name for p in GRAPH_DIR.glob("*.test"))]
 TIMEOUT_S = 700
 
 needs_ros = pytest.mark.skipif(shutil.which("rostest") is None or "ROS_PACKAGE_PATH" not in os.environ,

@@ -5,6 +5,7 @@ import math
 import os
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from offload_nav import mdp
@@ -13,6 +14,13 @@ from offload_nav.grid import Grid
 from offload_nav.navigation import GoalError, Navigator, NavStatus
 from offload_nav.scan import ScanError, check_scan, clip_ranges, front_clearance, sanitize_ranges
 from offload_nav.slam import GridSlam
+
+from reliability_log import FIELDS, module_tally
+
+pytestmark = pytest.mark.reliability
+COUNTS = dict.fromkeys(FIELDS, 0)
+_tally = module_tally("scan_and_goal_fuzz", COUNTS)
+
 
 FUZZ = settings(max_examples=int(os.environ.get("INPUT_FUZZ_EXAMPLES", "150")), deadline=None,
                 suppress_health_check=[HealthCheck.too_slow])
@@ -49,6 +57,7 @@ def slam():
 @FUZZ
 @given(scans(), st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-4, 4)))
 def test_any_scan_is_refused_by_name_or_processed_sanely(scan, odom):
+    COUNTS["inputs"] += 1
     ranges, n_int, amin, amax, inc, rmin, rmax = scan
     try:
         check_scan(len(ranges), n_int, amin, amax, inc, rmin, rmax)
@@ -80,6 +89,7 @@ GRID = Grid(np.where(np.arange(40 * 40).reshape(40, 40) % 40 == 20, 100, 0).asty
 @FUZZ
 @given(anyfloat, anyfloat, st.one_of(st.none(), anyfloat))
 def test_any_goal_is_refused_with_a_reason_or_accepted(x, y, yaw):
+    COUNTS["inputs"] += 1
     nav = Navigator(costmap=CostmapConfig())
     try:
         nav.set_goal(x, y, yaw, t=0.0, grid=GRID)
@@ -94,6 +104,7 @@ def test_any_goal_is_refused_with_a_reason_or_accepted(x, y, yaw):
 
 
 def test_goal_far_outside_the_map_is_refused_not_allocated():
+    COUNTS["inputs"] += 1
     """Found by the fuzz above: a goal 1.7e9 m away made the costmap try to allocate 1 TiB."""
     nav = Navigator()
     try:

@@ -11,9 +11,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
 from reliability_log import record
+
+pytestmark = pytest.mark.reliability
 
 PKG = Path(__file__).resolve().parents[1]
 TRAIN = [sys.executable, str(PKG / "scripts" / "train"), "--algo", "ddqn", "--env", "OffloadNav-OpenRoom-v0",

@@ -15,6 +15,12 @@ from offload_nav.agents import (ConstantPolicy, DQNAgent, DQNConfig, Policy, Pol
                                 load_policy, save_policy)
 from offload_nav.agents.toy_envs import ChainEnv
 
+from reliability_log import FIELDS, module_tally
+
+pytestmark = pytest.mark.reliability
+COUNTS = dict.fromkeys(FIELDS, 0)
+_tally = module_tally("bad_policy_files", COUNTS)
+
 NAMES = [f"s{i}" for i in range(10)]
 
 
@@ -81,6 +87,7 @@ def test_a_loaded_policy_can_be_saved_again(tmp_path, policy_file):
 
 
 def check_error(path, *words, **kwargs):
+    COUNTS["inputs"] += 1
     with pytest.raises(PolicyFileError) as err:
         load_policy(path, **kwargs)
     message = str(err.value)

@@ -9,11 +9,19 @@ import os
 import tempfile
 
 import yaml
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from offload_nav.world import Box, Cylinder, Sphere, World, WorldError, load_world
 from offload_nav.world_sdf import load_world_sdf, parse_sdf
 from offload_nav.world_yaml import GEOMETRY_KEYS, META_KEYS, load_world_yaml, parse_world_dict
+
+from reliability_log import FIELDS, module_tally
+
+pytestmark = pytest.mark.reliability
+COUNTS = dict.fromkeys(FIELDS, 0)
+_tally = module_tally("world_parser_fuzz", COUNTS)
+
 
 # WORLD_FUZZ_EXAMPLES=5000 for a longer hunt; the default keeps each test to a few seconds.
 FUZZ = settings(max_examples=int(os.environ.get("WORLD_FUZZ_EXAMPLES", "200")), deadline=None,
@@ -70,18 +78,21 @@ def world_or_error(fn, *args, **kwargs):
 @FUZZ
 @given(anything | world_dicts)
 def test_yaml_dict_world_or_error(data):
+    COUNTS["inputs"] += 1
     world_or_error(parse_world_dict, data, "fuzz.yaml")
 
 
 @FUZZ
 @given(st.sampled_from(sorted(VALID)), anything | number_lists)
 def test_yaml_mutated_field_world_or_error(key, value):
+    COUNTS["inputs"] += 1
     world_or_error(parse_world_dict, {**VALID, key: value}, "fuzz.yaml")
 
 
 @FUZZ
 @given(st.sampled_from(sorted(VALID)), st.integers(0, 5), numberish | values)
 def test_yaml_mutated_item_world_or_error(key, index, value):
+    COUNTS["inputs"] += 1
     """Replaces one element inside a field (a coordinate, a wall, a network parameter)."""
     data = yaml.safe_load(yaml.safe_dump(VALID))
     target = data[key]
@@ -99,6 +110,7 @@ def test_yaml_mutated_item_world_or_error(key, index, value):
 @FUZZ
 @given(st.text(max_size=200) | st.binary(max_size=200).map(lambda b: b.decode("latin-1")))
 def test_yaml_text_world_or_error(text):
+    COUNTS["inputs"] += 1
     path = os.path.join(TMP, "fuzz.yaml")
     with open(path, "w", encoding="utf-8", errors="surrogatepass") as fh:
         fh.write(text)
@@ -178,6 +190,7 @@ world_parts = st.one_of(st.lists(good_models, max_size=4),
 @FUZZ
 @given(st.binary(max_size=300) | st.text(max_size=300).map(lambda s: s.encode("utf-8", "replace")))
 def test_sdf_bytes_world_or_error(data):
+    COUNTS["inputs"] += 1
     try:
         parse_sdf(data, "fuzz.sdf")
     except WorldError:
@@ -187,6 +200,7 @@ def test_sdf_bytes_world_or_error(data):
 @FUZZ
 @given(world_parts)
 def test_sdf_structured_world_or_error(parts):
+    COUNTS["inputs"] += 1
     """SDF-shaped documents loaded through a file, with start and goal given as overrides."""
     text = f"<sdf><world name='w'>{''.join(parts)}</world></sdf>"
     path = os.path.join(TMP, "fuzz.sdf")
@@ -198,6 +212,7 @@ def test_sdf_structured_world_or_error(parts):
 @FUZZ
 @given(anything | world_dicts)
 def test_sdf_sidecar_world_or_error(data):
+    COUNTS["inputs"] += 1
     sdf = os.path.join(TMP, "side.sdf")
     with open(sdf, "w") as fh:
         fh.write("<sdf><world name='w'><model name='m'><static>1</static><link name='l'>"

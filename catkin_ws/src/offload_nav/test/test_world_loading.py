@@ -17,6 +17,12 @@ from offload_nav.world import (DEFAULT_OBSTACLE_HEIGHT, DEFAULT_WALL_THICKNESS, 
 from offload_nav.world_sdf import load_world_sdf, parse_sdf
 from offload_nav.world_yaml import MAX_FILE_BYTES, load_world_yaml, parse_world_dict
 
+from reliability_log import FIELDS, module_tally
+
+pytestmark = pytest.mark.reliability
+COUNTS = dict.fromkeys(FIELDS, 0)
+_tally = module_tally("bad_world_files", COUNTS)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 WORLDS = os.path.join(HERE, "..", "worlds")
 YAML_WORLDS = ["open_room", "dead_end", "office", "cylinders", "out_of_range"]
@@ -309,10 +315,12 @@ def test_good_fixture_loads(tmp_path):
     ("!!python/object/apply:os.system ['true']\n", ["not valid YAML"]),
 ])
 def test_yaml_errors_name_the_field(tmp_path, text, fragments):
+    COUNTS["inputs"] += 1
     expect_error(write(tmp_path, text), *fragments)
 
 
 def test_too_large_file(tmp_path):
+    COUNTS["inputs"] += 1
     path = str(tmp_path / "huge.yaml")
     with open(path, "w") as fh:
         fh.write(GOOD)
@@ -321,10 +329,12 @@ def test_too_large_file(tmp_path):
 
 
 def test_missing_file(tmp_path):
+    COUNTS["inputs"] += 1
     expect_error(str(tmp_path / "nope.yaml"), "cannot read")
 
 
 def test_not_utf8(tmp_path):
+    COUNTS["inputs"] += 1
     p = tmp_path / "bin.yaml"
     p.write_bytes(b"name: \xff\xfe\n")
     expect_error(str(p), "UTF-8")
@@ -353,6 +363,7 @@ def test_overrides_replace_file_values(tmp_path):
 
 
 def test_overrides_are_validated(tmp_path):
+    COUNTS["inputs"] += 1
     path = write(tmp_path, GOOD)
     expect_error(path, "(override)", "field 'start'", "inside obstacle 'boxes[0]'",
                  start=(5, 5, 0))
@@ -526,6 +537,7 @@ def test_sdf_start_override_and_missing_start(tmp_path):
     ("<sdf><world>", ["not valid XML"]),
 ])
 def test_sdf_errors(tmp_path, text, fragments):
+    COUNTS["inputs"] += 1
     expect_error(write_sdf(tmp_path, text), *fragments)
 
 
@@ -548,10 +560,12 @@ EXTERNAL_ENTITY = """<?xml version="1.0"?>
 @pytest.mark.parametrize("text", [BILLION_LAUGHS, EXTERNAL_ENTITY,
                                   '<!DOCTYPE sdf><sdf><world name="w"/></sdf>'])
 def test_sdf_unsafe_xml_refused(tmp_path, text):
+    COUNTS["inputs"] += 1
     expect_error(write_sdf(tmp_path, text), "unsafe XML")
 
 
 def test_sdf_sidecar_with_geometry_rejected(tmp_path):
+    COUNTS["inputs"] += 1
     path = write_sdf(tmp_path, sdf_doc(sdf_model("m", BOX_LINK)),
                      sidecar="start: [5, 5]\ngoal: [6, 6]\nboxes: [[1, 1, 1, 1]]\n")
     with pytest.raises(WorldError, match=r"t\.yaml: field 'boxes': geometry is not allowed"):
@@ -559,6 +573,7 @@ def test_sdf_sidecar_with_geometry_rejected(tmp_path):
 
 
 def test_sdf_sidecar_errors(tmp_path):
+    COUNTS["inputs"] += 1
     path = write_sdf(tmp_path, sdf_doc(sdf_model("m", BOX_LINK)),
                      sidecar="start: [5, 5]\ngoal: [6, 6]\nnetwork: {access_point: [0, 0], range: 0}\n")
     with pytest.raises(WorldError, match=r"t\.yaml: field 'network.range': must be > 0"):
@@ -571,6 +586,7 @@ def test_sdf_sidecar_errors(tmp_path):
 
 
 def test_sdf_too_large_and_missing(tmp_path):
+    COUNTS["inputs"] += 1
     path = str(tmp_path / "big.sdf")
     with open(path, "w") as fh:
         fh.write(sdf_doc("") + " " * MAX_FILE_BYTES)
