@@ -37,3 +37,17 @@ seed: 0
 max_scan_rate: 0.0
 # Node only: seconds between repeated warnings about malformed input [>= 0.1; <= 3600.0]
 warn_period: 5.0
+# Fault injection: each message is also lost with this probability, independently of p(d); the node re-reads ~extra_loss every fault_poll_period [>= 0.0; <= 1.0]
+extra_loss: 0.0
+# Fault injection: the link is down wherever the robot is (every message dropped); the node re-reads ~force_down every fault_poll_period
+force_down: false
+# Node only: seconds (sim time) between re-reads of ~extra_loss and ~force_down from the parameter server [>= 0.05; <= 3600.0]
+fault_poll_period: 1.0
+# Node only: name of the cloud SLAM node (resolved in the node's namespace); the cloud is available while it subscribes to cloud/scan. Empty: any subscriber counts
+cloud_server: cloud_slam
+# Node only: a live cloud SLAM answers a scan stamped this long, s, after its last map with a new map (grid_slam's map_update_interval) [>= 0.0; <= 3600.0]
+cloud_map_interval: 1.0
+# Node only: the cloud counts as unavailable when a scan delivered to it that should have been answered (see cloud_map_interval) got no map back for this long, s (sim time) [>= 0.1; <= 3600.0]
+cloud_timeout: 10.0
+# Node only: an unresponsive cloud is given another chance (reported available again) after this long, s (sim time) [>= 0.1; <= 3600.0]
+cloud_retry: 10.0

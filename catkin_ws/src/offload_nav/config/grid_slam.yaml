@@ -21,3 +21,11 @@ map_encoding: probabilistic
 map_file: ''
 # Write the map to map_file when the node shuts down
 save_map_on_shutdown: false
+# Multi-client server: namespaces of the robots served (e.g. [robot1, robot2]), one SLAM instance each; [] = one robot on the 'scan' topic, outputs in ~
+clients: []
+# Multi-client: each client's scans, <client>/<this> (cloud_link's cloud side)
+client_scan_topic: cloud/scan
+# Multi-client: each client's map, pose, timing topics and services go to <client>/<this>/ (where cloud_link and a per-robot cloud_slam have them)
+client_namespace: cloud_slam
+# Multi-client: prefix of each client's map, odom and base frames; {client} is the namespace (jackal_sim's frame_prefix)
+client_frame_prefix: '{client}/'

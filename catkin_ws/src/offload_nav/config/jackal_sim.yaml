@@ -45,3 +45,5 @@ start: []
 frame_prefix: ''
 # Node only: publish world->map (static, at the start pose) so rviz can show the world's obstacles; a real robot has no world frame
 publish_world_tf: true
+# Node only: publish /clock (this simulator owns sim time); false: follow /clock from another jackal_sim (a second robot), stepping to its time
+publish_clock: true

@@ -17,3 +17,5 @@ base_frame: base_link
 trajectory_points: 5000
 # Seconds between repeated warnings [>= 0.1; <= 3600.0]
 warn_period: 5.0
+# link_state older than this, s (sim time), counts as the link down: the robot action is taken, as when the link is down or the cloud unavailable [>= 0.1; <= 3600.0]
+link_timeout: 3.0

@@ -57,6 +57,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <deque>
 #include <fstream>
 #include <limits>
 #include <memory>
@@ -71,6 +72,37 @@
 #endif
 
 namespace py = pybind11;
+
+// CMetricMapBuilderICP keeps every keyframe's sensory frame (SF_Poses_seq, a private CSimpleMap) and
+// every pose (m_estRobotPath) for the life of the map, only for getCurrentlyBuiltMap() and its debug
+// image: ~16 kB per keyframe, 200 MB over 30 simulated minutes, far beyond the maps. We never read
+// them back, so they are emptied after each scan. There is no public way to do so; an explicit
+// template instantiation may name a private member (the access-check exemption of the standard,
+// [temp.spec.general]), which is the well-defined way to reach them.
+namespace icp_private
+{
+using mrpt::slam::CMetricMapBuilderICP;
+template <typename Tag, typename Tag::type M>
+struct Expose
+{
+	friend typename Tag::type member(Tag) { return M; }
+};
+struct Keyframes
+{
+	using type = mrpt::maps::CSimpleMap CMetricMapBuilderICP::*;
+	friend type member(Keyframes);
+};
+struct Path
+{
+	using type = std::deque<mrpt::math::TPose2D> CMetricMapBuilderICP::*;
+	friend type member(Path);
+};
+template struct Expose<Keyframes, &CMetricMapBuilderICP::SF_Poses_seq>;
+template struct Expose<Path, &CMetricMapBuilderICP::m_estRobotPath>;
+inline mrpt::maps::CSimpleMap& keyframes(CMetricMapBuilderICP& b) { return b.*member(Keyframes{}); }
+inline std::deque<mrpt::math::TPose2D>& path(CMetricMapBuilderICP& b) { return b.*member(Path{}); }
+}  // namespace icp_private
+
 using mrpt::maps::CMultiMetricMap;
 using mrpt::maps::COccupancyGridMap2D;
 using mrpt::maps::TSetOfMetricMapInitializers;
@@ -270,9 +302,12 @@ class GridSlam
 		bool inserted = false;
 		if (icp_)
 		{
-			const auto before = icp_->getCurrentlyBuiltMapSize();
+			auto& keyframes = icp_private::keyframes(*icp_);
+			const size_t before = keyframes.size();
 			icp_->processActionObservation(acts, sf);
-			inserted = icp_->getCurrentlyBuiltMapSize() > before;
+			inserted = keyframes.size() > before;
+			keyframes.clear();	// see icp_private: never read back, they would grow without bound
+			icp_private::path(*icp_).clear();
 		}
 		else
 		{

@@ -38,13 +38,15 @@
     <remap from="scan" to="cloud/scan"/>
   </node>
 
-  <node pkg="offload_nav" type="cloud_link" name="cloud_link" output="screen">
+  <!-- cloud_link, map_fusion: respawned if they die (counters and the held maps restart); robot_slam is not:
+       a new map would start from scratch, and without its map -> odom the navigator stops the robot -->
+  <node pkg="offload_nav" type="cloud_link" name="cloud_link" output="screen" respawn="true" respawn_delay="1">
     <rosparam file="$(find offload_nav)/config/cloud_link.yaml" command="load"/>
     <param name="world" value="$(arg world)"/>
     <param name="force" value="$(arg link)"/>
   </node>
 
-  <node pkg="offload_nav" type="map_fusion" name="map_fusion" output="screen">
+  <node pkg="offload_nav" type="map_fusion" name="map_fusion" output="screen" respawn="true" respawn_delay="1">
     <rosparam file="$(find offload_nav)/config/map_fusion.yaml" command="load"/>
     <remap from="robot_map" to="robot_slam/map"/>
     <remap from="cloud_map" to="cloud_map"/>

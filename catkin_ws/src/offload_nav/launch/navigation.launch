@@ -21,7 +21,9 @@
     <arg name="cloud_slam" value="$(arg cloud_slam)"/>
   </include>
 
-  <node pkg="offload_nav" type="navigator" name="navigator" output="screen">
+  <!-- respawned if it dies: the robot stops on jackal_sim's cmd_vel_timeout meanwhile, and the mission (an
+       action client) re-sends its goal when the new move_base server comes up -->
+  <node pkg="offload_nav" type="navigator" name="navigator" output="screen" respawn="true" respawn_delay="1">
     <rosparam file="$(find offload_nav)/config/navigator.yaml" command="load"/>
     <rosparam file="$(find offload_nav)/config/navigator_node.yaml" command="load"/>
     <rosparam file="$(find offload_nav)/config/costmap.yaml" command="load"/>

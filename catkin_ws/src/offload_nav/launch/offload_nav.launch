@@ -25,7 +25,10 @@
       <arg name="cloud_slam" value="$(arg cloud_slam)"/>
     </include>
 
-    <node if="$(arg agent)" pkg="offload_nav" type="offload_agent" name="offload_agent" output="screen">
+    <!-- respawned if it dies: it picks the goal up from navigator/current_goal (latched) and the offloading
+         state from link_state -->
+    <node if="$(arg agent)" pkg="offload_nav" type="offload_agent" name="offload_agent" output="screen"
+          respawn="true" respawn_delay="1">
       <rosparam file="$(find offload_nav)/config/offload_agent.yaml" command="load"/>
       <param name="policy" value="$(arg policy)"/>
       <param name="world" value="$(arg world)"/>

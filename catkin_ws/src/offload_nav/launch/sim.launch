@@ -21,12 +21,12 @@
     <rosparam param="start" subst_value="true">$(arg start)</rosparam>
   </node>
 
-  <node pkg="offload_nav" type="scan_clipper" name="scan_clipper_local" output="screen">
+  <node pkg="offload_nav" type="scan_clipper" name="scan_clipper_local" output="screen" respawn="true" respawn_delay="1">
     <param name="max_range" value="$(arg local_range)"/>
     <remap from="scan_in" to="scan"/>
     <remap from="scan_out" to="scan_local"/>
   </node>
-  <node pkg="offload_nav" type="scan_clipper" name="scan_clipper_cloud" output="screen">
+  <node pkg="offload_nav" type="scan_clipper" name="scan_clipper_cloud" output="screen" respawn="true" respawn_delay="1">
     <param name="max_range" value="$(arg cloud_range)"/>
     <remap from="scan_in" to="scan"/>
     <remap from="scan_out" to="scan_cloud"/>

@@ -2,6 +2,7 @@
 Header header                 # stamp: sim time; frame_id: world
 bool up                       # false beyond the access point's range
 bool offloading               # scans are being sent to the cloud (offloading requested)
+bool cloud_available          # a live cloud SLAM server: cloud_link's ~cloud_server is connected to cloud/scan and answers scans with maps within ~cloud_timeout
 float64 distance              # robot to access point, m
 float64 distance_to_edge      # m left before the link drops (negative outside the range)
 float64 capacity_bps          # channel capacity of thesis eq. 2.4, bit/s (0 when down)

@@ -156,6 +156,40 @@ def test_seeded_loss_is_reproducible():
     assert runs[0] == runs[1] and any(runs[0]) and not all(runs[0])
 
 
+# --- fault injection -----------------------------------------------------------------------------
+
+def test_extra_loss_combines_independently_with_p_of_d():
+    m = model(extra_loss=0.3)
+    assert m.state_at(0.0, 0.0).loss_probability == pytest.approx(0.3)
+    p = model().state_at(16.0, 0.0).loss_probability
+    assert m.state_at(16.0, 0.0).loss_probability == pytest.approx(1.0 - (1.0 - p) * 0.7)
+    n = 5000
+    dropped = sum(m.send(SCAN_BYTES, 0.1 * i, 0.0, 0.0) is None for i in range(n))
+    assert dropped / n == pytest.approx(0.3, abs=0.025)
+    assert m.drops["loss"] == dropped
+
+
+def test_set_faults_at_run_time_forces_the_link_down_and_back():
+    m = model()
+    assert m.send(SCAN_BYTES, 0.0, 1.0, 0.0) is not None
+    m.set_faults(force_down=True)
+    state = m.state_at(1.0, 0.0)
+    assert not state.up and state.capacity_bps == 0.0 and state.loss_probability == 1.0
+    assert state.distance_to_edge == pytest.approx(17.0), "the geometry is unchanged"
+    assert all(m.send(SCAN_BYTES, 0.1 * i, 1.0, 0.0) is None for i in range(1, 20))
+    assert m.drops["down"] == 19
+    m.set_faults(extra_loss=1.0)
+    m.set_faults(force_down=False)      # None keeps the other fault
+    assert m.forced_down is False and m.extra_loss == 1.0
+    assert m.send(SCAN_BYTES, 5.0, 1.0, 0.0) is None and m.drops["loss"] == 1
+    m.set_faults(extra_loss=0.0)
+    assert m.send(SCAN_BYTES, 6.0, 1.0, 0.0) is not None
+    assert model(force_down=True).state_at(0.0, 0.0).up is False
+    for bad in (-0.1, 1.5, math.nan, "0.3"):
+        with pytest.raises(ValueError, match="extra_loss"):
+            m.set_faults(extra_loss=bad)
+
+
 # --- world overrides, counters, reset --------------------------------------------------------------
 
 def test_world_network_spec_overrides_channel_parameters():
@@ -216,7 +250,8 @@ def test_throttle():
 
 @pytest.mark.parametrize("key, value", [("bandwidth", 0.0), ("loss_edge", 1.5), ("force", "maybe"),
                                         ("noise_power", -1e-9), ("state_rate", 0.0), ("seed", -2),
-                                        ("base_rtt", math.inf), ("interferers", 0.0)])
+                                        ("base_rtt", math.inf), ("interferers", 0.0),
+                                        ("extra_loss", 1.2), ("force_down", "yes"), ("cloud_timeout", 0.0)])
 def test_config_errors_name_the_parameter(key, value):
     with pytest.raises(ConfigError, match=f"'{key}'"):
         from_mapping(LinkConfig, {key: value}, "cloud_link ~params")

@@ -57,6 +57,8 @@ class SimConfig:
     frame_prefix: str = param("", "Node only: prefix of the robot's frame ids (e.g. 'robot1/'), for several robots")
     publish_world_tf: bool = param(True, "Node only: publish world->map (static, at the start pose) so rviz "
                                          "can show the world's obstacles; a real robot has no world frame")
+    publish_clock: bool = param(True, "Node only: publish /clock (this simulator owns sim time); false: follow "
+                                      "/clock from another jackal_sim (a second robot), stepping to its time")
 
     def __post_init__(self):
         validate(self, "SimConfig")
@@ -93,6 +95,12 @@ class JackalSim:
         self.time = 0.0
         self._steps_per_scan = max(1, int(round(c.update_rate / c.scan_rate)))
         self.reset()
+
+    @property
+    def effective_scan_rate(self) -> float:
+        """The rate scans really come at, Hz: one every round(update_rate / scan_rate) steps (equal to
+        ``scan_rate`` when update_rate is a multiple of it)."""
+        return 1.0 / (self.dt * self._steps_per_scan)
 
     # --- episode ---------------------------------------------------------------------------
     def reset(self, pose: tuple[float, float, float] | None = None, seed: int | None = None) -> None:

@@ -40,6 +40,10 @@ the order they were sent or not at all. A message is dropped when
 * it is lost on the air, with probability p(d) = loss_base + (loss_edge - loss_base) * (d / range)
   ** loss_exponent: it was transmitted (its air time still delays the messages behind it) but
   never arrives.
+
+Fault injection (``extra_loss``, ``force_down``; :meth:`LinkModel.set_faults` changes them at run
+time): with ``extra_loss`` = e a message is lost with 1 - (1 - p(d)) (1 - e) (an independent extra
+loss); with ``force_down`` the link is down wherever the robot is.
 """
 from __future__ import annotations
 
@@ -95,6 +99,24 @@ class LinkConfig:
                                       "0 sends every scan", lo=0.0, hi=1000.0)
     warn_period: float = param(5.0, "Node only: seconds between repeated warnings about malformed input",
                                lo=0.1, hi=3600.0)
+    extra_loss: float = param(0.0, "Fault injection: each message is also lost with this probability, "
+                                   "independently of p(d); the node re-reads ~extra_loss every fault_poll_period",
+                              lo=0.0, hi=1.0)
+    force_down: bool = param(False, "Fault injection: the link is down wherever the robot is (every message "
+                                    "dropped); the node re-reads ~force_down every fault_poll_period")
+    fault_poll_period: float = param(1.0, "Node only: seconds (sim time) between re-reads of ~extra_loss and "
+                                          "~force_down from the parameter server", lo=0.05, hi=3600.0)
+    cloud_server: str = param("cloud_slam", "Node only: name of the cloud SLAM node (resolved in the node's "
+                                            "namespace); the cloud is available while it subscribes to "
+                                            "cloud/scan. Empty: any subscriber counts")
+    cloud_map_interval: float = param(1.0, "Node only: a live cloud SLAM answers a scan stamped this long, s, "
+                                           "after its last map with a new map (grid_slam's map_update_interval)",
+                                      lo=0.0, hi=3600.0)
+    cloud_timeout: float = param(10.0, "Node only: the cloud counts as unavailable when a scan delivered to it "
+                                       "that should have been answered (see cloud_map_interval) got no map "
+                                       "back for this long, s (sim time)", lo=0.1, hi=3600.0)
+    cloud_retry: float = param(10.0, "Node only: an unresponsive cloud is given another chance (reported "
+                                     "available again) after this long, s (sim time)", lo=0.1, hi=3600.0)
 
     def check(self, source: str = "LinkConfig") -> None:
         """Validates every field's range and the fields' consistency; ConfigError names the parameter."""
@@ -174,7 +196,19 @@ class LinkModel:
         self.network = network
         self.channel = effective_channel(config, network, source)
         self.rng = rng if rng is not None else np.random.default_rng(None if config.seed < 0 else config.seed)
+        self.extra_loss = config.extra_loss       # fault injection, changeable at run time (set_faults)
+        self.forced_down = config.force_down
         self.reset()
+
+    def set_faults(self, extra_loss: Optional[float] = None, force_down: Optional[bool] = None) -> None:
+        """Fault injection at run time: an extra, independent loss probability and/or the link forced down
+        (None keeps the current value). ValueError for a probability outside [0, 1]."""
+        if extra_loss is not None:
+            if not (isinstance(extra_loss, (int, float)) and 0.0 <= float(extra_loss) <= 1.0):
+                raise ValueError(f"extra_loss must be a probability in [0, 1], got {extra_loss!r}")
+            self.extra_loss = float(extra_loss)
+        if force_down is not None:
+            self.forced_down = bool(force_down)
 
     def reset(self) -> None:
         """Empties both transmitters and zeroes the counters (the random generator keeps its state)."""
@@ -190,12 +224,13 @@ class LinkModel:
 
     def state_at(self, x: float, y: float) -> LinkStatus:
         d = self.network.distance(x, y)
-        up = d <= self.network.range
+        up = d <= self.network.range and not self.forced_down
         c = self.config
+        p = loss_probability(d, self.network.range, c.loss_base, c.loss_edge, c.loss_exponent) if up else 1.0
+        if self.extra_loss > 0.0:
+            p = 1.0 - (1.0 - p) * (1.0 - self.extra_loss)
         return LinkStatus(up=up, distance=d, distance_to_edge=self.network.range - d,
-                          capacity_bps=self.channel.capacity(d) if up else 0.0,
-                          loss_probability=loss_probability(d, self.network.range, c.loss_base, c.loss_edge,
-                                                            c.loss_exponent) if up else 1.0)
+                          capacity_bps=self.channel.capacity(d) if up else 0.0, loss_probability=p)
 
     def send(self, size_bytes: int, t_send: float, x: float, y: float, direction: str = "up") -> Optional[float]:
         """Hands a message of ``size_bytes`` to the ``direction`` transmitter at ``t_send`` with the

@@ -21,6 +21,9 @@ class OffloadAgentConfig:
     base_frame: str = param("base_link", "Robot base frame")
     trajectory_points: int = param(5000, "Most trajectory points kept in the markers", lo=10, hi=1000000)
     warn_period: float = param(5.0, "Seconds between repeated warnings", lo=0.1, hi=3600.0)
+    link_timeout: float = param(3.0, "link_state older than this, s (sim time), counts as the link down: "
+                                "the robot action is taken, as when the link is down or the cloud unavailable",
+                                lo=0.1, hi=3600.0)
 
     def __post_init__(self):
         validate(self, "OffloadAgentConfig")

@@ -5,6 +5,13 @@ While offloading, each scan on ``scan_cloud`` (robot side) is sent up and publis
 published on ``cloud_map`` (robot side, latched). Arrival times are sim time; header stamps are left
 unchanged, so consumers compute staleness from them. The link's physics uses the robot's true
 position (``ground_truth/odom``, world frame).
+
+Cloud availability (``link_state.cloud_available``): the cloud is available while the cloud SLAM server
+(``~cloud_server``, default ``cloud_slam``) holds a connection to ``cloud/scan`` and answers: a scan
+delivered to it stamped ``~cloud_map_interval`` or more after its last map must be answered by a map
+within ``~cloud_timeout`` (an unresponsive server is given another chance after ``~cloud_retry``). Fault injection at run time: ``~extra_loss`` (an extra, independent loss
+probability) and ``~force_down`` (the link down wherever the robot is) are re-read from the parameter
+server every ``~fault_poll_period`` sim seconds, e.g. ``rosparam set /cloud_link/force_down true``.
 """
 from __future__ import annotations
 
@@ -53,6 +60,13 @@ class CloudLinkNode:
         self.latest_map = None
         self.bad_positions = 0
         self.unanswered_stamp = None    # stamp of the newest scan delivered to the cloud not yet answered
+        # cloud availability: the server's connection to cloud/scan and its answers
+        self.cloud_server = rospy.resolve_name(c.cloud_server) if c.cloud_server else ""
+        self.awaiting_since = None      # sim time a scan that calls for a new map reached the cloud (none since)
+        self.cloud_map_stamp = None     # stamp of the newest map from the cloud, s
+        self.unresponsive_since = None  # sim time the cloud was declared unresponsive (no map within cloud_timeout)
+        self.was_available = None
+        self.faults = (self.model.extra_loss, self.model.forced_down)
 
         self.cloud_scan_pub = rospy.Publisher("cloud/scan", LaserScan, queue_size=10)
         self.cloud_map_pub = rospy.Publisher("cloud_map", OccupancyGrid, queue_size=1, latch=True)
@@ -63,6 +77,7 @@ class CloudLinkNode:
         if c.force == "auto":
             rospy.Subscriber("offload_request", Bool, self.on_request, queue_size=10)
         rospy.Service("~reset", Trigger, self.on_reset)
+        self.fault_timer = rospy.Timer(rospy.Duration(c.fault_poll_period), self.poll_faults, reset=True)
         ch, net = self.model.channel, self.world.network
         mode = f"forced {c.force}" if c.force != "auto" else f"on request ({rospy.resolve_name('offload_request')})"
         rospy.loginfo("%s: world '%s' (%s): access point (%.2f, %.2f), range %.1f m; B %.3g Hz, P %.3g W, "
@@ -104,6 +119,8 @@ class CloudLinkNode:
         now, size = rospy.Time.now().to_sec(), serialized_size(msg)
         with self.lock:
             self.latest_map = (msg, size)
+            self.awaiting_since = self.unresponsive_since = None    # the cloud answers
+            self.cloud_map_stamp = msg.header.stamp.to_sec()
             # while offloading every map goes down; after it stopped, the map that answers the last
             # scans sent (stamped at or after them) still does: a query gets its result
             answers = self.unanswered_stamp is not None and msg.header.stamp >= self.unanswered_stamp
@@ -115,6 +132,49 @@ class CloudLinkNode:
         arrival = self.model.send(size, now, *self.position, direction="down")
         if arrival is not None:
             self.down_line.push(arrival, msg)
+
+    def poll_faults(self, _event=None) -> None:
+        """Re-reads the fault-injection params (~extra_loss, ~force_down); a bad value is refused with a warning."""
+        try:
+            extra = rospy.get_param("~extra_loss", self.config.extra_loss)
+            down = rospy.get_param("~force_down", self.config.force_down)
+        except (rospy.ROSException, OSError) as exc:   # master unreachable: keep the faults in effect
+            rospy.logwarn_throttle(self.config.warn_period, f"{rospy.get_name()}: cannot read the fault params: {exc}")
+            return
+        if isinstance(extra, bool) or not isinstance(extra, (int, float)) or not 0.0 <= extra <= 1.0 \
+                or not isinstance(down, bool):
+            rospy.logwarn_throttle(self.config.warn_period,
+                                   f"{rospy.get_name()}: ignored fault params ~extra_loss = {extra!r} (a "
+                                   f"probability in [0, 1]) / ~force_down = {down!r} (a bool)")
+            return
+        with self.lock:
+            if (float(extra), down) == self.faults:
+                return
+            self.model.set_faults(extra_loss=float(extra), force_down=down)
+            self.faults = (float(extra), down)
+        rospy.logwarn("%s: fault injection: extra loss %.2f, link %s", rospy.get_name(), extra,
+                      "forced down" if down else "not forced down")
+        self.publish_state()
+
+    def cloud_status_locked(self, now: float) -> tuple[bool, str]:
+        """(available, why not) of the cloud SLAM server; call with self.lock held."""
+        try:    # the caller ids of the subscribers connected to cloud/scan (rospy's transports)
+            subscribers = [str(conn.endpoint_id) for conn in list(self.cloud_scan_pub.impl.connections)
+                           if not getattr(conn, "done", False)]
+            connected = self.cloud_server in subscribers if self.cloud_server else bool(subscribers)
+        except (AttributeError, TypeError):      # rospy internals changed: any subscriber counts
+            connected = self.cloud_scan_pub.get_num_connections() > 0
+        if not connected:
+            self.awaiting_since = self.unresponsive_since = None
+            return False, f"{self.cloud_server or 'no node'} does not subscribe to {self.cloud_scan_pub.resolved_name}"
+        if self.unresponsive_since is not None:
+            if now - self.unresponsive_since < self.config.cloud_retry:
+                return False, f"no map from the cloud for {self.config.cloud_timeout:g} s after scans reached it"
+            self.unresponsive_since = self.awaiting_since = None     # give it another chance
+        if self.awaiting_since is not None and now - self.awaiting_since > self.config.cloud_timeout:
+            self.unresponsive_since, self.awaiting_since = now, None
+            return False, f"no map from the cloud for {self.config.cloud_timeout:g} s after scans reached it"
+        return True, ""
 
     # --- state -----------------------------------------------------------------------------
     def set_offloading(self, on: bool, why: str) -> None:
@@ -138,18 +198,26 @@ class CloudLinkNode:
         if state.up:
             rospy.loginfo("%s: link up: %.1f m from the access point, %.2f Mbit/s, loss probability %.2f",
                           rospy.get_name(), state.distance, state.capacity_bps / 1e6, state.loss_probability)
+        elif self.model.forced_down:
+            rospy.logwarn("%s: link down: forced down (~force_down), %.1f m from the access point",
+                          rospy.get_name(), state.distance)
         else:
             rospy.loginfo("%s: link down: %.1f m from the access point (range %.1f m)",
                           rospy.get_name(), state.distance, self.world.network.range)
 
     def publish_state(self) -> None:
+        stamp = rospy.Time.now()
         with self.lock:
             state = self.model.state_at(*self.position)
+            available, why = self.cloud_status_locked(stamp.to_sec())
+            changed, first = available != self.was_available, self.was_available is None
+            self.was_available = available
             msg = LinkState()
-            msg.header.stamp = rospy.Time.now()
+            msg.header.stamp = stamp
             msg.header.frame_id = "world"
             msg.up = state.up
             msg.offloading = self.offloading
+            msg.cloud_available = available
             msg.distance = state.distance
             msg.distance_to_edge = state.distance_to_edge
             msg.capacity_bps = state.capacity_bps
@@ -159,6 +227,11 @@ class CloudLinkNode:
             msg.bytes_down = self.model.bytes_carried["down"]
             msg.messages_dropped = self.model.messages_dropped
         self.log_up_down(state)
+        if changed:
+            if available:
+                rospy.loginfo("%s: cloud available (%s)", rospy.get_name(), self.cloud_server or "a subscriber")
+            else:    # (not yet, at start: info)
+                (rospy.loginfo if first else rospy.logwarn)("%s: cloud unavailable: %s", rospy.get_name(), why)
         self.state_pub.publish(msg)
 
     # --- loop ------------------------------------------------------------------------------
@@ -170,6 +243,10 @@ class CloudLinkNode:
         if scans:
             with self.lock:
                 self.unanswered_stamp = scans[-1].header.stamp
+                if self.awaiting_since is None and (
+                        self.cloud_map_stamp is None or scans[-1].header.stamp.to_sec()
+                        >= self.cloud_map_stamp + self.config.cloud_map_interval):
+                    self.awaiting_since = now      # a live cloud SLAM answers this scan with a map
         for m in maps:
             self.cloud_map_pub.publish(m)
 
@@ -180,6 +257,7 @@ class CloudLinkNode:
             self.down_line.clear()
             self.scan_throttle.reset()
             self.unanswered_stamp = None
+            self.awaiting_since = self.unresponsive_since = self.cloud_map_stamp = None
         rospy.logwarn("%s: sim time moved backwards: link emptied and counters reset", rospy.get_name())
 
     def on_reset(self, _req) -> TriggerResponse:
@@ -191,6 +269,7 @@ class CloudLinkNode:
             self.scan_throttle.reset()
             self.unanswered_stamp = None
             self.latest_map = None
+            self.awaiting_since = self.unresponsive_since = self.cloud_map_stamp = None
         rospy.loginfo("%s: reset", rospy.get_name())
         return TriggerResponse(True, "link emptied, counters zeroed")
 

@@ -15,6 +15,17 @@ the scan's pose; dropped scans publish neither):
 ``~core_time_ms``
     :attr:`offload_nav.slam.GridSlam.last_update_ms` of the same scan: the C++ core's own wall time
     (MRPT's work). ``update_time_ms - core_time_ms`` is the node's overhead per scan.
+
+Load: the scan subscriber keeps one message (queue_size 1), so a node slower than its scans skips the
+older ones and always works on the newest, with no queue growing behind it. ``~scans_skipped``
+(std_msgs/UInt64, latched, with each map) counts the scans that never reached the callback (gaps in
+the publisher's header.seq), ``~scans_dropped`` those refused (malformed, no odometry tf).
+
+Multi-client server (``~clients: [robot1, robot2]``): one SLAM instance per client namespace ``c``,
+fed from ``c/<client_scan_topic>`` (``c/cloud/scan``, cloud_link's cloud side) with frames
+``<client_frame_prefix>map`` etc. (``c/map``, ``c/odom``, ``c/base_link``), and every topic and service
+above under ``c/<client_namespace>/`` (``c/cloud_slam/map``, ``c/cloud_slam/reset``, ...): what a
+per-robot cloud_slam would offer, so each robot's cloud_link and reset calls work unchanged.
 """
 from __future__ import annotations
 
@@ -32,7 +43,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from nav_msgs.srv import GetMap, GetMapResponse
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, UInt64
 from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.grid import Grid
@@ -53,61 +64,91 @@ def split_params(params: dict, source: str) -> tuple[GridSlamNodeConfig, SlamCon
     return node, slam
 
 
-class GridSlamNode:
+class SeqTracker:
+    """Counts scans that never reached the callback: gaps in each publisher's header.seq (rospy numbers
+    every message a publisher sends). A subscriber with queue_size 1 keeps only the newest scan while
+    the callback is busy, so under load the node skips scans instead of queueing them; this says how
+    many. A publisher that restarts (seq going back) starts a new count."""
+
     def __init__(self):
-        name = rospy.get_name()
-        self.config, self.slam_config = split_params(convert.private_params(), f"{name} ~params")
-        self.name = name
+        self.last = {}
+
+    def update(self, publisher: str, seq: int) -> int:
+        prev = self.last.get(publisher)
+        self.last[publisher] = seq
+        if prev is None or seq <= prev:
+            return 0
+        return seq - prev - 1
+
+
+class SlamClient:
+    """One robot served by the node: its SLAM instance, frames, topics and services.
+
+    Single-robot mode: the one client reads ``scan`` and publishes in the node's private namespace.
+    Multi-client mode (``~clients``): client ``c`` reads ``c/<client_scan_topic>`` and publishes under
+    ``c/<client_namespace>/`` with frames prefixed by ``client_frame_prefix``.
+    """
+
+    def __init__(self, node: "GridSlamNode", client: str | None):
+        c = node.config
+        self.node, self.client = node, client
+        if client is None:
+            self.name, prefix, scan_topic, ns = node.name, "", "scan", "~"
+        else:
+            self.name = f"{node.name}[{client}]"
+            prefix = c.client_frame_prefix.format(client=client)
+            scan_topic, ns = f"{client}/{c.client_scan_topic}", f"{client}/{c.client_namespace.strip('/')}/"
+        self.map_frame, self.odom_frame, self.base_frame = (prefix + c.map_frame, prefix + c.odom_frame,
+                                                            prefix + c.base_frame)
+        self.ns = ns
         self.slam = None            # built at the first scan, once the laser's mount is known from tf
         self.lock = threading.Lock()
         self.map_to_odom = (0.0, 0.0, 0.0)
         self.last_map_stamp = None
         self.last_map_msg = None
-        self.dropped = 0
-        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(60.0))
-        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
-        self.tf_pub = tf2_ros.TransformBroadcaster()
-        self.map_pub = rospy.Publisher("~map", OccupancyGrid, queue_size=1, latch=True)
-        self.meta_pub = rospy.Publisher("~map_metadata", MapMetaData, queue_size=1, latch=True)
-        self.pose_pub = rospy.Publisher("~pose", PoseStamped, queue_size=5)
-        self.entropy_pub = rospy.Publisher("~entropy", Float64, queue_size=5)
-        self.time_pub = rospy.Publisher("~update_time_ms", Float64, queue_size=5)
-        self.core_time_pub = rospy.Publisher("~core_time_ms", Float64, queue_size=5)
-        rospy.Service("~dynamic_map", GetMap, self.on_get_map)
-        rospy.Service("~save_map", Trigger, self.on_save_map)
-        rospy.Service("~reset", Trigger, self.on_reset)
-        rospy.Subscriber("scan", numpy_msg(LaserScan), self.on_scan, queue_size=1, buff_size=2 ** 20)
-        if self.config.publish_tf:
-            rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), self.publish_tf)
-        if self.config.save_map_on_shutdown:
-            rospy.on_shutdown(self.save_on_shutdown)
-        rospy.loginfo("%s: %s SLAM on %s, map every %.1f s%s", name, self.slam_config.method,
-                      rospy.resolve_name("scan"), self.config.map_update_interval,
-                      ", publishing map -> odom" if self.config.publish_tf else "")
+        self.processed = self.dropped = self.skipped = 0
+        self.seq = SeqTracker()
+        self.map_pub = rospy.Publisher(ns + "map", OccupancyGrid, queue_size=1, latch=True)
+        self.meta_pub = rospy.Publisher(ns + "map_metadata", MapMetaData, queue_size=1, latch=True)
+        self.pose_pub = rospy.Publisher(ns + "pose", PoseStamped, queue_size=5)
+        self.entropy_pub = rospy.Publisher(ns + "entropy", Float64, queue_size=5)
+        self.time_pub = rospy.Publisher(ns + "update_time_ms", Float64, queue_size=5)
+        self.core_time_pub = rospy.Publisher(ns + "core_time_ms", Float64, queue_size=5)
+        self.skipped_pub = rospy.Publisher(ns + "scans_skipped", UInt64, queue_size=1, latch=True)
+        self.dropped_pub = rospy.Publisher(ns + "scans_dropped", UInt64, queue_size=1, latch=True)
+        rospy.Service(ns + "dynamic_map", GetMap, self.on_get_map)
+        rospy.Service(ns + "save_map", Trigger, self.on_save_map)
+        rospy.Service(ns + "reset", Trigger, self.on_reset)
+        self.scan_topic = rospy.resolve_name(scan_topic)
+        rospy.Subscriber(scan_topic, numpy_msg(LaserScan), self.on_scan, queue_size=1, buff_size=2 ** 22)
 
     # --- helpers ---------------------------------------------------------------------------
-    def lookup_pose(self, target: str, source: str, stamp: rospy.Time, timeout: float):
-        t = self.tf_buffer.lookup_transform(target, source, stamp, rospy.Duration(timeout))
-        tr = t.transform.translation
-        return tr.x, tr.y, convert.quaternion_to_yaw(t.transform.rotation), tr.z
-
-    def build_slam(self, laser_frame: str, stamp: rospy.Time) -> None:
-        c = self.config
-        x, y, yaw, z = self.lookup_pose(c.base_frame, laser_frame, rospy.Time(0), 5.0)
-        cfg = dataclasses.replace(self.slam_config, laser_x=x, laser_y=y, laser_z=z, laser_yaw=yaw)
+    def build_slam(self, laser_frame: str) -> None:
+        x, y, yaw, z = self.node.lookup_pose(self.base_frame, laser_frame, rospy.Time(0), 5.0)
+        cfg = dataclasses.replace(self.node.slam_config, laser_x=x, laser_y=y, laser_z=z, laser_yaw=yaw)
         self.slam = GridSlam(cfg)
         rospy.loginfo("%s: laser '%s' at (%.3f, %.3f, %.3f) yaw %.3f in '%s'", self.name, laser_frame,
-                      x, y, z, yaw, c.base_frame)
+                      x, y, z, yaw, self.base_frame)
 
     def warn_drop(self, why: str) -> None:
         self.dropped += 1
         rospy.logwarn_throttle(5.0, "%s: dropped scan on %s: %s (%d dropped)"
-                               % (self.name, rospy.resolve_name("scan"), why, self.dropped))
+                               % (self.name, self.scan_topic, why, self.dropped))
+
+    def count_skipped(self, msg) -> None:
+        header = getattr(msg, "_connection_header", None) or {}
+        gap = self.seq.update(header.get("callerid", ""), msg.header.seq)
+        if gap:
+            self.skipped += gap
+            rospy.loginfo_throttle(10.0, "%s: busy: %d scan(s) on %s skipped so far (the newest is taken, "
+                                   "none queued); %d processed" % (self.name, self.skipped, self.scan_topic,
+                                                                   self.processed))
 
     # --- scans -----------------------------------------------------------------------------
     def on_scan(self, msg: LaserScan) -> None:
         t0 = time.perf_counter()
-        c = self.config
+        c = self.node.config
+        self.count_skipped(msg)
         try:
             check_scan(len(msg.ranges), len(msg.intensities), msg.angle_min, msg.angle_max,
                        msg.angle_increment, msg.range_min, msg.range_max)
@@ -115,9 +156,10 @@ class GridSlamNode:
             return self.warn_drop(str(exc))
         try:
             if self.slam is None:
-                self.build_slam(msg.header.frame_id, msg.header.stamp)
+                self.build_slam(msg.header.frame_id)
                 t0 = time.perf_counter()  # the one-off construction is not per-scan work
-            ox, oy, oyaw, _ = self.lookup_pose(c.odom_frame, c.base_frame, msg.header.stamp, c.tf_timeout)
+            ox, oy, oyaw, _ = self.node.lookup_pose(self.odom_frame, self.base_frame, msg.header.stamp,
+                                                    c.tf_timeout)
         except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException) as exc:
             return self.warn_drop(f"no odometry tf at the scan's stamp ({exc})")
         odom = (ox, oy, oyaw)
@@ -131,6 +173,7 @@ class GridSlamNode:
             core_ms = self.slam.last_update_ms
             pose = self.slam.pose
             self.map_to_odom = compose(pose, inverse(odom))
+            self.processed += 1
         self.publish_pose(pose, msg.header.stamp)
         ms = (time.perf_counter() - t0) * 1e3
         self.time_pub.publish(Float64(ms))
@@ -143,7 +186,7 @@ class GridSlamNode:
     # --- outputs ---------------------------------------------------------------------------
     def publish_pose(self, pose, stamp) -> None:
         p = PoseStamped()
-        p.header.stamp, p.header.frame_id = stamp, self.config.map_frame
+        p.header.stamp, p.header.frame_id = stamp, self.map_frame
         p.pose.position.x, p.pose.position.y = pose[0], pose[1]
         p.pose.orientation = convert.yaw_to_quaternion(pose[2])
         self.pose_pub.publish(p)
@@ -152,21 +195,22 @@ class GridSlamNode:
         with self.lock:
             g = self.slam.grid()
             entropy = self.slam.entropy
-        data = to_ros_occupancy(g, self.config.map_encoding).reshape(g.height, g.width)
+        data = to_ros_occupancy(g, self.node.config.map_encoding).reshape(g.height, g.width)
         return Grid(data=data, resolution=g.resolution, origin_x=g.origin_x, origin_y=g.origin_y), entropy
 
     def publish_map(self, stamp: rospy.Time) -> None:
         grid, entropy = self.current_grid()
-        msg = grid_to_msg(grid, stamp, self.config.map_frame)
+        msg = grid_to_msg(grid, stamp, self.map_frame)
         self.last_map_msg, self.last_map_stamp = msg, stamp
         self.map_pub.publish(msg)
         self.meta_pub.publish(metadata(grid, stamp))
         self.entropy_pub.publish(Float64(entropy))
+        self.skipped_pub.publish(UInt64(self.skipped))
+        self.dropped_pub.publish(UInt64(self.dropped))
 
-    def publish_tf(self, _event) -> None:
+    def map_to_odom_tf(self, stamp: rospy.Time):
         x, y, yaw = self.map_to_odom
-        self.tf_pub.sendTransform(convert.transform(rospy.Time.now(), self.config.map_frame,
-                                                    self.config.odom_frame, x, y, 0.0, yaw))
+        return convert.transform(stamp, self.map_frame, self.odom_frame, x, y, 0.0, yaw)
 
     # --- services --------------------------------------------------------------------------
     def on_get_map(self, _req) -> GetMapResponse:
@@ -176,8 +220,11 @@ class GridSlamNode:
         return GetMapResponse(self.last_map_msg)
 
     def map_stem(self) -> str:
-        return self.config.map_file or os.path.join(os.path.expanduser("~/.ros"),
-                                                    self.name.strip("/").replace("/", "_") + "_map")
+        suffix = "" if self.client is None else "_" + self.client.replace("/", "_")
+        if self.node.config.map_file:
+            return self.node.config.map_file + suffix
+        return os.path.join(os.path.expanduser("~/.ros"),
+                            self.node.name.strip("/").replace("/", "_") + suffix + "_map")
 
     def on_save_map(self, _req) -> TriggerResponse:
         if self.slam is None:
@@ -202,6 +249,55 @@ class GridSlamNode:
             self.last_map_stamp = None
         rospy.loginfo("%s: map and pose reset", self.name)
         return TriggerResponse(True, "reset")
+
+
+class GridSlamNode:
+    def __init__(self):
+        name = rospy.get_name()
+        source = f"{name} ~params"
+        self.config, self.slam_config = split_params(convert.private_params(), source)
+        self.name = name
+        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(60.0))
+        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        self.tf_pub = tf2_ros.TransformBroadcaster()
+        names = self.config.client_names()
+        self.clients = [SlamClient(self, n) for n in names] if names else [SlamClient(self, None)]
+        if self.config.publish_tf:
+            rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), self.publish_tf)
+        if self.config.save_map_on_shutdown:
+            rospy.on_shutdown(self.save_on_shutdown)
+        tf_note = ", publishing map -> odom" if self.config.publish_tf else ""
+        if names:
+            rospy.loginfo("%s: %s SLAM server for %d clients (%s): scans on %s, maps on %s, map every %.1f s%s",
+                          name, self.slam_config.method, len(names), ", ".join(names),
+                          ", ".join(cl.scan_topic for cl in self.clients),
+                          ", ".join(rospy.resolve_name(cl.ns + "map") for cl in self.clients),
+                          self.config.map_update_interval, tf_note)
+        else:
+            rospy.loginfo("%s: %s SLAM on %s, map every %.1f s%s", name, self.slam_config.method,
+                          rospy.resolve_name("scan"), self.config.map_update_interval, tf_note)
+
+    def lookup_pose(self, target: str, source: str, stamp: rospy.Time, timeout: float):
+        t = self.tf_buffer.lookup_transform(target, source, stamp, rospy.Duration(timeout))
+        tr = t.transform.translation
+        return tr.x, tr.y, convert.quaternion_to_yaw(t.transform.rotation), tr.z
+
+    # single-robot mode: the one client's state, as before the multi-client mode (tests read these)
+    @property
+    def slam(self):
+        return self.clients[0].slam
+
+    @property
+    def dropped(self) -> int:
+        return sum(c.dropped for c in self.clients)
+
+    def publish_tf(self, _event) -> None:
+        stamp = rospy.Time.now()
+        self.tf_pub.sendTransform([c.map_to_odom_tf(stamp) for c in self.clients])
+
+    def save_on_shutdown(self) -> None:
+        for c in self.clients:
+            c.save_on_shutdown()
 
 
 def main() -> None:

@@ -1,4 +1,11 @@
-"""ROS wrapper of :class:`offload_nav.jackal_sim.JackalSim`: params in, messages out."""
+"""ROS wrapper of :class:`offload_nav.jackal_sim.JackalSim`: params in, messages out.
+
+Time: by default the node owns sim time, steps at ``real_time_factor`` and publishes ``/clock``. With
+``publish_clock: false`` it follows ``/clock`` published by another jackal_sim (a second robot in its
+own namespace, see launch/two_robots.launch): it jumps to the first clock it hears, then steps its own
+simulator whenever the clock has advanced by a step (several steps if it fell behind), so every robot's
+stamps are on the one sim time; ``real_time_factor`` is then the leader's business.
+"""
 from __future__ import annotations
 
 import math
@@ -41,7 +48,10 @@ class JackalSimNode:
         p = c.frame_prefix
         self.frames = {k: p + k for k in ("odom", "base_link", "laser")}
         self.world_frame, self.map_frame = "world", p + "map"
-        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
+        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10) if c.publish_clock else None
+        self.leader = threading.Condition()
+        self.leader_time = None          # follow mode: the newest /clock, s
+        self.leader_backwards = 0
         self.scan_pub = rospy.Publisher("scan", convert.LaserScan, queue_size=5)
         self.odom_pub = rospy.Publisher("odom", Odometry, queue_size=10)
         self.gt_pub = rospy.Publisher("ground_truth/odom", Odometry, queue_size=10)
@@ -56,9 +66,17 @@ class JackalSimNode:
         rospy.Service("~reset", ResetSim, self.on_reset)
         self.publish_static()
         self.marker_pub.publish(world_markers(self.world, self.world_frame))
-        rospy.loginfo("jackal_sim: world '%s' (%s), %d obstacles, %d beams at %.0f Hz, real_time_factor %g",
-                      self.world.name, self.world.source, len(self.world.obstacles), c.beams, c.scan_rate,
-                      c.real_time_factor)
+        self.scan_rate = self.sim.effective_scan_rate
+        if abs(self.scan_rate - c.scan_rate) > 1e-6 * c.scan_rate:
+            rospy.logwarn("jackal_sim: scan_rate %g Hz is not update_rate %g Hz divided by a whole number: scans "
+                          "come every %d steps, at %g Hz (make update_rate a multiple of scan_rate)",
+                          c.scan_rate, c.update_rate, self.sim._steps_per_scan, self.scan_rate)
+        if not c.publish_clock:
+            rospy.Subscriber("/clock", Clock, self.on_clock, queue_size=10)
+        rospy.loginfo("jackal_sim: world '%s' (%s), %d obstacles, %d beams at %.0f Hz, %s",
+                      self.world.name, self.world.source, len(self.world.obstacles), c.beams, self.scan_rate,
+                      "real_time_factor %g" % c.real_time_factor if c.publish_clock
+                      else "following /clock (publish_clock false)")
 
     # --- inputs ----------------------------------------------------------------------------
     def on_cmd_vel(self, msg: Twist) -> None:
@@ -68,6 +86,11 @@ class JackalSimNode:
             self.rejected_commands += 1
             rospy.logwarn_throttle(5.0, "jackal_sim: rejected non-finite cmd_vel (linear.x=%s, angular.z=%s); "
                                    "%d rejected so far" % (msg.linear.x, msg.angular.z, self.rejected_commands))
+
+    def on_clock(self, msg: Clock) -> None:
+        with self.leader:
+            self.leader_time = msg.clock.to_sec()
+            self.leader.notify()
 
     def on_reset(self, req) -> ResetSimResponse:
         pose = (req.pose.x, req.pose.y, req.pose.theta) if req.use_pose else None
@@ -108,7 +131,8 @@ class JackalSimNode:
 
     def publish_step(self, res, odom, truth, velocity) -> None:
         stamp = rospy.Time.from_sec(res.time)
-        self.clock_pub.publish(Clock(stamp))
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(stamp))
         self.odom_pub.publish(self.odometry(stamp, self.frames["odom"], *odom))
         self.gt_pub.publish(self.odometry(stamp, self.world_frame, *truth, *velocity))
         self.tf.sendTransform(convert.transform(stamp, self.frames["odom"], self.frames["base_link"],
@@ -117,7 +141,7 @@ class JackalSimNode:
             lid = self.sim.lidar
             self.scan_pub.publish(convert.laser_scan(
                 rospy.Time.from_sec(res.scan_time), self.frames["laser"], res.scan, lid.angle_min,
-                lid.angle_increment, lid.range_min, lid.range_max, 1.0 / self.config.scan_rate))
+                lid.angle_increment, lid.range_min, lid.range_max, 1.0 / self.scan_rate))
         if res.time >= self.next_temperature_t:  # the robot's thermometer, 1 Hz
             self.next_temperature_t = res.time + 1.0
             t = Temperature()
@@ -133,22 +157,54 @@ class JackalSimNode:
             self.collision_pub.publish(msg)
             rospy.logwarn("jackal_sim: collision %d at (%.2f, %.2f)", msg.count, *res.contact_point[:2])
 
+    def step_once(self) -> float:
+        with self.lock:
+            res = self.sim.step()
+            o = self.sim.odometry
+            odom = (o.x, o.y, o.yaw, o.v, o.w)
+            truth, velocity = self.sim.pose, self.sim.velocity
+        self.publish_step(res, odom, truth, velocity)
+        return res.time
+
+    def spin_following(self) -> None:
+        """Steps to the leader's /clock: a step is due once the clock is within half a step of it."""
+        half = 0.5 * self.sim.dt
+        seen = None
+        while not rospy.is_shutdown():
+            with self.leader:
+                if self.leader_time is None or self.leader_time == seen:
+                    self.leader.wait(0.5)
+                target = seen = self.leader_time
+            if target is None:
+                continue
+            with self.lock:
+                if self.sim.time == 0.0 and target > half:   # joined a running clock: start at its time
+                    self.sim.time = target
+                    rospy.loginfo("jackal_sim: following /clock from t = %.3f s", target)
+                    continue
+                behind = target < self.sim.time - half
+            if behind:
+                self.leader_backwards += 1
+                rospy.logwarn_throttle(5.0, "jackal_sim: /clock (%.3f s) is behind this simulator (%.3f s): "
+                                       "waiting for it (did the leading jackal_sim restart?)"
+                                       % (target, self.sim.time))
+                continue
+            while not rospy.is_shutdown() and self.sim.time + half <= target:
+                self.step_once()
+
     def spin(self) -> None:
+        if not self.config.publish_clock:
+            return self.spin_following()
         rtf = self.config.real_time_factor
         wall0, sim0 = time.monotonic(), self.sim.time
         while not rospy.is_shutdown():
-            with self.lock:
-                res = self.sim.step()
-                o = self.sim.odometry
-                odom = (o.x, o.y, o.yaw, o.v, o.w)
-                truth, velocity = self.sim.pose, self.sim.velocity
-            self.publish_step(res, odom, truth, velocity)
+            t = self.step_once()
             if rtf > 0:
-                ahead = (res.time - sim0) / rtf - (time.monotonic() - wall0)
+                ahead = (t - sim0) / rtf - (time.monotonic() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
                 elif ahead < -LAG_RESYNC_S:
-                    wall0, sim0 = time.monotonic(), res.time
+                    wall0, sim0 = time.monotonic(), t
 
 
 def main() -> None:

@@ -11,6 +11,9 @@ them to the same :func:`offload_nav.mdp.build_state` the training env uses.
 | goal distance, angle | the goal of ``navigator/current_goal`` (latched), ``move_base/goal`` or ``move_base_simple/goal``; robot pose from tf |
 | distance to the network edge, range | ``link_state`` (offload_nav/LinkState) |
 | known fraction near, information gain, cloud staleness | ``map_features`` (offload_nav/MapFeatures) |
+
+:meth:`LiveState.cloud_blocked` says why a cloud query cannot succeed now (link down, no live cloud SLAM
+server, or ``link_state`` gone silent), for the offload agent to take the robot action instead.
 """
 from __future__ import annotations
 
@@ -62,6 +65,7 @@ class LiveState:
         # latched by the navigator: a node started after the goal was sent still gets it
         rospy.Subscriber("navigator/current_goal", PoseStamped, self.on_goal, queue_size=1)
         rospy.Subscriber("link_state", LinkState, self.on_link, queue_size=1)
+        self.link_received: Optional[float] = None   # sim time the last link_state arrived
         rospy.Subscriber("map_features", MapFeatures, self.on_features, queue_size=10)
 
     # --- callbacks ---------------------------------------------------------------------------
@@ -110,6 +114,7 @@ class LiveState:
 
     def on_link(self, msg: LinkState) -> None:
         self.link = msg
+        self.link_received = rospy.Time.now().to_sec()
 
     def on_features(self, msg: MapFeatures) -> None:
         with self.lock:
@@ -127,6 +132,24 @@ class LiveState:
             return None
         tr = t.transform.translation
         return tr.x, tr.y, convert.quaternion_to_yaw(t.transform.rotation)
+
+    def cloud_blocked(self, now: float, link_timeout: float) -> str:
+        """Why a cloud query cannot succeed at sim time ``now`` ("" when it can): no link_state yet or none
+        for ``link_timeout`` s ("link down: ..."), the link down ("link down: ..."), or cloud_link reporting
+        no live cloud SLAM server ("cloud unavailable: ...")."""
+        link, received = self.link, self.link_received
+        if link is None or received is None:
+            return "link down: no link_state received yet"
+        age = now - received
+        if age > link_timeout:
+            return f"link down: no link_state for {age:.1f} s (cloud_link silent?)"
+        if not link.up:
+            if link.distance_to_edge < 0.0:
+                return f"link down: {-link.distance_to_edge:.1f} m beyond the access point's range"
+            return "link down: within range, but cloud_link reports the link down (a link fault)"
+        if not link.cloud_available:
+            return "cloud unavailable: cloud_link sees no live cloud SLAM server"
+        return ""
 
     def missing(self) -> list[str]:
         """Inputs not received yet (the state cannot be built without them)."""
@@ -160,5 +183,6 @@ class LiveState:
             known_fraction_near=known, information_gain_m2=gain,
             cloud_staleness=math.inf if stamp is None else now - stamp)
         state = mdp.build_state(inputs, self.config)
-        info = {"true_front_range": true_front, "pose": pose, "link_up": link.up, "inputs": inputs}
+        info = {"true_front_range": true_front, "pose": pose, "link_up": link.up,
+                "cloud_available": link.cloud_available, "inputs": inputs}
         return state, info

@@ -3,6 +3,11 @@ the one-screen report and writes it with the final map and trajectory (PNG) to `
 
 Collects: ``ground_truth/odom`` (true path, final distance), ``collision``, ``offload_agent/decision``
 (queries), ``link_state`` (bytes), ``scan_local`` and ``cloud/scan`` (scan computation), ``map``.
+
+A navigator that dies mid-mission (its goal is LOST when the respawned ``move_base`` server reports a
+status without it) gets the goal again, at most ``~max_resends`` times; ``move_base`` silent for
+``~server_timeout`` sim seconds is warned about, and not back within ``~restart_wait`` ends the mission
+as failed ("move_base lost"). The report's notes say what happened.
 """
 from __future__ import annotations
 
@@ -13,7 +18,7 @@ from pathlib import Path
 
 import actionlib
 import rospy
-from actionlib_msgs.msg import GoalStatus
+from actionlib_msgs.msg import GoalStatus, GoalStatusArray
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rospy.numpy_msg import numpy_msg
@@ -47,6 +52,13 @@ class Mission:
         self.beams = int(rospy.get_param("~beams", 720))
         self.robot_range = float(rospy.get_param("~robot_range", 1.2))
         self.cloud_range = float(rospy.get_param("~cloud_range", 12.0))
+        self.max_resends = int(rospy.get_param("~max_resends", 3))
+        self.server_timeout = float(rospy.get_param("~server_timeout", 3.0))
+        self.restart_wait = float(rospy.get_param("~restart_wait", 60.0))
+        if self.max_resends < 0 or not (self.server_timeout > 0 and self.restart_wait > 0):
+            raise ValueError(f"mission: ~max_resends ({self.max_resends}) must be >= 0, ~server_timeout "
+                             f"({self.server_timeout}) and ~restart_wait ({self.restart_wait}) > 0")
+        self.last_server_status = None   # sim time of the last move_base/status
         self.lock = threading.Lock()
         self.truth = None
         self.path_length = 0.0
@@ -65,6 +77,8 @@ class Mission:
         rospy.Subscriber("offload_agent/decision", OffloadDecision, self.on_decision, queue_size=20)
         rospy.Subscriber("link_state", LinkState, lambda m: setattr(self, "link", m), queue_size=5)
         rospy.Subscriber("map", numpy_msg(OccupancyGrid), lambda m: setattr(self, "map", m), queue_size=1)
+        rospy.Subscriber("move_base/status", GoalStatusArray,
+                         lambda m: setattr(self, "last_server_status", rospy.Time.now().to_sec()), queue_size=1)
 
     def bump(self, key: str) -> None:
         with self.lock:
@@ -111,9 +125,8 @@ class Mission:
         rospy.loginfo("mission: goal (%.2f, %.2f) in the world = (%.2f, %.2f) in map; timeout %.0f s sim",
                       self.world.goal[0], self.world.goal[1], gx, gy, self.timeout)
         client.send_goal(goal)
-        finished = client.wait_for_result(rospy.Duration(self.timeout))
+        finished, state, notes = self.follow(client, goal, t0.to_sec() + self.timeout)
         elapsed = (rospy.Time.now() - t0).to_sec()
-        state = client.get_state()
         if not finished:
             client.cancel_goal()
         with self.lock:
@@ -131,13 +144,66 @@ class Mission:
                 final_goal_distance=final_d, collisions=c["collisions"], cloud_queries=c["queries"],
                 decisions=c["decisions"], bytes_up=up, bytes_down=down,
                 scan_computation=scan_computation(self.robot_range, self.beams) * c["robot_scans"]
-                + scan_computation(self.cloud_range, self.beams) * c["cloud_scans"], energy_j=energy)
+                + scan_computation(self.cloud_range, self.beams) * c["cloud_scans"], energy_j=energy,
+                notes=notes)
             trajectory = list(self.trajectory)
             grid = grid_from_msg(self.map) if self.map is not None else None
+        if "move_base lost" in " ".join(notes):
+            report.navigator_result += " (move_base lost)"
         paths = save_report(self.out_dir, report, grid, trajectory, start=(0.0, 0.0), goal=(gx, gy))
         print("\n" + report.text())
         print("  written: " + ", ".join(str(p) for p in paths) + "\n", flush=True)
         return 0 if reached else 2
+
+    def follow(self, client, goal, deadline: float) -> tuple[bool, int, list[str]]:
+        """Waits for the goal's result until sim time ``deadline``; re-sends the goal when a restarted
+        move_base lost it. Returns (finished, final GoalStatus, notes)."""
+        notes, resends, silent_since = [], 0, None
+        while not rospy.is_shutdown():
+            now = rospy.Time.now().to_sec()
+            if now >= deadline:
+                return False, client.get_state(), notes
+            if not client.wait_for_result(rospy.Duration(min(0.5, deadline - now))):
+                last = self.last_server_status
+                now = rospy.Time.now().to_sec()
+                if last is not None and now - last > self.server_timeout:
+                    if silent_since is None:
+                        silent_since = last
+                        rospy.logwarn("mission: move_base silent for %.1f s (navigator died?): the robot stops on "
+                                      "the cmd_vel timeout; waiting up to %.0f s for it to come back",
+                                      now - last, self.restart_wait)
+                    if now - silent_since > self.restart_wait:
+                        notes.append(f"move_base lost: silent since t = {silent_since:.1f} s and not back "
+                                     f"within {self.restart_wait:.0f} s")
+                        rospy.logerr("mission: %s", notes[-1])
+                        return False, GoalStatus.LOST, notes
+                elif silent_since is not None:
+                    rospy.loginfo("mission: move_base is back after %.1f s", now - silent_since)
+                    silent_since = None
+                continue
+            state = client.get_state()
+            if state != GoalStatus.LOST:
+                return True, state, notes
+            # the goal was lost: a restarted move_base reports a status without it
+            if resends >= self.max_resends:
+                notes.append(f"move_base lost the goal {resends + 1} times: not re-sent again (max_resends "
+                             f"{self.max_resends})")
+                rospy.logerr("mission: %s", notes[-1])
+                return True, state, notes
+            wait = max(0.1, min(self.restart_wait, deadline - rospy.Time.now().to_sec()))
+            if not client.wait_for_server(rospy.Duration(wait)):
+                notes.append(f"move_base lost: the goal was lost and no server came back within {wait:.0f} s")
+                rospy.logerr("mission: %s", notes[-1])
+                return False, GoalStatus.LOST, notes
+            resends += 1
+            t = rospy.Time.now().to_sec()
+            notes.append(f"navigator restarted: goal re-sent at t = {t:.1f} s ({resends} of at most "
+                         f"{self.max_resends})")
+            rospy.logwarn("mission: move_base lost the goal: %s", notes[-1])
+            goal.target_pose.header.stamp = rospy.Time.now()
+            client.send_goal(goal)
+            silent_since = None
+        return False, client.get_state(), notes
 
 
 def main() -> None:

@@ -6,6 +6,13 @@ cloud_link), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, 
 ``~markers`` (visualization_msgs/MarkerArray: the trajectory coloured by action, the access point and
 its range, a text panel with the state and scores). A policy file that is missing, corrupt or made for
 another state size stops the node at start with a message saying which.
+
+Faults: while the link is down, ``link_state`` is older than ``~link_timeout`` or cloud_link reports the
+cloud unavailable (``cloud_available`` false: no live cloud SLAM server), the policy is still asked but
+the robot action is taken; the decision's reason starts with "link down: ..." or "cloud unavailable:
+..." and a throttled warning says so; offloading decisions resume when the cloud is back. Restarted
+mid-episode (respawn), the node picks the goal back up from the navigator's latched ``current_goal``,
+the last action from ``link_state.offloading``, and the rest of the state from the live topics.
 """
 from __future__ import annotations
 
@@ -55,11 +62,25 @@ class OffloadAgentNode:
         self.last_action = mdp.ROBOT
         self.trajectory: list[tuple[float, float, int]] = []
         self.decisions = {mdp.ROBOT: 0, mdp.CLOUD: 0}
-        self.request_pub.publish(Bool(False))
+        self.adopted = False        # the last action taken over from link_state.offloading (a restart)
+        self.blocked = ""           # why the cloud cannot be queried, at the last decision
         rospy.Timer(rospy.Duration(1.0 / c.decision_rate), self.decide)
         rospy.loginfo("%s: policy %s at %.2f Hz", name, self.policy.name, c.decision_rate)
 
+    def adopt_link_state(self) -> None:
+        """Once link_state is known: the last action is what cloud_link is doing (a restarted agent keeps
+        the offloading state instead of switching it off), and offload_request says it (latched)."""
+        link = self.state.link
+        if self.adopted or link is None:
+            return
+        self.adopted = True
+        self.last_action = mdp.CLOUD if link.offloading else mdp.ROBOT
+        self.request_pub.publish(Bool(bool(link.offloading)))
+        if link.offloading:
+            rospy.loginfo("%s: cloud_link is offloading: continuing from the cloud action", rospy.get_name())
+
     def decide(self, _event) -> None:
+        self.adopt_link_state()
         missing = self.state.missing()
         if missing:
             rospy.loginfo_throttle(self.config.warn_period, "%s: waiting for %s" % (rospy.get_name(),
@@ -76,6 +97,18 @@ class OffloadAgentNode:
                                   "using robot computation")
             action, scores, reason = mdp.ROBOT, [], f"policy error: {exc}"
         ms = (time.perf_counter() - t0) * 1e3
+        blocked = self.state.cloud_blocked(now.to_sec(), self.config.link_timeout)
+        if blocked:
+            if action == mdp.CLOUD:
+                reason = f"{blocked}; robot computation (the policy chose the cloud: {reason})"
+            else:
+                reason = f"{blocked}; robot computation ({reason})"
+            action = mdp.ROBOT
+            rospy.logwarn_throttle(self.config.warn_period, f"{rospy.get_name()}: {blocked}: robot computation "
+                                   "until the cloud is back")
+        elif self.blocked:
+            rospy.loginfo("%s: cloud reachable again (was: %s): the policy decides", rospy.get_name(), self.blocked)
+        self.blocked = blocked
         self.last_action = action
         self.decisions[action] += 1
         self.request_pub.publish(Bool(action == mdp.CLOUD))

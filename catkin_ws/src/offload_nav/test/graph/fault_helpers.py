@@ -1,0 +1,78 @@
+"""Shared by the fault graph checks (faults_graph_checks.py, restart_faults_checks.py): recorders of
+the live topics on sim time, waits on sim time with a wall-clock guard, node liveness."""
+import math
+import time
+import xmlrpc.client
+
+import rosgraph
+import rosnode
+import rospy
+
+from offload_nav.kinematics import compose, inverse
+
+FULL_SYSTEM = ("/jackal_sim", "/scan_clipper_local", "/scan_clipper_cloud", "/robot_slam", "/cloud_slam",
+               "/cloud_link", "/map_fusion", "/navigator", "/offload_agent")
+
+
+def now() -> float:
+    return rospy.Time.now().to_sec()
+
+
+class Recorder:
+    """Appends (sim time of arrival, message) of a topic."""
+
+    def __init__(self, topic, kind, queue_size=100):
+        self.items = []
+        self.sub = rospy.Subscriber(topic, kind, lambda m: self.items.append((now(), m)), queue_size=queue_size)
+
+    def since(self, t0, t1=math.inf):
+        return [m for t, m in list(self.items) if t0 <= t <= t1]
+
+    def count(self, t0, t1=math.inf):
+        return sum(1 for t, _ in list(self.items) if t0 <= t <= t1)
+
+    def last(self):
+        return self.items[-1][1] if self.items else None
+
+
+def wait_until(pred, sim_timeout, wall_timeout=None, poll=0.05):
+    """Waits until pred() is truthy or sim_timeout sim seconds (or wall_timeout wall seconds, default
+    3 x sim_timeout + 20) pass; returns pred()'s last value."""
+    t_end, w_end = now() + sim_timeout, time.monotonic() + (wall_timeout or 3 * sim_timeout + 20)
+    while not rospy.is_shutdown():
+        value = pred()
+        if value or now() >= t_end or time.monotonic() >= w_end:
+            return value
+        time.sleep(poll)
+    return pred()
+
+
+def sim_sleep(seconds):
+    wait_until(lambda: False, seconds)
+
+
+def path_length(truth, t0, t1):
+    pts = [(m.pose.pose.position.x, m.pose.pose.position.y) for m in truth.since(t0, t1)]
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(pts, pts[1:]))
+
+
+def dead_nodes(names=FULL_SYSTEM):
+    """The nodes of ``names`` that do not answer a ping."""
+    return [n for n in names if not rosnode.rosnode_ping(n, max_count=1, verbose=False, skip_cache=True)]
+
+
+def pid_of(name):
+    """The process id of node ``name`` (its XMLRPC getPid), or None when it does not answer."""
+    try:
+        api = rosnode.get_api_uri(rosgraph.Master(rospy.get_name()), name, skip_cache=True)
+        if not api:
+            return None
+        code, _, pid = xmlrpc.client.ServerProxy(api).getPid(rospy.get_name())
+        return pid if code == 1 else None
+    except (OSError, xmlrpc.client.Error, rosnode.ROSNodeIOException):
+        return None
+
+
+def world_goal_in_map(world):
+    """The world's goal in the map frame (jackal_sim puts map at the start pose)."""
+    return compose(inverse(world.start), (world.goal[0], world.goal[1], 0.0))[:2]
