@@ -14,7 +14,7 @@ export ROS_LOG_DIR="$ROOT/catkin_ws/logs/ros"
 mkdir -p "$ROOT/catkin_ws/logs"
 export OFFLOAD_NAV_RELIABILITY_LOG="$ROOT/catkin_ws/logs/reliability.jsonl"
 rm -f "$OFFLOAD_NAV_RELIABILITY_LOG"
-python -m pytest -p no:cacheprovider -q test "$@"
+python -m pytest -p no:cacheprovider -q --durations=15 test "$@"
 rc=$?
 if [ $rc -eq 5 ]; then echo "[test] error: no tests were collected" >&2; exit 1; fi
 echo "[test] reliability figures (also in catkin_ws/logs/reliability.txt):"
