@@ -25,14 +25,12 @@ import argparse
 import multiprocessing
 import os
 import shutil
-import subprocess
-import tempfile
 import time
 from pathlib import Path
 from queue import Empty
 
 from _common import report, unpin
-from slam_speed import descendants, free_port, stop_launch, wait_for_master
+from _launch import descendants, start_launch, stop_launch
 
 LAUNCH = """<launch>
   <include file="$(find offload_nav)/launch/mapping.launch">
@@ -221,28 +219,17 @@ def analyse(samples: list, alive: dict) -> dict:
 
 
 def bench(args) -> dict:
-    port = free_port()
-    master = f"http://127.0.0.1:{port}"
-    env = dict(os.environ, ROS_MASTER_URI=master, ROS_IP="127.0.0.1")
-    tmp = Path(tempfile.mkdtemp(prefix="load_bench_"))
-    launch_file = tmp / "load.launch"
-    launch_file.write_text(LAUNCH.format(world=args.world, rtf=args.rtf, method=args.method,
-                                         cloud_method=args.cloud_method, scan_rate=args.scan_rate,
-                                         beams=args.beams, update_rate=args.update_rate))
-    log_path = tmp / "roslaunch.log"
-    say(f"roslaunch -p {port} mapping.launch world:={args.world} link:=on real_time_factor:={args.rtf}, "
+    say(f"roslaunch mapping.launch world:={args.world} link:=on real_time_factor:={args.rtf} (own master), "
         f"{args.beams} beams at {args.scan_rate:g} Hz ({args.update_rate:g} Hz steps); window {args.seconds:g} s")
     # fork, not spawn: a spawned child gets this process' sys.path, where catkin's devel __init__ put the
     # source tree first, and would import offload_nav without its generated messages (offload_nav.msg).
     # This process never initialises rospy, so the forked listener gets a fresh one.
     ctx = multiprocessing.get_context("fork")
     child, family = None, set()
-    with open(log_path, "w") as log:
-        launch = subprocess.Popen(["roslaunch", "-p", str(port), str(launch_file)], env=env, stdout=log,
-                                  stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
-                                  preexec_fn=unpin)
+    launch, master, _, log_path = start_launch(
+        LAUNCH.format(world=args.world, rtf=args.rtf, method=args.method, cloud_method=args.cloud_method,
+                      scan_rate=args.scan_rate, beams=args.beams, update_rate=args.update_rate), "load_bench_")
     try:
-        wait_for_master(port, launch, timeout=30.0)
         queue = ctx.Queue()
         child = ctx.Process(target=listen, args=(master, args.warmup, args.seconds, queue), daemon=True)
         child.start()
@@ -273,7 +260,7 @@ def bench(args) -> dict:
             child.terminate()
             child.join(timeout=5)
         stop_launch(launch, family)
-        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(log_path.parent, ignore_errors=True)
 
 
 def main() -> None:

@@ -18,7 +18,6 @@ import os
 import re
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -29,6 +28,7 @@ from queue import Empty
 import numpy as np
 
 from _common import pin_to_one_core, report, unpin
+from _launch import descendants, start_launch, stop_launch
 
 from offload_nav.jackal_sim import JackalSim, SimConfig
 from offload_nav.paths import resolve
@@ -91,12 +91,6 @@ def time_slam(drive: dict, method: str, max_range: float, particles: int = 0) ->
 
 
 # --- in the node -------------------------------------------------------------------------------------
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 LAUNCH = """<launch>
   <include file="$(find offload_nav)/launch/mapping.launch">
     <arg name="world" value="{world}"/>
@@ -144,78 +138,6 @@ def listen(master_uri: str, n_scans: int, timeout: float, out) -> None:
     out.put({f"{i}/{k}": list(v) for (i, k), v in got.items()})
 
 
-def wait_for_master(port: int, launch: subprocess.Popen, timeout: float) -> None:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        if launch.poll() is not None:
-            raise RuntimeError(f"roslaunch exited with {launch.returncode} before its master came up")
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                return
-        except OSError:
-            time.sleep(0.2)
-    raise RuntimeError(f"no ROS master on port {port} within {timeout:.0f} s")
-
-
-def descendants(pid: int) -> set:
-    """(pid, start time) of every live descendant of ``pid``, from /proc."""
-    kids = {}
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{d}/stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2:].split()   # state ppid pgrp ... starttime (index 19)
-        kids.setdefault(int(fields[1]), []).append((int(d), fields[19]))
-    out, todo = set(), [pid]
-    while todo:
-        for kid in kids.get(todo.pop(), []):
-            out.add(kid)
-            todo.append(kid[0])
-    return out
-
-
-def running(pid: int, start: str) -> bool:
-    """``pid`` is still the process that started at ``start`` and is not a zombie."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
-        return False
-    return fields[19] == start and fields[0] not in ("Z", "X")
-
-
-def stop_launch(proc: subprocess.Popen, family: set) -> None:
-    """Stops roslaunch as Ctrl-C does (SIGINT to its process group; it then stops its nodes, SIGTERM
-    after 15 s), then ends by pid any of its processes still running: roslaunch starts every node and
-    the master in a session of their own, so they are not in its group. ``family``: its descendants."""
-    family = family | descendants(proc.pid)
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    for sig, grace in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 2.0)):
-        deadline = time.time() + grace
-        while time.time() < deadline and any(running(*p) for p in family):
-            time.sleep(0.1)
-        left = [p for p in family if running(*p)]
-        if not left:
-            return
-        say(f"{len(left)} process(es) of roslaunch still running: signal {sig.name} to {[p for p, _ in left]}")
-        for pid, _ in left:
-            try:
-                os.kill(pid, sig)
-            except ProcessLookupError:
-                pass
-
-
 def summarize_node(update: list, core: list) -> dict:
     n = min(len(update), len(core))
     u, c = np.array(update[WARMUP:n]), np.array(core[WARMUP:n])
@@ -226,23 +148,13 @@ def summarize_node(update: list, core: list) -> dict:
 
 
 def bench_node(world_file: str, method: str, rtf: float, n_scans: int, timeout: float) -> dict:
-    port = free_port()
-    master = f"http://127.0.0.1:{port}"
-    env = dict(os.environ, ROS_MASTER_URI=master, ROS_IP="127.0.0.1")
-    tmp = Path(tempfile.mkdtemp(prefix="slam_speed_"))
-    launch_file = tmp / "slam_speed.launch"
-    launch_file.write_text(LAUNCH.format(world=world_file, rtf=rtf, method=method))
-    log_path = tmp / "roslaunch.log"
-    say(f"node ({method}): roslaunch -p {port} mapping.launch world:={world_file} real_time_factor:={rtf} "
-        f"link:=on slam_method:={method} + demo_drive")
+    say(f"node ({method}): roslaunch mapping.launch world:={world_file} real_time_factor:={rtf} "
+        f"link:=on slam_method:={method} + demo_drive (own master)")
     ctx = multiprocessing.get_context("spawn")
     child, family = None, set()
-    with open(log_path, "w") as log:
-        launch = subprocess.Popen(["roslaunch", "-p", str(port), str(launch_file)], env=env, stdout=log,
-                                  stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
-                                  preexec_fn=unpin)
+    launch, master, _, log_path = start_launch(LAUNCH.format(world=world_file, rtf=rtf, method=method),
+                                               "slam_speed_")
     try:
-        wait_for_master(port, launch, timeout=30.0)
         queue = ctx.Queue()
         child = ctx.Process(target=listen, args=(master, n_scans, timeout, queue), daemon=True)
         child.start()
@@ -276,7 +188,7 @@ def bench_node(world_file: str, method: str, rtf: float, n_scans: int, timeout: 
             child.terminate()
             child.join(timeout=5)
         stop_launch(launch, family)
-        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(log_path.parent, ignore_errors=True)
 
 
 # --- anchor: MRPT's own apps -------------------------------------------------------------------------

@@ -6,17 +6,16 @@ point: loss 0.4 %) and the scans, and it is the cloud server cloud_link watches 
 import math
 import subprocess
 import sys
-import threading
 import time
 import unittest
 from pathlib import Path
 
 import rospy
 import rostest
-from nav_msgs.msg import OccupancyGrid, Odometry
-from rosgraph_msgs.msg import Clock
+from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import LaserScan
 
+from fake_clock import FakeClockAndRobot
 from offload_nav.msg import LinkState
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -30,15 +29,12 @@ class LinkFaults(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node("link_faults_checks")
-        cls.wall0 = time.monotonic()
-        cls.stop = False
-        cls.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
-        cls.odom_pub = rospy.Publisher("/ground_truth/odom", Odometry, queue_size=10)
         cls.scan_pub = rospy.Publisher("/scan_cloud", LaserScan, queue_size=50)
         cls.map_pub = rospy.Publisher("/cloud_slam/map", OccupancyGrid, queue_size=1, latch=True)
         cls.states = []
         rospy.Subscriber("/link_state", LinkState, cls.states.append, queue_size=50)
-        threading.Thread(target=cls._drive_clock, daemon=True).start()
+        cls.sim = FakeClockAndRobot(T0, ROBOT)
+        cls.odom_pub = cls.sim.odom_pub
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and (cls.scan_pub.get_num_connections() < 1
                                                 or cls.odom_pub.get_num_connections() < 1 or not cls.states):
@@ -48,26 +44,12 @@ class LinkFaults(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.stop = True
+        cls.sim.stop()
 
     @classmethod
     def now(cls):
-        return T0 + (time.monotonic() - cls.wall0)
+        return cls.sim.now()
 
-    @classmethod
-    def _drive_clock(cls):
-        last_odom = 0.0
-        while not cls.stop and not rospy.is_shutdown():
-            t = cls.now()
-            cls.clock_pub.publish(Clock(rospy.Time.from_sec(t)))
-            if t - last_odom >= 0.02:
-                last_odom = t
-                msg = Odometry()
-                msg.header.stamp, msg.header.frame_id = rospy.Time.from_sec(t), "world"
-                msg.pose.pose.position.x, msg.pose.pose.position.y = ROBOT
-                msg.pose.pose.orientation.w = 1.0
-                cls.odom_pub.publish(msg)
-            time.sleep(0.001)
 
     def scan(self):
         msg = LaserScan()

@@ -6,17 +6,16 @@ start, in 1 ms steps), the robot's true position and scans, and measures arrival
 clock."""
 import io
 import math
-import threading
 import time
 import unittest
 
 import rospy
 import rostest
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 
+from fake_clock import FakeClockAndRobot
 from offload_nav.msg import LinkState
 from offload_nav.network import LinkConfig, LinkModel
 from offload_nav.paths import resolve
@@ -39,16 +38,11 @@ class LinkGraph(unittest.TestCase):
         rospy.init_node("link_graph_checks")
         world = load_world(resolve("test/worlds/wall_ahead.yaml"))
         cls.model = LinkModel(LinkConfig(), world.network)
-        cls.wall0 = time.monotonic()
-        cls.position = ROBOT
-        cls.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
-        cls.odom_pub = rospy.Publisher("/ground_truth/odom", Odometry, queue_size=10)
         cls.scan_pub = rospy.Publisher("/scan_cloud", LaserScan, queue_size=10)
         cls.map_pub = rospy.Publisher("/cloud_slam/map", OccupancyGrid, queue_size=1, latch=True)
         cls.request_pub = rospy.Publisher("/auto/offload_request", Bool, queue_size=1, latch=True)
-        cls.stop = False
-        cls.clock_thread = threading.Thread(target=cls._drive_clock, daemon=True)
-        cls.clock_thread.start()
+        cls.sim = FakeClockAndRobot(T0, ROBOT)
+        cls.odom_pub = cls.sim.odom_pub
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and (cls.scan_pub.get_num_connections() < 3
                                                 or cls.odom_pub.get_num_connections() < 3
@@ -59,27 +53,12 @@ class LinkGraph(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.stop = True
+        cls.sim.stop()
 
     @classmethod
     def now(cls):
-        return T0 + (time.monotonic() - cls.wall0)
+        return cls.sim.now()
 
-    @classmethod
-    def _drive_clock(cls):
-        last_odom = 0.0
-        while not cls.stop and not rospy.is_shutdown():
-            t = cls.now()
-            cls.clock_pub.publish(Clock(rospy.Time.from_sec(t)))
-            if t - last_odom >= 0.02:
-                last_odom = t
-                msg = Odometry()
-                msg.header.stamp = rospy.Time.from_sec(t)
-                msg.header.frame_id = "world"
-                msg.pose.pose.position.x, msg.pose.pose.position.y = cls.position
-                msg.pose.pose.orientation.w = 1.0
-                cls.odom_pub.publish(msg)
-            time.sleep(0.001)
 
     def collect(self, topic, kind):
         got = []

@@ -250,7 +250,8 @@ class CloudLinkNode:
         for m in maps:
             self.cloud_map_pub.publish(m)
 
-    def restart(self) -> None:
+    def empty_link(self, forget_map: bool) -> None:
+        """Drops the messages in flight, zeroes the counters and the cloud's answer tracking."""
         with self.lock:
             self.model.reset()
             self.up_line.clear()
@@ -258,18 +259,16 @@ class CloudLinkNode:
             self.scan_throttle.reset()
             self.unanswered_stamp = None
             self.awaiting_since = self.unresponsive_since = self.cloud_map_stamp = None
+            if forget_map:
+                self.latest_map = None
+
+    def restart(self) -> None:
+        self.empty_link(forget_map=False)
         rospy.logwarn("%s: sim time moved backwards: link emptied and counters reset", rospy.get_name())
 
     def on_reset(self, _req) -> TriggerResponse:
         """New episode: messages in flight are dropped, counters zeroed, the held map forgotten."""
-        with self.lock:
-            self.model.reset()
-            self.up_line.clear()
-            self.down_line.clear()
-            self.scan_throttle.reset()
-            self.unanswered_stamp = None
-            self.latest_map = None
-            self.awaiting_since = self.unresponsive_since = self.cloud_map_stamp = None
+        self.empty_link(forget_map=True)
         rospy.loginfo("%s: reset", rospy.get_name())
         return TriggerResponse(True, "link emptied, counters zeroed")
 
