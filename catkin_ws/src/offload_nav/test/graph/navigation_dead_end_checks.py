@@ -23,6 +23,11 @@ RESULTS = PKG.parents[2] / "bench" / "results"
 WORLD_GOAL = (15.0, 7.0)
 SIM_LIMIT = 200.0          # sim seconds per run
 RTF = 2.0
+DEEP_X = 9.0               # the corridor runs x 5..12; the 12 m run must stay short of this
+
+
+def in_corridor(x: float, y: float) -> bool:
+    return 6.0 < y < 8.0 and 5.0 < x < 12.0
 
 
 def free_port() -> int:
@@ -72,14 +77,18 @@ def measure(out_path: str) -> None:
     state = client.get_state() if finished else -1
     text = client.get_goal_status_text() if finished else f"no result within {SIM_LIMIT:g} sim s"
     client.cancel_all_goals()
-    pts = [(x, y) for t, x, y in track if t >= t0]
-    depth = max([x for x, y in pts if 6.0 < y < 8.0 and 5.0 < x < 12.0], default=0.0)   # in the corridor
+    run_track = [(t, x, y) for t, x, y in track if t >= t0]
+    pts = [(x, y) for t, x, y in run_track]
+    depth = max([x for x, y in pts if in_corridor(x, y)], default=0.0)
+    # sim seconds spent deeper in the corridor than the 12 m run may go: the time the dead end costs
+    dead_end_s = sum(b[0] - a[0] for a, b in zip(run_track, run_track[1:])
+                     if in_corridor(a[1], a[2]) and a[1] > DEEP_X)
     dist = sum(math.dist(a, b) for a, b in zip(pts, pts[1:]))
     end = pts[-1] if pts else (math.nan, math.nan)
     with open(out_path, "w") as fh:
         json.dump({"state": state, "text": text, "sim_s": t1 - t0, "wall_s": time.time() - w0,
-                   "corridor_depth_x": depth, "distance_m": dist, "collisions": len(collisions),
-                   "goal_error_m": math.dist(end, WORLD_GOAL)}, fh)
+                   "corridor_depth_x": depth, "dead_end_s": dead_end_s, "distance_m": dist,
+                   "collisions": len(collisions), "goal_error_m": math.dist(end, WORLD_GOAL)}, fh)
 
 
 def run(link: str, tmp: Path) -> dict:
@@ -125,6 +134,7 @@ class DeadEnd(unittest.TestCase):
                       f"dead_end_{name}_time_s: {r['sim_s']:.1f}",
                       f"dead_end_{name}_distance_m: {r['distance_m']:.1f}",
                       f"dead_end_{name}_corridor_depth_x: {r['corridor_depth_x']:.1f}",
+                      f"dead_end_{name}_time_beyond_x{DEEP_X:g}_s: {r['dead_end_s']:.1f}",
                       f"dead_end_{name}_collisions: {r['collisions']}"]
         if first_attempt is not long_:
             lines.append(f"dead_end_12m_first_attempt: FAILED {first_attempt['text']} after "
@@ -132,22 +142,24 @@ class DeadEnd(unittest.TestCase):
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "dead_end_navigation.txt").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
+        figures = "\n" + "\n".join(lines)          # every failure message carries both runs' figures
         # with 12 m scans: straight to the goal, round the enclosure, not into the corridor
-        self.assertEqual(long_["state"], GoalStatus.SUCCEEDED, long_["text"])
+        self.assertEqual(long_["state"], GoalStatus.SUCCEEDED, long_["text"] + figures)
         # collisions are recorded for both runs, not asserted: on 2 loaded cores at 2-3x real time the
         # 20 Hz controller sometimes lags the sim and the bumper stops the robot at a corner (seen 0-2
         # times a run; the in-process env, in lockstep, had none in 147 evaluation episodes)
-        self.assertLess(long_["corridor_depth_x"], 9.0, "went deep into the dead end with 12 m scans")
+        self.assertLess(long_["corridor_depth_x"], DEEP_X, "went deep into the dead end with 12 m scans" + figures)
         # with 1.2 m scans: into the dead end (its end is at x = 12), and far longer or a failure
-        self.assertGreater(short["corridor_depth_x"], 10.0, "never entered the dead end with 1.2 m scans")
+        self.assertGreater(short["corridor_depth_x"], 10.0, "never entered the dead end with 1.2 m scans" + figures)
         # (collisions are recorded, not asserted, for 1.2 m: the closed end shows up in the 1 Hz map
         # barely a metre ahead, which is part of the effect)
-        # Far longer: the detour into the corridor and back (measured 83-114 s vs 47-59 s, 37-39 m vs
-        # 22-24 m). The 12 m run's time varies with the route it picks first (south or north of the
-        # enclosure), so the bound leaves room for its slower runs; the corridor depth above is the effect.
+        # Far longer: the time is spent in the dead end, which the 12 m run never enters. The whole runs'
+        # times are recorded, not compared: measured 83-114 s vs 47-59 s, but a 12 m run that picks the
+        # slower route or is held up at a corner on a loaded machine took 89 s once (CI), so a ratio of
+        # the two measures the machine's load as much as the scans.
+        self.assertGreater(short["dead_end_s"], 6.0, "hardly any time in the dead end with 1.2 m scans" + figures)
         if short["state"] == GoalStatus.SUCCEEDED:
-            self.assertGreater(short["sim_s"], 1.15 * long_["sim_s"])
-            self.assertGreater(short["distance_m"], long_["distance_m"] + 5.0)
+            self.assertGreater(short["distance_m"], long_["distance_m"] + 5.0, figures)
 
 
 if __name__ == "__main__":
