@@ -32,6 +32,8 @@ from queue import Empty
 from _common import report, unpin
 from _launch import descendants, start_launch, stop_launch
 
+from offload_nav.proc_memory import rss_bytes
+
 LAUNCH = """<launch>
   <include file="$(find offload_nav)/launch/mapping.launch">
     <arg name="world" value="{world}"/>
@@ -56,7 +58,6 @@ MAPS = {"robot_slam": "robot_slam/map_metadata", "cloud_slam": "cloud_slam/map_m
 # (int8) + the fused grid (int8) + its message's list; cloud_link: the last cloud map message.
 MAP_BYTES_PER_CELL = {"robot_slam": 9, "cloud_slam": 9, "map_fusion": 11, "cloud_link": 9}
 SAMPLE_PERIOD = 10.0          # wall seconds between RSS samples
-PAGE = os.sysconf("SC_PAGE_SIZE")
 TICK = os.sysconf("SC_CLK_TCK")
 
 
@@ -68,8 +69,7 @@ def proc_sample(pid: int) -> dict:
     stat = Path(f"/proc/{pid}/stat").read_text()
     fields = stat[stat.rindex(")") + 2:].split()
     cpu_s = (int(fields[11]) + int(fields[12])) / TICK          # utime + stime
-    rss = int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * PAGE
-    return dict(cpu_s=cpu_s, rss=rss)
+    return dict(cpu_s=cpu_s, rss=rss_bytes(pid))
 
 
 def listen(master_uri: str, warmup: float, seconds: float, out) -> None:

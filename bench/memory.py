@@ -20,8 +20,6 @@ maps and keyframes.
 Usage: python bench/memory.py [--sim-seconds 1800] [--world office.yaml] [--env-resets 30]
 """
 import argparse
-import ctypes
-import os
 import time
 
 from _common import pin_to_one_core, report
@@ -31,23 +29,13 @@ from offload_nav.fusion import fuse
 from offload_nav.jackal_sim import JackalSim, SimConfig
 from offload_nav.paths import resolve
 from offload_nav.policies import make_policy
+from offload_nav.proc_memory import rss_bytes
 from offload_nav.scan import clip_ranges, front_clearance
 from offload_nav.slam import GridSlam, SlamConfig
 from offload_nav.wander import wander_command
 from offload_nav.world import load_world
 
-PAGE = os.sysconf("SC_PAGE_SIZE")
 LOCAL_RANGE, CLOUD_RANGE = 1.2, 12.0
-
-
-def rss() -> int:
-    """Resident set size of this process, bytes (after returning free heap pages to the system)."""
-    try:
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except OSError:
-        pass
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * PAGE
 
 
 def say(msg: str) -> None:
@@ -86,7 +74,7 @@ def core_run(world_file: str, sim_seconds: float, beams: int, scan_rate: float, 
         if sim.time >= next_sample - 1e-9:
             next_sample += sample_period
             cells = {k: int(g.data.size) for k, g in grids.items()}
-            s = dict(t=sim.time, wall=time.perf_counter() - t0, rss=rss(), cells=cells,
+            s = dict(t=sim.time, wall=time.perf_counter() - t0, rss=rss_bytes(trim=True), cells=cells,
                      map_bytes=2 * (cells.get("robot", 0) + cells.get("cloud", 0)) + cells.get("fused", 0),
                      keyframes=(robot.n_keyframes, cloud.n_keyframes), pose=sim.pose, collisions=sim.collisions,
                      distance=sim.distance_travelled)
@@ -155,10 +143,10 @@ def env_resets(n: int, steps: int = 10) -> dict:
     worlds = len(env.worlds)
     for i in range(worlds):        # every world's simulator built (a pybullet world each), allocators warm
         episode(i, {"world_index": i})
-    r0, t0 = rss(), time.perf_counter()
+    r0, t0 = rss_bytes(trim=True), time.perf_counter()
     for seed in range(worlds, worlds + n):
         episode(seed)
-    r1 = rss()
+    r1 = rss_bytes(trim=True)
     env.close()
     return {"env_resets": n, "env_reset_rss_mb_start": round(r0 / 1e6, 1), "env_reset_rss_mb_end": round(r1 / 1e6, 1),
             "env_reset_growth_mb": round((r1 - r0) / 1e6, 1), "env_reset_wall_s": round(time.perf_counter() - t0, 1)}

@@ -6,31 +6,19 @@ allocator noise; a leak of a scan or a map per step would exceed them by far (a 
 """
 from __future__ import annotations
 
-import ctypes
-import os
-
 import pytest
 
 from offload_nav.env import make_env
 from offload_nav.jackal_sim import JackalSim, SimConfig
 from offload_nav.paths import resolve
 from offload_nav.policies import make_policy
+from offload_nav.proc_memory import rss_bytes
 from offload_nav.scan import clip_ranges, front_clearance
 from offload_nav.slam import GridSlam, SlamConfig
 from offload_nav.wander import wander_command
 from offload_nav.world import load_world
 from reliability_log import record
 
-PAGE = os.sysconf("SC_PAGE_SIZE")
-
-
-def rss() -> int:
-    try:
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except OSError:
-        pass
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * PAGE
 
 
 def drive(sim, slams, seconds, command=None):
@@ -70,9 +58,9 @@ def test_growth_over_minutes_is_the_maps_and_their_keyframes(sim):
     robot, cloud = GridSlam(cfg), GridSlam(cfg)
     slams = [(robot, 1.2), (cloud, 12.0)]
     drive(sim, slams, 10.0)
-    r0, c0, k0 = rss(), cells(robot) + cells(cloud), robot.n_keyframes + cloud.n_keyframes
+    r0, c0, k0 = rss_bytes(trim=True), cells(robot) + cells(cloud), robot.n_keyframes + cloud.n_keyframes
     drive(sim, slams, 110.0)
-    r1, c1, k1 = rss(), cells(robot) + cells(cloud), robot.n_keyframes + cloud.n_keyframes
+    r1, c1, k1 = rss_bytes(trim=True), cells(robot) + cells(cloud), robot.n_keyframes + cloud.n_keyframes
     allowed = (c1 - c0) + 8e6
     print(f"rss +{(r1 - r0) / 1e6:.1f} MB; cells +{c1 - c0}; keyframes +{k1 - k0}; allowed {allowed / 1e6:.1f} MB")
     record("memory_minutes_of_load", runs=1, crashes=0, faults=0, lost=0)
@@ -97,10 +85,10 @@ def test_env_resets_do_not_grow():
 
     for i in range(len(env.worlds)):
         episode(i, {"world_index": i})
-    r0 = rss()
+    r0 = rss_bytes(trim=True)
     for seed in range(10, 22):
         episode(seed)
-    r1 = rss()
+    r1 = rss_bytes(trim=True)
     env.close()
     print(f"12 episodes: rss {(r1 - r0) / 1e6:+.1f} MB")
     record("memory_env_resets", runs=12, crashes=0, faults=0, lost=0)
@@ -113,9 +101,9 @@ def test_robot_standing_in_open_space_does_not_grow(sim):
     robot = GridSlam(SlamConfig(laser_x=lx, laser_y=ly, laser_z=lz, laser_yaw=lyaw))
     sim.reset((14.0, 3.0, 0.0))     # office: the south-east room, nothing within 1.2 m
     drive(sim, [(robot, 1.2)], 2.0, command=(0.0, 0.0))
-    r0, k0 = rss(), robot.n_keyframes
+    r0, k0 = rss_bytes(trim=True), robot.n_keyframes
     drive(sim, [(robot, 1.2)], 10.0, command=(0.0, 0.0))
-    r1, k1 = rss(), robot.n_keyframes
+    r1, k1 = rss_bytes(trim=True), robot.n_keyframes
     print(f"standing 10 s: keyframes +{k1 - k0}, rss {(r1 - r0) / 1e6:+.1f} MB")
     # with nothing within 1.2 m MRPT's empty points map takes every scan as a keyframe (free space
     # only); they must cost no memory (400 x 17 kB = 6.8 MB when the builder kept them)

@@ -8,13 +8,13 @@ a missing extension fails these tests rather than skipping them.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 import pytest
 
 from offload_nav import slam
 from offload_nav.params import ConfigError
+from offload_nav.proc_memory import rss_bytes
 
 BEAMS = 720
 ANGLE_MIN = -math.pi
@@ -137,11 +137,6 @@ def make(method, **kw):
     if method == "rbpf":
         kw.setdefault("particles", 4)
     return slam.GridSlam(slam.SlamConfig(method=method, **kw))
-
-
-def rss_bytes():
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
 # --------------------------------------------------------------------------------------------------

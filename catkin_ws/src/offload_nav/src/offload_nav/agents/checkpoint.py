@@ -164,3 +164,46 @@ def check_resumable(ckpt: dict, path: str | os.PathLike, algorithm: str, config:
     if diff:
         detail = ", ".join(f"{k}: {saved.get(k)!r} -> {config.get(k)!r}" for k in diff)
         raise CheckpointError(f"{where} was written with another config ({detail}); use another checkpoint_dir")
+
+
+class RunCheckpoint:
+    """The checkpoint of one training run, shared by the DQN and PPO loops: where it goes, when it is
+    due, what is saved (the agent, both RNGs, the counters, plus the loop's own ``extra`` entries: the
+    replay buffer or the partial rollout) and the checked resume. Without a directory it does nothing."""
+
+    def __init__(self, checkpoint_dir, algorithm: str, config: dict, total_steps: int, obs_size: int,
+                 n_actions: int, interval: int):
+        self.file = checkpoint_path(checkpoint_dir) if checkpoint_dir is not None else None
+        self.algorithm, self.config, self.total_steps = algorithm, config, int(total_steps)
+        self.obs_size, self.n_actions, self.interval = int(obs_size), int(n_actions), int(interval)
+
+    def due(self, count: dict) -> bool:
+        """Whether ``interval`` steps passed since the last checkpoint (and the run is not at its end)."""
+        return (self.file is not None and count["global_step"] - count["last_checkpoint_step"] >= self.interval
+                and count["global_step"] < self.total_steps)
+
+    def save(self, agent, rng: np.random.Generator, count: dict, finished: bool, **extra) -> None:
+        """Writes the run's state atomically; ``count["last_checkpoint_step"]`` becomes the global step."""
+        if self.file is None:
+            return
+        count["last_checkpoint_step"] = count["global_step"]
+        save_checkpoint(self.file, {
+            "algorithm": self.algorithm, "config": self.config, "total_steps": self.total_steps,
+            "obs_size": self.obs_size, "n_actions": self.n_actions, "observation_names": agent.observation_names,
+            "agent": agent.state_dict(), "numpy_rng": numpy_rng_state(rng), "torch_rng": torch.get_rng_state(),
+            "counters": dict(count), "finished": finished, **extra})
+
+    def resume(self, agent, rng: np.random.Generator, count: dict) -> dict | None:
+        """With a checkpoint of this run on disk: restores the agent, the RNGs and ``count`` from it and
+        returns it (for the loop's own entries); None when there is none. CheckpointError when it is
+        unreadable or from another run."""
+        if self.file is None or not self.file.exists():
+            return None
+        ckpt = load_checkpoint(self.file)
+        check_resumable(ckpt, self.file, self.algorithm, self.config, self.total_steps, self.obs_size,
+                        self.n_actions)
+        agent.load_state_dict(ckpt["agent"])
+        set_numpy_rng_state(rng, ckpt["numpy_rng"])
+        torch.set_rng_state(ckpt["torch_rng"])
+        count.update({k: int(v) for k, v in ckpt["counters"].items()})
+        return ckpt

@@ -25,8 +25,7 @@ import torch
 import torch.nn.functional as F
 
 from ..params import ConfigError, param, validate
-from .checkpoint import (arrays_to_tensors, check_resumable, checkpoint_path, load_checkpoint,
-                         numpy_rng_state, save_checkpoint, set_numpy_rng_state, tensors_to_arrays)
+from .checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
 from .common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
                      deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
 from .dqn import observation_names_of
@@ -251,27 +250,16 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
         rollout = RolloutBuffer(config.n_steps, obs_size)
         count = {"global_step": 0, "episodes": 0, "updates": 0, "last_checkpoint_step": 0}
         last_stats: dict = {}
-        ckpt_file = checkpoint_path(checkpoint_dir) if checkpoint_dir is not None else None
+        run = RunCheckpoint(checkpoint_dir, "ppo", config_dict, total_steps, obs_size, n_actions,
+                            config.checkpoint_interval)
 
         def save(finished: bool) -> None:
-            if ckpt_file is None:
-                return
-            count["last_checkpoint_step"] = count["global_step"]
-            save_checkpoint(ckpt_file, {
-                "algorithm": "ppo", "config": config_dict, "total_steps": total_steps,
-                "obs_size": obs_size, "n_actions": n_actions, "observation_names": agent.observation_names,
-                "agent": agent.state_dict(), "rollout": arrays_to_tensors(rollout.state_dict()),
-                "numpy_rng": numpy_rng_state(rng), "torch_rng": torch.get_rng_state(),
-                "counters": dict(count), "last_stats": dict(last_stats), "finished": finished})
+            run.save(agent, rng, count, finished, rollout=arrays_to_tensors(rollout.state_dict()),
+                     last_stats=dict(last_stats))
 
-        if ckpt_file is not None and resume and ckpt_file.exists():
-            ckpt = load_checkpoint(ckpt_file)
-            check_resumable(ckpt, ckpt_file, "ppo", config_dict, total_steps, obs_size, n_actions)
-            agent.load_state_dict(ckpt["agent"])
+        ckpt = run.resume(agent, rng, count) if resume else None
+        if ckpt is not None:
             rollout.load_state_dict(tensors_to_arrays(ckpt["rollout"]))
-            set_numpy_rng_state(rng, ckpt["numpy_rng"])
-            torch.set_rng_state(ckpt["torch_rng"])
-            count.update({k: int(v) for k, v in ckpt["counters"].items()})
             last_stats = dict(ckpt.get("last_stats", {}))
             if ckpt["finished"]:
                 return agent
@@ -310,8 +298,7 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
                 if stop:
                     save(finished=False)
                     return agent
-                if (count["global_step"] - count["last_checkpoint_step"] >= config.checkpoint_interval
-                        and count["global_step"] < total_steps):
+                if run.due(count):
                     save(finished=False)
         save(finished=True)
         return agent

@@ -6,10 +6,11 @@ published on ``cloud_map`` (robot side, latched). Arrival times are sim time; he
 unchanged, so consumers compute staleness from them. The link's physics uses the robot's true
 position (``ground_truth/odom``, world frame).
 
-Cloud availability (``link_state.cloud_available``): the cloud is available while the cloud SLAM server
-(``~cloud_server``, default ``cloud_slam``) holds a connection to ``cloud/scan`` and answers: a scan
-delivered to it stamped ``~cloud_map_interval`` or more after its last map must be answered by a map
-within ``~cloud_timeout`` (an unresponsive server is given another chance after ``~cloud_retry``). Fault injection at run time: ``~extra_loss`` (an extra, independent loss
+Cloud availability (``link_state.cloud_available``, :class:`offload_nav.cloud_watch.CloudWatch`): the
+cloud is available while the cloud SLAM server (``~cloud_server``, default ``cloud_slam``) holds a
+connection to ``cloud/scan`` and answers: a scan delivered to it stamped ``~cloud_map_interval`` or
+more after its last map must be answered by a map within ``~cloud_timeout`` (an unresponsive server
+is given another chance after ``~cloud_retry``). Fault injection at run time: ``~extra_loss`` (an extra, independent loss
 probability) and ``~force_down`` (the link down wherever the robot is) are re-read from the parameter
 server every ``~fault_poll_period`` sim seconds, e.g. ``rosparam set /cloud_link/force_down true``.
 """
@@ -25,13 +26,15 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger, TriggerResponse
 
+from offload_nav.cloud_watch import CloudWatch
 from offload_nav.delay_line import DelayLine
 from offload_nav.msg import LinkState
 from offload_nav.network import LinkConfig, LinkModel, Throttle
 from offload_nav.nodes import convert
+from offload_nav.nodes.startup import run_node
 from offload_nav.params import ConfigError, from_mapping
 from offload_nav.paths import resolve
-from offload_nav.world import WorldError, load_world
+from offload_nav.world import load_world
 
 
 def serialized_size(msg) -> int:
@@ -62,9 +65,7 @@ class CloudLinkNode:
         self.unanswered_stamp = None    # stamp of the newest scan delivered to the cloud not yet answered
         # cloud availability: the server's connection to cloud/scan and its answers
         self.cloud_server = rospy.resolve_name(c.cloud_server) if c.cloud_server else ""
-        self.awaiting_since = None      # sim time a scan that calls for a new map reached the cloud (none since)
-        self.cloud_map_stamp = None     # stamp of the newest map from the cloud, s
-        self.unresponsive_since = None  # sim time the cloud was declared unresponsive (no map within cloud_timeout)
+        self.cloud_watch = CloudWatch(c.cloud_map_interval, c.cloud_timeout, c.cloud_retry)
         self.was_available = None
         self.faults = (self.model.extra_loss, self.model.forced_down)
 
@@ -119,8 +120,7 @@ class CloudLinkNode:
         now, size = rospy.Time.now().to_sec(), serialized_size(msg)
         with self.lock:
             self.latest_map = (msg, size)
-            self.awaiting_since = self.unresponsive_since = None    # the cloud answers
-            self.cloud_map_stamp = msg.header.stamp.to_sec()
+            self.cloud_watch.map_received(msg.header.stamp.to_sec())
             # while offloading every map goes down; after it stopped, the map that answers the last
             # scans sent (stamped at or after them) still does: a query gets its result
             answers = self.unanswered_stamp is not None and msg.header.stamp >= self.unanswered_stamp
@@ -164,17 +164,8 @@ class CloudLinkNode:
             connected = self.cloud_server in subscribers if self.cloud_server else bool(subscribers)
         except (AttributeError, TypeError):      # rospy internals changed: any subscriber counts
             connected = self.cloud_scan_pub.get_num_connections() > 0
-        if not connected:
-            self.awaiting_since = self.unresponsive_since = None
-            return False, f"{self.cloud_server or 'no node'} does not subscribe to {self.cloud_scan_pub.resolved_name}"
-        if self.unresponsive_since is not None:
-            if now - self.unresponsive_since < self.config.cloud_retry:
-                return False, f"no map from the cloud for {self.config.cloud_timeout:g} s after scans reached it"
-            self.unresponsive_since = self.awaiting_since = None     # give it another chance
-        if self.awaiting_since is not None and now - self.awaiting_since > self.config.cloud_timeout:
-            self.unresponsive_since, self.awaiting_since = now, None
-            return False, f"no map from the cloud for {self.config.cloud_timeout:g} s after scans reached it"
-        return True, ""
+        return self.cloud_watch.status(connected, now, self.cloud_server or "no node",
+                                       self.cloud_scan_pub.resolved_name)
 
     # --- state -----------------------------------------------------------------------------
     def set_offloading(self, on: bool, why: str) -> None:
@@ -243,10 +234,7 @@ class CloudLinkNode:
         if scans:
             with self.lock:
                 self.unanswered_stamp = scans[-1].header.stamp
-                if self.awaiting_since is None and (
-                        self.cloud_map_stamp is None or scans[-1].header.stamp.to_sec()
-                        >= self.cloud_map_stamp + self.config.cloud_map_interval):
-                    self.awaiting_since = now      # a live cloud SLAM answers this scan with a map
+                self.cloud_watch.scan_delivered(scans[-1].header.stamp.to_sec(), now)
         for m in maps:
             self.cloud_map_pub.publish(m)
 
@@ -258,7 +246,7 @@ class CloudLinkNode:
             self.down_line.clear()
             self.scan_throttle.reset()
             self.unanswered_stamp = None
-            self.awaiting_since = self.unresponsive_since = self.cloud_map_stamp = None
+            self.cloud_watch.reset()
             if forget_map:
                 self.latest_map = None
 
@@ -292,10 +280,4 @@ class CloudLinkNode:
 
 
 def main() -> None:
-    rospy.init_node("cloud_link")
-    try:
-        node = CloudLinkNode()
-    except (ConfigError, WorldError, ValueError, FileNotFoundError) as exc:
-        rospy.logfatal("cloud_link: %s", exc)
-        raise SystemExit(1)
-    node.spin()
+    run_node("cloud_link", CloudLinkNode)

@@ -30,7 +30,6 @@ per-robot cloud_slam would offer, so each robot's cloud_link and reset calls wor
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import threading
 import time
@@ -51,7 +50,8 @@ from offload_nav.kinematics import compose, inverse
 from offload_nav.map_io import save_map
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_to_msg, metadata
-from offload_nav.params import ConfigError, from_mapping
+from offload_nav.nodes.startup import run_node
+from offload_nav.params import from_mapping
 from offload_nav.slam_node_config import GridSlamNodeConfig
 from offload_nav.scan import ScanError, check_scan
 from offload_nav.slam import GridSlam, SlamConfig, to_ros_occupancy
@@ -301,10 +301,4 @@ class GridSlamNode:
 
 
 def main() -> None:
-    rospy.init_node("grid_slam")
-    try:
-        GridSlamNode()
-    except (ConfigError, ImportError) as exc:
-        rospy.logfatal("%s: %s", rospy.get_name(), exc)
-        raise SystemExit(1)
-    rospy.spin()
+    run_node("grid_slam", GridSlamNode)

@@ -8,7 +8,6 @@ stamps are on the one sim time; ``real_time_factor`` is then the leader's busine
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 
@@ -24,11 +23,12 @@ from offload_nav.jackal_sim import JackalSim, SimConfig
 from offload_nav.msg import Collision
 from offload_nav.nodes import convert
 from offload_nav.nodes.markers import world_markers
+from offload_nav.nodes.startup import run_node
 from offload_nav.params import ConfigError, from_mapping
 from offload_nav.paths import resolve
 from offload_nav.srv import ResetSim, ResetSimResponse
 from offload_nav.urdf import read_joints
-from offload_nav.world import WorldError, load_world
+from offload_nav.world import load_world
 
 LAG_RESYNC_S = 1.0  # wall seconds behind schedule after which pacing restarts instead of racing
 
@@ -208,10 +208,4 @@ class JackalSimNode:
 
 
 def main() -> None:
-    rospy.init_node("jackal_sim")
-    try:
-        node = JackalSimNode()
-    except (ConfigError, WorldError, ValueError, FileNotFoundError) as exc:
-        rospy.logfatal("jackal_sim: %s", exc)
-        raise SystemExit(1)
-    node.spin()
+    run_node("jackal_sim", JackalSimNode)

@@ -21,7 +21,8 @@ from offload_nav.map_features import MapFeatureTracker
 from offload_nav.msg import MapFeatures
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_from_msg, grid_to_msg, metadata
-from offload_nav.params import ConfigError, from_mapping
+from offload_nav.nodes.startup import run_node
+from offload_nav.params import from_mapping
 
 
 class MapFusionNode:
@@ -133,10 +134,4 @@ class MapFusionNode:
 
 
 def main() -> None:
-    rospy.init_node("map_fusion")
-    try:
-        MapFusionNode()
-    except ConfigError as exc:
-        rospy.logfatal("%s", exc)
-        raise SystemExit(1)
-    rospy.spin()
+    run_node("map_fusion", MapFusionNode)

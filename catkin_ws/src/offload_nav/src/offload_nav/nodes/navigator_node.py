@@ -33,6 +33,7 @@ from offload_nav.navigation import GoalError, Navigator, NavigatorConfig, NavOut
 from offload_nav.navigator_node_config import NavigatorNodeConfig
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_from_msg
+from offload_nav.nodes.startup import run_node
 from offload_nav.params import ConfigError, from_mapping
 from offload_nav.recovery import RecoveryConfig
 
@@ -358,10 +359,4 @@ class NavigatorNode:
 
 
 def main() -> None:
-    rospy.init_node("navigator")
-    try:
-        node = NavigatorNode()
-    except ConfigError as exc:
-        rospy.logfatal("%s", exc)
-        raise SystemExit(1)
-    node.spin()
+    run_node("navigator", NavigatorNode)

@@ -29,12 +29,13 @@ from offload_nav import mdp
 from offload_nav.msg import OffloadDecision
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
+from offload_nav.nodes.startup import run_node
 from offload_nav.offload_agent_config import OffloadAgentConfig
 from offload_nav.agents.policy_io import PolicyFileError
-from offload_nav.params import ConfigError, from_mapping
+from offload_nav.params import from_mapping
 from offload_nav.paths import package_dir, resolve
 from offload_nav.policies import make_policy
-from offload_nav.world import WorldError, load_world
+from offload_nav.world import load_world
 
 COLORS = {mdp.ROBOT: ColorRGBA(0.2, 0.5, 1.0, 1.0), mdp.CLOUD: ColorRGBA(1.0, 0.55, 0.0, 1.0)}
 
@@ -161,10 +162,4 @@ class OffloadAgentNode:
 
 
 def main() -> None:
-    rospy.init_node("offload_agent")
-    try:
-        OffloadAgentNode()
-    except (ConfigError, WorldError, ValueError, FileNotFoundError, ImportError, PolicyFileError) as exc:
-        rospy.logfatal("%s: %s", rospy.get_name(), exc)
-        raise SystemExit(1)
-    rospy.spin()
+    run_node("offload_agent", OffloadAgentNode, extra_errors=(PolicyFileError,))

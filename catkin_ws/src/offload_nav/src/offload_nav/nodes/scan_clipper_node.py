@@ -5,7 +5,8 @@ import rospy
 from sensor_msgs.msg import LaserScan
 
 from offload_nav.nodes import convert
-from offload_nav.params import ConfigError, from_mapping
+from offload_nav.nodes.startup import run_node
+from offload_nav.params import from_mapping
 from offload_nav.scan import ClipperConfig, ScanError, check_scan, clip_ranges, sanitize_ranges
 
 
@@ -38,10 +39,4 @@ class ScanClipperNode:
 
 
 def main() -> None:
-    rospy.init_node("scan_clipper")
-    try:
-        ScanClipperNode()
-    except ConfigError as exc:
-        rospy.logfatal("%s", exc)
-        raise SystemExit(1)
-    rospy.spin()
+    run_node("scan_clipper", ScanClipperNode)

@@ -1,0 +1,62 @@
+"""Every node refuses a bad start (a param out of range, a missing world or policy file) with one fatal
+line naming the node and the param or file, and exits with 1: no traceback, no node left running."""
+import os
+import shutil
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from reliability_log import record
+
+PKG = Path(__file__).resolve().parents[1]
+needs_ros = pytest.mark.skipif(shutil.which("rosmaster") is None or "ROS_PACKAGE_PATH" not in os.environ,
+                               reason="node start-up tests need the built workspace: run them with `make test`")
+
+# (script, private params, what the fatal line must name)
+BAD_STARTS = [
+    ("scan_clipper", ["_max_range:=-1.0"], "max_range"),
+    ("map_fusion", ["_rate:=0.0"], "rate"),
+    ("navigator", ["_no_such_param:=1"], "no_such_param"),
+    ("grid_slam", ["_map_update_interval:=-5.0"], "map_update_interval"),
+    ("jackal_sim", ["_world:=/nonexistent/world.yaml"], "/nonexistent/world.yaml"),
+    ("cloud_link", ["_bandwidth:=-1.0"], "bandwidth"),
+    ("offload_agent", ["_policy:=/nonexistent/policy.pt"], "/nonexistent/policy.pt"),
+]
+
+
+@pytest.fixture(scope="module")
+def master():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1")
+    proc = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                break
+        time.sleep(0.1)
+    yield env
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+@needs_ros
+@pytest.mark.reliability
+@pytest.mark.parametrize("script,params,named", BAD_STARTS, ids=[b[0] for b in BAD_STARTS])
+def test_a_bad_start_is_one_named_fatal_line_and_exit_1(master, tmp_path, script, params, named):
+    env = dict(master, ROS_LOG_DIR=str(tmp_path))
+    proc = subprocess.run([str(PKG / "scripts" / script), f"__name:={script}", *params], env=env,
+                          capture_output=True, text=True, timeout=120)
+    out = proc.stdout + proc.stderr
+    record("bad_node_starts", inputs=1, crashes=int(proc.returncode not in (0, 1) or "Traceback" in out))
+    assert proc.returncode == 1, out
+    assert "Traceback" not in out, out
+    fatal = [line for line in out.splitlines() if "[FATAL]" in line]
+    assert len(fatal) == 1, out
+    assert f"/{script}" in fatal[0] and named in fatal[0], fatal[0]
