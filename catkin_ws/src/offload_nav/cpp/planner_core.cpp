@@ -71,6 +71,9 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
 
 PYBIND11_MODULE(_planner_core, m) {
   m.doc() = "Dijkstra cost-to-go on an 8-connected grid (offload_nav's global planner)";
+  // numpy's C API looked up at import, not lazily from whichever thread comes first: pybind11 < 2.12
+  // does that inside a function-local static, which deadlocks threads meeting there (see slam_core)
+  py::detail::npy_api::get();
   m.def("cost_to_go", &cost_to_go, py::arg("step_cost"), py::arg("goal_row"), py::arg("goal_col"),
         py::arg("blocked"),
         "Cheapest cost-to-go from (goal_row, goal_col) of every cell of step_cost (H, W) float64: edge "

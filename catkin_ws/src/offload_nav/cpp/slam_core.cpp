@@ -904,6 +904,10 @@ PYBIND11_MODULE(_slam_core, m)
 		"2D grid SLAM over MRPT (CMetricMapBuilderICP or CMetricMapBuilderRBPF), for offload_nav.\n"
 		"Use offload_nav.slam (the Python facade) rather than this module directly.";
 	m.attr("MRPT_VERSION") = py::str(MRPT_version_str);
+	// pybind11 < 2.12 looks numpy's C API up in a function-local static on first use, importing numpy
+	// inside it: two threads whose first process() calls meet (cloud_slam's clients) deadlock on the
+	// static's guard and the GIL. Done here, at import, it happens once under the import lock.
+	py::detail::npy_api::get();
 
 	py::class_<GridSlam>(m, "GridSlam", R"doc(
 MRPT grid SLAM fed with laser scans and wheel odometry.

@@ -415,3 +415,38 @@ def test_overrides_reach_mrpt():
     g = sl.grid()
     assert g.resolution == pytest.approx(0.1)
     assert g.origin_x == pytest.approx(-4.0) and g.width == 80
+
+
+FIRST_USE_IN_THREADS = r"""
+import threading
+import numpy as np
+from offload_nav.slam import GridSlam, SlamConfig
+ang = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+gate = threading.Barrier(3)
+done = []
+def client(k):
+    s = GridSlam(SlamConfig())
+    ranges = (3.0 + 0.3 * np.sin(3 * ang + k)).astype(np.float32)
+    gate.wait()
+    for i in range(5):
+        s.process(ranges, float(ang[0]), float(ang[1] - ang[0]), 0.1, 12.0, (0.02 * i, 0.0, 0.0), 0.1 * i)
+    done.append(k)
+threads = [threading.Thread(target=client, args=(k,)) for k in range(3)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+print(sorted(done))
+"""
+
+
+def test_first_scans_of_several_instances_at_once_in_threads_do_not_deadlock():
+    """cloud_slam with two clients calls process() from two rospy threads at once, first thing after
+    start. pybind11 2.10 (Debian 12) looks numpy's API up lazily in a C++ static on first use; a thread
+    that got there first imports numpy with the GIL released while another waits on the static holding
+    the GIL: the server froze (seen in CI). The module now does that look-up when it is imported."""
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-c", FIRST_USE_IN_THREADS], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[0, 1, 2]"
