@@ -60,3 +60,19 @@ def test_a_bad_start_is_one_named_fatal_line_and_exit_1(master, tmp_path, script
     fatal = [line for line in out.splitlines() if "[FATAL]" in line]
     assert len(fatal) == 1, out
     assert f"/{script}" in fatal[0] and named in fatal[0], fatal[0]
+
+
+def test_a_timer_publishing_into_the_shutdown_ends_quietly_and_raises_otherwise(monkeypatch):
+    rospy = pytest.importorskip("rospy")
+    from offload_nav.nodes.startup import shutdown_safe
+
+    def publish(_event):
+        raise rospy.ROSException("publish() to a closed topic")
+
+    guarded = shutdown_safe(publish)
+    monkeypatch.setattr(rospy, "is_shutdown", lambda: True)
+    assert guarded(None) is None
+    monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
+    with pytest.raises(rospy.ROSException, match="closed topic"):
+        guarded(None)
+    assert shutdown_safe(lambda event: event * 2)(21) == 42

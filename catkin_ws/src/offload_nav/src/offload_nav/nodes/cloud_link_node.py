@@ -10,9 +10,11 @@ Cloud availability (``link_state.cloud_available``, :class:`offload_nav.cloud_wa
 cloud is available while the cloud SLAM server (``~cloud_server``, default ``cloud_slam``) holds a
 connection to ``cloud/scan`` and answers: a scan delivered to it stamped ``~cloud_map_interval`` or
 more after its last map must be answered by a map within ``~cloud_timeout`` (an unresponsive server
-is given another chance after ``~cloud_retry``). Fault injection at run time: ``~extra_loss`` (an extra, independent loss
-probability) and ``~force_down`` (the link down wherever the robot is) are re-read from the parameter
-server every ``~fault_poll_period`` sim seconds, e.g. ``rosparam set /cloud_link/force_down true``.
+is given another chance after ``~cloud_retry``).
+
+Fault injection at run time: ``~extra_loss`` (an extra, independent loss probability) and
+``~force_down`` (the link down wherever the robot is) are re-read from the parameter server every
+``~fault_poll_period`` sim seconds, e.g. ``rosparam set /cloud_link/force_down true``.
 """
 from __future__ import annotations
 
@@ -31,7 +33,7 @@ from offload_nav.delay_line import DelayLine
 from offload_nav.msg import LinkState
 from offload_nav.network import LinkConfig, LinkModel, Throttle
 from offload_nav.nodes import convert
-from offload_nav.nodes.startup import run_node
+from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.params import ConfigError, from_mapping
 from offload_nav.paths import resolve
 from offload_nav.world import load_world
@@ -78,7 +80,7 @@ class CloudLinkNode:
         if c.force == "auto":
             rospy.Subscriber("offload_request", Bool, self.on_request, queue_size=10)
         rospy.Service("~reset", Trigger, self.on_reset)
-        self.fault_timer = rospy.Timer(rospy.Duration(c.fault_poll_period), self.poll_faults, reset=True)
+        self.fault_timer = rospy.Timer(rospy.Duration(c.fault_poll_period), shutdown_safe(self.poll_faults), reset=True)
         ch, net = self.model.channel, self.world.network
         mode = f"forced {c.force}" if c.force != "auto" else f"on request ({rospy.resolve_name('offload_request')})"
         rospy.loginfo("%s: world '%s' (%s): access point (%.2f, %.2f), range %.1f m; B %.3g Hz, P %.3g W, "

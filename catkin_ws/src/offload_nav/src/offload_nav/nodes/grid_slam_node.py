@@ -50,7 +50,7 @@ from offload_nav.kinematics import compose, inverse
 from offload_nav.map_io import save_map
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_to_msg, metadata
-from offload_nav.nodes.startup import run_node
+from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.params import from_mapping
 from offload_nav.slam_node_config import GridSlamNodeConfig
 from offload_nav.scan import ScanError, check_scan
@@ -263,7 +263,7 @@ class GridSlamNode:
         names = self.config.client_names()
         self.clients = [SlamClient(self, n) for n in names] if names else [SlamClient(self, None)]
         if self.config.publish_tf:
-            rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), self.publish_tf)
+            rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), shutdown_safe(self.publish_tf))
         if self.config.save_map_on_shutdown:
             rospy.on_shutdown(self.save_on_shutdown)
         tf_note = ", publishing map -> odom" if self.config.publish_tf else ""

@@ -21,7 +21,7 @@ from offload_nav.map_features import MapFeatureTracker
 from offload_nav.msg import MapFeatures
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_from_msg, grid_to_msg, metadata
-from offload_nav.nodes.startup import run_node
+from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.params import from_mapping
 
 
@@ -46,7 +46,7 @@ class MapFusionNode:
         rospy.Subscriber("cloud_map", numpy_msg(OccupancyGrid), self.on_map, callback_args="cloud_map",
                          queue_size=1)
         rospy.Service("~reset", Trigger, self.on_reset)
-        self.timer = rospy.Timer(rospy.Duration(1.0 / self.config.rate), self.on_timer)
+        self.timer = rospy.Timer(rospy.Duration(1.0 / self.config.rate), shutdown_safe(self.on_timer))
         rospy.loginfo("%s: fusing %s and %s into %s at %.1f Hz (cloud maps older than %.0f s not merged)",
                       rospy.get_name(), rospy.resolve_name("robot_map"), rospy.resolve_name("cloud_map"),
                       rospy.resolve_name("map"), self.config.rate, self.config.max_cloud_age)

@@ -29,7 +29,7 @@ from offload_nav import mdp
 from offload_nav.msg import OffloadDecision
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
-from offload_nav.nodes.startup import run_node
+from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.offload_agent_config import OffloadAgentConfig
 from offload_nav.agents.policy_io import PolicyFileError
 from offload_nav.params import from_mapping
@@ -65,7 +65,7 @@ class OffloadAgentNode:
         self.decisions = {mdp.ROBOT: 0, mdp.CLOUD: 0}
         self.adopted = False        # the last action taken over from link_state.offloading (a restart)
         self.blocked = ""           # why the cloud cannot be queried, at the last decision
-        rospy.Timer(rospy.Duration(1.0 / c.decision_rate), self.decide)
+        rospy.Timer(rospy.Duration(1.0 / c.decision_rate), shutdown_safe(self.decide))
         rospy.loginfo("%s: policy %s at %.2f Hz", name, self.policy.name, c.decision_rate)
 
     def adopt_link_state(self) -> None:
