@@ -1,11 +1,14 @@
 """Benches that run a ROS graph: a launch file under its own master on a free port, and its clean stop."""
+import multiprocessing
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import tempfile
 import time
 from pathlib import Path
+from queue import Empty
 
 from _common import unpin
 
@@ -109,3 +112,46 @@ def start_launch(launch_text: str, prefix: str, log_path: Path | None = None):
         stop_launch(proc, set())
         raise
     return proc, master, env, log_path
+
+
+def measure_under_launch(launch_text: str, prefix: str, listen, listen_args: tuple, timeout: float,
+                         start_method: str = "spawn", watch=None, say=print):
+    """Runs ``launch_text`` under its own master and ``listen(master_uri, *listen_args, queue)`` in a
+    child process, which puts its one result on the queue; returns (result, roslaunch's output).
+    ``watch(output)``, called about once a second, may raise to stop early (a node died); so does
+    roslaunch or the listener exiting, or no result within ``timeout`` s. On an error the last lines of
+    roslaunch's output are printed with ``say``; everything started is stopped in any case."""
+    ctx = multiprocessing.get_context(start_method)
+    child, family = None, set()
+    launch, master, _, log_path = start_launch(launch_text, prefix)
+    try:
+        queue = ctx.Queue()
+        child = ctx.Process(target=listen, args=(master, *listen_args, queue), daemon=True)
+        child.start()
+        deadline, got = time.time() + timeout, None
+        while got is None:
+            family |= descendants(launch.pid)        # its nodes, for the clean-up (see stop_launch)
+            if launch.poll() is not None:
+                raise RuntimeError(f"roslaunch exited early with {launch.returncode}")
+            if watch is not None:
+                watch(log_path.read_text(errors="replace"))
+            if not child.is_alive() and queue.empty():
+                raise RuntimeError(f"the listener process died (exit code {child.exitcode})")
+            if time.time() > deadline:
+                raise RuntimeError(f"no result from the listener within {timeout:.0f} s")
+            try:
+                got = queue.get(timeout=1.0)
+            except Empty:
+                pass
+        child.join(timeout=10)
+        return got, log_path.read_text(errors="replace")
+    except Exception:
+        tail = log_path.read_text(errors="replace").splitlines()[-30:] if log_path.exists() else []
+        say("roslaunch output (last lines):\n    " + "\n    ".join(tail))
+        raise
+    finally:
+        if child is not None and child.is_alive():
+            child.terminate()
+            child.join(timeout=5)
+        stop_launch(launch, family)
+        shutil.rmtree(log_path.parent, ignore_errors=True)

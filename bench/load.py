@@ -22,15 +22,12 @@ simulator itself could not keep up. The in-process 30-minute memory run is bench
 Usage: python bench/load.py [--seconds 120] [--beams 1440] [--scan-rate 40] [--cloud-method icp]
 """
 import argparse
-import multiprocessing
 import os
-import shutil
 import time
 from pathlib import Path
-from queue import Empty
 
 from _common import report, unpin
-from _launch import descendants, start_launch, stop_launch
+from _launch import measure_under_launch
 
 from offload_nav.proc_memory import rss_bytes
 
@@ -224,43 +221,14 @@ def bench(args) -> dict:
     # fork, not spawn: a spawned child gets this process' sys.path, where catkin's devel __init__ put the
     # source tree first, and would import offload_nav without its generated messages (offload_nav.msg).
     # This process never initialises rospy, so the forked listener gets a fresh one.
-    ctx = multiprocessing.get_context("fork")
-    child, family = None, set()
-    launch, master, _, log_path = start_launch(
+    got, output = measure_under_launch(
         LAUNCH.format(world=args.world, rtf=args.rtf, method=args.method, cloud_method=args.cloud_method,
-                      scan_rate=args.scan_rate, beams=args.beams, update_rate=args.update_rate), "load_bench_")
-    try:
-        queue = ctx.Queue()
-        child = ctx.Process(target=listen, args=(master, args.warmup, args.seconds, queue), daemon=True)
-        child.start()
-        deadline, got = time.time() + args.warmup + args.seconds + 120, None
-        while got is None:
-            family |= descendants(launch.pid)
-            if launch.poll() is not None:
-                raise RuntimeError(f"roslaunch exited early with {launch.returncode}")
-            if not child.is_alive() and queue.empty():
-                raise RuntimeError(f"the listener process died (exit code {child.exitcode})")
-            if time.time() > deadline:
-                raise RuntimeError("no measurement from the listener in time")
-            try:
-                got = queue.get(timeout=1.0)
-            except Empty:
-                pass
-        child.join(timeout=10)
-        died = [ln for ln in log_path.read_text(errors="replace").splitlines() if "process has died" in ln]
-        f = analyse(got["samples"], got["alive"])
-        f["nodes_died"] = max(f["nodes_died"], len(died))
-        return f
-    except Exception:
-        tail = log_path.read_text(errors="replace").splitlines()[-30:] if log_path.exists() else []
-        say("roslaunch output (last lines):\n    " + "\n    ".join(tail))
-        raise
-    finally:
-        if child is not None and child.is_alive():
-            child.terminate()
-            child.join(timeout=5)
-        stop_launch(launch, family)
-        shutil.rmtree(log_path.parent, ignore_errors=True)
+                      scan_rate=args.scan_rate, beams=args.beams, update_rate=args.update_rate), "load_bench_",
+        listen, (args.warmup, args.seconds), timeout=args.warmup + args.seconds + 120, start_method="fork", say=say)
+    died = [ln for ln in output.splitlines() if "process has died" in ln]
+    f = analyse(got["samples"], got["alive"])
+    f["nodes_died"] = max(f["nodes_died"], len(died))
+    return f
 
 
 def main() -> None:

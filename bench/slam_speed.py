@@ -13,22 +13,19 @@ anchor: MRPT's icp-slam and rbpf-slam (25 particles) on the Malaga rawlog of Deb
 Usage: python bench/slam_speed.py [--world dead_end.yaml] [--scans 300] [--no-ros] [--no-anchor]
 """
 import argparse
-import multiprocessing
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
-from queue import Empty
 
 import numpy as np
 
 from _common import pin_to_one_core, report, unpin
-from _launch import descendants, start_launch, stop_launch
+from _launch import measure_under_launch
 
 from offload_nav.jackal_sim import JackalSim, SimConfig
 from offload_nav.paths import resolve
@@ -150,45 +147,18 @@ def summarize_node(update: list, core: list) -> dict:
 def bench_node(world_file: str, method: str, rtf: float, n_scans: int, timeout: float) -> dict:
     say(f"node ({method}): roslaunch mapping.launch world:={world_file} real_time_factor:={rtf} "
         f"link:=on slam_method:={method} + demo_drive (own master)")
-    ctx = multiprocessing.get_context("spawn")
-    child, family = None, set()
-    launch, master, _, log_path = start_launch(LAUNCH.format(world=world_file, rtf=rtf, method=method),
-                                               "slam_speed_")
-    try:
-        queue = ctx.Queue()
-        child = ctx.Process(target=listen, args=(master, n_scans, timeout, queue), daemon=True)
-        child.start()
-        deadline, got = time.time() + timeout + 30, None
-        while got is None:
-            family |= descendants(launch.pid)        # its nodes, for the clean-up (see stop_launch)
-            if launch.poll() is not None:
-                raise RuntimeError(f"roslaunch exited early with {launch.returncode}")
-            died = re.search(r"\[(robot_slam|cloud_slam)-\d+\] process has died", log_path.read_text(errors="replace"))
-            if died:
-                raise RuntimeError(f"{died.group(1)} died (see the roslaunch output below)")
-            if not child.is_alive() and queue.empty():
-                raise RuntimeError(f"the listener process died (exit code {child.exitcode})")
-            if time.time() > deadline:
-                raise RuntimeError(f"no timings from the node graph within {timeout + 30:.0f} s")
-            try:
-                got = queue.get(timeout=1.0)
-            except Empty:
-                pass
-        child.join(timeout=10)
-        res = {inst: summarize_node(got[f"{inst}/update"], got[f"{inst}/core"]) for inst in INSTANCES}
-        if res["robot_slam"]["n"] < n_scans:
-            raise RuntimeError(f"robot_slam published {res['robot_slam']['n']} timed scans, wanted {n_scans}")
-        return res
-    except Exception:
-        tail = log_path.read_text(errors="replace").splitlines()[-30:] if log_path.exists() else []
-        say("roslaunch output (last lines):\n    " + "\n    ".join(tail))
-        raise
-    finally:
-        if child is not None and child.is_alive():
-            child.terminate()
-            child.join(timeout=5)
-        stop_launch(launch, family)
-        shutil.rmtree(log_path.parent, ignore_errors=True)
+
+    def watch(output: str) -> None:
+        died = re.search(r"\[(robot_slam|cloud_slam)-\d+\] process has died", output)
+        if died:
+            raise RuntimeError(f"{died.group(1)} died (see the roslaunch output below)")
+
+    got, _ = measure_under_launch(LAUNCH.format(world=world_file, rtf=rtf, method=method), "slam_speed_", listen,
+                                  (n_scans, timeout), timeout=timeout + 30, watch=watch, say=say)
+    res = {inst: summarize_node(got[f"{inst}/update"], got[f"{inst}/core"]) for inst in INSTANCES}
+    if res["robot_slam"]["n"] < n_scans:
+        raise RuntimeError(f"robot_slam published {res['robot_slam']['n']} timed scans, wanted {n_scans}")
+    return res
 
 
 # --- anchor: MRPT's own apps -------------------------------------------------------------------------

@@ -8,14 +8,13 @@ import math
 import sys
 import time
 import unittest
-import xmlrpc.client
 from pathlib import Path
 
 import actionlib
 import rosgraph
 import rospy
 import rostest
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import Twist
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan, Temperature
@@ -24,7 +23,9 @@ from offload_nav.msg import LinkState, MapFeatures
 from offload_nav.paths import resolve
 from offload_nav.world import load_world
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from fault_helpers import pid_of  # noqa: E402
 from reliability_log import record  # noqa: E402
 
 NAN, INF = float("nan"), float("inf")
@@ -112,14 +113,7 @@ class BadInputGraph(unittest.TestCase):
         cls.master = rosgraph.Master(cls.me)
 
     def pids(self) -> dict:
-        out = {}
-        for node in self.nodes():
-            try:
-                uri = self.master.lookupNode(node)
-                out[node] = xmlrpc.client.ServerProxy(uri).getPid(self.me)[2]
-            except Exception:       # gone: counted as a crash below
-                out[node] = None
-        return out
+        return {node: pid_of(node) for node in self.nodes()}     # None: gone, counted as a crash below
 
     def nodes(self) -> set:
         pubs, subs, srvs = self.master.getSystemState()

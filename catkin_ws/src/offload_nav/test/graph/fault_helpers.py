@@ -1,5 +1,5 @@
-"""Shared by the fault graph checks (faults_graph_checks.py, restart_faults_checks.py): recorders of
-the live topics on sim time, waits on sim time with a wall-clock guard, node liveness."""
+"""Shared by the graph checks (the fault, load, two-robot and bad-input ones): recorders of the live
+topics on sim time, waits on sim time with a wall-clock guard, node liveness and process ids."""
 import math
 import time
 import xmlrpc.client
@@ -59,6 +59,15 @@ def path_length(truth, t0, t1):
 def dead_nodes(names=FULL_SYSTEM):
     """The nodes of ``names`` that do not answer a ping."""
     return [n for n in names if not rosnode.rosnode_ping(n, max_count=1, verbose=False, skip_cache=True)]
+
+
+def check_all_alive(test, record_as: str, faults: int = 0) -> None:
+    """The end of a fault test: records the run for the reliability figures (a node of the full system
+    that does not answer counts as a crash), then fails ``test`` if any node died."""
+    from reliability_log import record
+    dead = dead_nodes()
+    record(record_as, faults=faults, runs=1, crashes=len(dead), lost=0)
+    test.assertEqual(dead, [], "nodes died")
 
 
 def pid_of(name):

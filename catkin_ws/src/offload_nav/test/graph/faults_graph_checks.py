@@ -3,7 +3,6 @@
 
 One episode, faults one after the other while the robot drives to the goal: cloud_slam killed (respawned
 by the launch), the link forced down (cloud_link ~force_down), 30 % extra message loss (~extra_loss)."""
-import math
 import subprocess
 import sys
 import unittest
@@ -22,9 +21,8 @@ from offload_nav.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import (Recorder, dead_nodes, now, path_length, sim_sleep, wait_until,  # noqa: E402
+from fault_helpers import (Recorder, check_all_alive, now, path_length, sim_sleep, wait_until,  # noqa: E402
                            world_goal_in_map)
-from reliability_log import record  # noqa: E402
 
 DONE = {}
 
@@ -78,10 +76,8 @@ class FaultsGraph(unittest.TestCase):
         self.assertTrue(resumed, "cloud decisions and cloud maps did not resume after cloud_slam respawned")
         print(f"cloud_slam killed at {k:.1f} s: unavailable at {t_off:.1f} s, back at {t_back:.1f} s; "
               f"robot moved {moved:.2f} m in the 3 s after", flush=True)
-        dead = dead_nodes()
-        self.assertEqual(dead, [], "nodes died")
+        check_all_alive(self, "faults_cloud_slam_killed", faults=1)
         DONE["kill"] = True
-        record("faults_cloud_slam_killed", faults=1, runs=1, crashes=len(dead), lost=0)
 
     def test_2_link_forced_down_for_a_stretch(self):
         rospy.set_param("cloud_link/force_down", True)
@@ -106,9 +102,7 @@ class FaultsGraph(unittest.TestCase):
         self.assertTrue(resumed, "cloud maps did not resume after the link came back")
         print(f"link down {t_down:.1f} .. {t_clear:.1f} s: robot moved {moved:.2f} m, {len(during)} robot decisions",
               flush=True)
-        dead = dead_nodes()
-        self.assertEqual(dead, [], "nodes died")
-        record("faults_link_forced_down", faults=1, runs=1, crashes=len(dead), lost=0)
+        check_all_alive(self, "faults_link_forced_down", faults=1)
 
     def test_3_thirty_percent_extra_loss(self):
         rospy.set_param("cloud_link/extra_loss", 0.3)
@@ -131,9 +125,7 @@ class FaultsGraph(unittest.TestCase):
         self.assertGreater(fraction, 0.18)
         self.assertLess(fraction, 0.45)
         self.assertGreaterEqual(maps, 3, "cloud maps stopped arriving with 30 % loss")
-        dead = dead_nodes()
-        self.assertEqual(dead, [], "nodes died")
-        record("faults_extra_loss", faults=1, runs=1, crashes=len(dead), lost=0)
+        check_all_alive(self, "faults_extra_loss", faults=1)
 
     def test_4_goal_reached_after_the_faults(self):
         reached = wait_until(lambda: self.status.last().data.startswith(("SUCCEEDED", "FAILED", "NO_PATH")),
@@ -141,9 +133,7 @@ class FaultsGraph(unittest.TestCase):
         self.assertTrue(reached, f"the robot did not finish: {self.status.last()}")
         self.assertTrue(self.status.last().data.startswith("SUCCEEDED"), self.status.last().data)
         print(f"goal reached {now() - self.t_goal:.1f} s after it was sent", flush=True)
-        dead = dead_nodes()
-        self.assertEqual(dead, [], "nodes died")
-        record("faults_goal_reached", runs=1, crashes=len(dead), lost=0)
+        check_all_alive(self, "faults_goal_reached")
 
 
 if __name__ == "__main__":

@@ -11,11 +11,9 @@ the gaps seen here.
 """
 import sys
 import unittest
-import xmlrpc.client
 from pathlib import Path
 
 import numpy as np
-import rosgraph
 import rosnode
 import rospy
 import rostest
@@ -25,7 +23,9 @@ from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import UInt64
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from fault_helpers import pid_of  # noqa: E402
 from reliability_log import record  # noqa: E402
 
 NODES = ["/jackal_sim", "/scan_clipper_local", "/scan_clipper_cloud", "/robot_slam", "/cloud_slam", "/cloud_link",
@@ -33,14 +33,6 @@ NODES = ["/jackal_sim", "/scan_clipper_local", "/scan_clipper_cloud", "/robot_sl
 SCANS = {"scan": None, "scan_local": 1.2, "scan_cloud": 12.0}
 SLAMS = {"robot_slam": "scan_local", "cloud_slam": "cloud/scan"}
 DATA = {}
-
-
-def pid(node):
-    try:
-        uri = rosnode.get_api_uri(rosgraph.Master("/load_graph_checks"), node)
-        return xmlrpc.client.ServerProxy(uri).getPid("/load_graph_checks")[2] if uri else None
-    except (OSError, xmlrpc.client.Error):
-        return None
 
 
 def collect(window: float):
@@ -92,7 +84,7 @@ class LoadGraph(unittest.TestCase):
             rospy.sleep(0.5)
         rospy.wait_for_message("cloud_slam/map", OccupancyGrid, timeout=60)
         rospy.wait_for_message("robot_slam/map", OccupancyGrid, timeout=60)
-        cls.pids = {n: pid(n) for n in NODES}
+        cls.pids = {n: pid_of(n) for n in NODES}
         DATA.update(collect(float(rospy.get_param("~window", 40.0))))
         summary = {s: (len(DATA["poses"][s]), DATA["skipped"][s][-1][1] if DATA["skipped"][s] else None)
                    for s in SLAMS}
@@ -183,7 +175,7 @@ class LoadGraph(unittest.TestCase):
             self.assertGreater(DATA["skipped"]["cloud_slam"][-1][1], 0)
 
     def test_6_no_node_died(self):
-        now = {n: pid(n) for n in NODES}
+        now = {n: pid_of(n) for n in NODES}
         changed = [n for n in NODES if now[n] is None or now[n] != self.pids[n]]
         record("load_graph", runs=1, crashes=len(changed), faults=0, lost=0)
         self.assertFalse(changed, f"nodes died or were respawned: {changed}")

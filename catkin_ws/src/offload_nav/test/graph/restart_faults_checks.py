@@ -24,8 +24,8 @@ from offload_nav.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import Recorder, dead_nodes, now, path_length, pid_of, sim_sleep, wait_until  # noqa: E402
-from reliability_log import record  # noqa: E402
+from fault_helpers import (Recorder, check_all_alive, now, path_length, pid_of, sim_sleep,  # noqa: E402
+                           wait_until)
 
 GOAL_DISTANCE = mdp.STATE_NAMES.index("s4_goal_distance")
 CMD_VEL_TIMEOUT = 0.5     # jackal_sim's default
@@ -84,9 +84,7 @@ class RestartFaults(unittest.TestCase):
         self.assertGreater(moved, 0.2, "the robot stopped while the offload agent was down")
         print(f"offload_agent killed at {k:.1f} s, first new decision at {t_first:.1f} s (s4 {goal_before:.3f} -> "
               f"{goal_after:.3f}); robot moved {moved:.2f} m meanwhile", flush=True)
-        dead = dead_nodes()
-        self.assertEqual(dead, [], "nodes died")
-        record("restart_offload_agent", faults=1, runs=1, crashes=len(dead), lost=0)
+        check_all_alive(self, "restart_offload_agent", faults=1)
 
     def test_2_navigator_killed_while_driving(self):
         driving = wait_until(lambda: self.truth.last() is not None and speed(self.truth.last()) > 0.2, 20)
@@ -114,9 +112,7 @@ class RestartFaults(unittest.TestCase):
         self.assertGreater(moved, 0.3, "the robot did not drive again after the navigator came back")
         print(f"navigator SIGKILLed at {k:.2f} s: robot stopped after {t_stop - k:.2f} s, goal active again at "
               f"{t_active:.1f} s, then moved {moved:.2f} m", flush=True)
-        dead = dead_nodes()
-        self.assertEqual(dead, [], "nodes died")
-        record("restart_navigator", faults=1, runs=1, crashes=len(dead), lost=0)
+        check_all_alive(self, "restart_navigator", faults=1)
 
     def test_3_mission_reaches_the_goal(self):
         report = self.out_dir / "report.json"
@@ -127,9 +123,7 @@ class RestartFaults(unittest.TestCase):
         print(f"mission: {data['navigator_result']}, reached {data['reached']}, notes {data['notes']}", flush=True)
         self.assertTrue(data["reached"], data)
         self.assertTrue(any("goal re-sent" in n for n in data["notes"]), data["notes"])
-        dead = dead_nodes()
-        self.assertEqual(dead, [], "nodes died")
-        record("restart_mission", runs=1, crashes=len(dead), lost=0)
+        check_all_alive(self, "restart_mission")
 
 
 if __name__ == "__main__":

@@ -9,11 +9,9 @@ lie on the world's real walls (a map computed from the other robot's scans or od
 import math
 import sys
 import unittest
-import xmlrpc.client
 from pathlib import Path
 
 import numpy as np
-import rosgraph
 import rosnode
 import rospy
 import rostest
@@ -22,7 +20,9 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from std_msgs.msg import UInt64
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from fault_helpers import pid_of  # noqa: E402
 from reliability_log import record  # noqa: E402
 
 from offload_nav.paths import resolve  # noqa: E402
@@ -110,16 +110,8 @@ class TwoRobotsGraph(unittest.TestCase):
         deadline = rospy.Time.now() + rospy.Duration(30.0)
         while rospy.Time.now() < deadline and not all(n in rosnode.get_node_names() for n in NODES):
             rospy.sleep(0.5)
-        cls.pids = {n: cls.pid(n) for n in NODES}
+        cls.pids = {n: pid_of(n) for n in NODES}
         cls.crashes = 0
-
-    @staticmethod
-    def pid(node):
-        try:
-            uri = rosnode.get_api_uri(rosgraph.Master("/two_robots_graph_checks"), node)
-            return xmlrpc.client.ServerProxy(uri).getPid("/two_robots_graph_checks")[2] if uri else None
-        except (OSError, xmlrpc.client.Error):
-            return None
 
     @classmethod
     def on_map(cls, msg, args):
@@ -214,7 +206,7 @@ class TwoRobotsGraph(unittest.TestCase):
         rospy.sleep(1.5)
         for r in ROBOTS:
             self.assertIn(r, self.skipped, f"no scans_skipped from the server for {r}")
-        now = {n: self.pid(n) for n in NODES}
+        now = {n: pid_of(n) for n in NODES}
         changed = [n for n in NODES if now[n] != self.pids[n]]
         type(self).crashes = len(changed)
         record("two_robots_graph", runs=1, crashes=len(changed), faults=0, lost=0)
