@@ -42,19 +42,19 @@ if(NOT pybind11_FOUND)
 endif()
 
 # --- MRPT 2.x, one CMake config per library (Debian: libmrpt-slam-dev pulls maps, obs, poses, ...).
-set(_slam_mrpt_libs slam maps obs poses bayes config random system)
+set(_slam_mrpt_libs graphslam graphs slam maps obs poses bayes config random system)
 foreach(_lib ${_slam_mrpt_libs})
   find_package(mrpt-${_lib} CONFIG QUIET)
   if(NOT mrpt-${_lib}_FOUND)
     message(FATAL_ERROR "offload_nav: MRPT library mrpt-${_lib} (CMake config) not found: install the "
-                        "Debian package 'libmrpt-slam-dev' (MRPT >= 2.5):  sudo apt-get install libmrpt-slam-dev")
+                        "Debian packages 'libmrpt-slam-dev' and 'libmrpt-graphslam-dev' (MRPT >= 2.5):  sudo apt-get install libmrpt-slam-dev libmrpt-graphslam-dev")
   endif()
   list(APPEND _slam_mrpt_targets mrpt::${_lib})
 endforeach()
 message(STATUS "offload_nav._slam_core: MRPT ${mrpt-slam_VERSION}, pybind11 ${pybind11_VERSION}, "
                "Python ${PYTHON_EXECUTABLE}")
 
-pybind11_add_module(_slam_core MODULE slam_core.cpp)
+pybind11_add_module(_slam_core MODULE slam_core.cpp graph_slam.cpp pl_icp.cpp correlative.cpp)
 target_link_libraries(_slam_core PRIVATE ${_slam_mrpt_targets})
 # -O2 on purpose (after the build type's flags, so it wins): MRPT itself is built -O2 by Debian and -O3
 # buys nothing measurable here; warnings on for our file only.

@@ -32,6 +32,8 @@
 
 #include <mrpt/version.h>
 
+#include "graph_slam.hpp"
+
 #include <mrpt/bayes/CParticleFilter.h>
 #include <mrpt/config/CConfigFileMemory.h>
 #include <mrpt/maps/CMultiMetricMap.h>
@@ -178,8 +180,8 @@ class GridSlam
    public:
 	explicit GridSlam(SlamCoreOptions o) : opts_(std::move(o))
 	{
-		if (opts_.method != "icp" && opts_.method != "rbpf")
-			throw std::invalid_argument("method must be 'icp' or 'rbpf', got '" + opts_.method + "'");
+		if (opts_.method != "icp" && opts_.method != "rbpf" && opts_.method != "graph")
+			throw std::invalid_argument("method must be 'icp', 'rbpf' or 'graph', got '" + opts_.method + "'");
 		for (double v : {opts_.resolution, opts_.map_size, opts_.laser_x, opts_.laser_y, opts_.laser_z,
 						 opts_.laser_yaw})
 			if (!std::isfinite(v)) throw std::invalid_argument("non-finite construction parameter");
@@ -212,6 +214,14 @@ class GridSlam
 		if (have_prev_odo_) incr = odo - prev_odo_;
 		prev_odo_ = odo;
 		have_prev_odo_ = true;
+
+		if (graph_)
+		{
+			if (n_updates_ == 0 && opts_.origin_at_odom) graph_->set_origin(odo);
+			const bool ins = graph_->process(ranges, n, angle_min, angle_inc, range_min, range_max, incr, stamp);
+			last_degenerate_ = graph_->last_degenerate();
+			return finish_update(ins, t0, stamp);
+		}
 
 		// MRPT's pose extrapolator wants strictly increasing timestamps (it only prints a warning
 		// otherwise); the stamp is used for nothing else, so repeated / backward stamps are nudged.
@@ -363,13 +373,19 @@ class GridSlam
 				}
 			}
 		}
-		n_keyframes_ += inserted;
-		++n_updates_;
-		last_inserted_ = inserted;
-		last_update_ms_ =
-			std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-		return inserted;
+		return finish_update(inserted, t0, stamp);
 	}
+
+	// Every processed scan's stamp and base pose: the graph back-end's at its optimised keyframes,
+	// the others' as estimated online.
+	std::vector<std::array<double, 4>> trajectory() const
+	{
+		std::lock_guard<std::mutex> lk(mtx_);
+		if (graph_) return graph_->trajectory();
+		return track_;
+	}
+
+	size_t n_loop_edges() const { return graph_ ? graph_->n_loop_edges() : 0; }
 
 	std::array<double, 3> pose() const
 	{
@@ -378,8 +394,28 @@ class GridSlam
 	}
 
    private:
+	bool finish_update(bool inserted, std::chrono::steady_clock::time_point t0, double stamp)
+	{
+		n_keyframes_ += inserted;
+		++n_updates_;
+		last_inserted_ = inserted;
+		if (!graph_)
+		{
+			const auto p = current_pose();
+			track_.push_back({stamp, p[0], p[1], p[2]});
+		}
+		last_update_ms_ =
+			std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+		return inserted;
+	}
+
 	std::array<double, 3> current_pose() const
 	{
+		if (graph_)
+		{
+			const auto p = graph_->pose();
+			return {p.x(), p.y(), p.phi()};
+		}
 		if (icp_)
 		{
 			const CPose3D p = icp_->getCurrentPoseEstimation()->getMeanVal();
@@ -734,6 +770,49 @@ class GridSlam
 		min_match_points_ = static_cast<size_t>(cfg_.read_int(opts_.section, "min_match_points", 0));
 	}
 
+	// The graph back-end's options: keys of the builder section, defaults of GraphSlamOptions.
+	offload_nav::GraphSlamOptions graph_options() const
+	{
+		offload_nav::GraphSlamOptions g;
+		const auto& s = opts_.section;
+		g.resolution = opts_.resolution > 0 ? opts_.resolution : cfg_.read_double(s, "resolution", g.resolution);
+		g.keyframe_distance = cfg_.read_double(s, "keyframe_distance", g.keyframe_distance);
+		g.keyframe_angle_deg = cfg_.read_double(s, "keyframe_angle_deg", g.keyframe_angle_deg);
+		g.keyframe_range_fraction = cfg_.read_double(s, "keyframe_range_fraction", g.keyframe_range_fraction);
+		g.local_map_reach = cfg_.read_double(s, "local_map_reach", g.local_map_reach);
+		g.local_map_max_keyframes = cfg_.read_int(s, "local_map_max_keyframes", g.local_map_max_keyframes);
+		g.beam_gap_cells = cfg_.read_double(s, "beam_gap_cells", g.beam_gap_cells);
+		g.min_hit_fraction = cfg_.read_double(s, "min_hit_fraction", g.min_hit_fraction);
+		g.min_goodness = cfg_.read_double(s, "min_goodness", g.min_goodness);
+		g.loop_radius = cfg_.read_double(s, "loop_radius", g.loop_radius);
+		g.loop_radius_growth = cfg_.read_double(s, "loop_radius_growth", g.loop_radius_growth);
+		g.loop_radius_max = cfg_.read_double(s, "loop_radius_max", g.loop_radius_max);
+		g.loop_min_path = cfg_.read_double(s, "loop_min_path", g.loop_min_path);
+		g.loop_submap_reach = cfg_.read_double(s, "loop_submap_reach", g.loop_submap_reach);
+		g.loop_min_goodness = cfg_.read_double(s, "loop_min_goodness", g.loop_min_goodness);
+		g.loop_window = cfg_.read_double(s, "loop_window", g.loop_window);
+		g.loop_window_max = cfg_.read_double(s, "loop_window_max", g.loop_window_max);
+		g.loop_window_phi_deg = cfg_.read_double(s, "loop_window_phi_deg", g.loop_window_phi_deg);
+		g.loop_min_score = cfg_.read_double(s, "loop_min_score", g.loop_min_score);
+		g.loop_ambiguity = cfg_.read_double(s, "loop_ambiguity", g.loop_ambiguity);
+		g.loop_confirmations = cfg_.read_int(s, "loop_confirmations", g.loop_confirmations);
+		g.loop_confirm_path = cfg_.read_double(s, "loop_confirm_path", g.loop_confirm_path);
+		g.loop_candidates = cfg_.read_int(s, "loop_candidates", g.loop_candidates);
+		g.loop_outlier_trans = cfg_.read_double(s, "loop_outlier_trans", g.loop_outlier_trans);
+		g.loop_outlier_rot_deg = cfg_.read_double(s, "loop_outlier_rot_deg", g.loop_outlier_rot_deg);
+		g.edge_std_xy = cfg_.read_double(s, "edge_std_xy", g.edge_std_xy);
+		g.edge_std_phi_deg = cfg_.read_double(s, "edge_std_phi_deg", g.edge_std_phi_deg);
+		g.odom_std_factor = cfg_.read_double(s, "odom_std_factor", g.odom_std_factor);
+		g.optimizer_iterations = cfg_.read_int(s, "optimizer_iterations", g.optimizer_iterations);
+		g.optimize_every = cfg_.read_int(s, "optimize_every", g.optimize_every);
+		g.loop_max_weak_std = cfg_.read_double(s, "loop_max_weak_std", g.loop_max_weak_std);
+		g.loop_max_conflict = cfg_.read_double(s, "loop_max_conflict", g.loop_max_conflict);
+		g.laser_x = opts_.laser_x;
+		g.laser_y = opts_.laser_y;
+		g.laser_yaw = opts_.laser_yaw;
+		return g;
+	}
+
 	// Applies our overrides and the grid ownership rules to every occupancy-grid definition.
 	void patch_initializers(TSetOfMetricMapInitializers& inits) const
 	{
@@ -768,9 +847,16 @@ class GridSlam
 		// next, so peak memory does not double on reset.
 		icp_.reset();
 		rbpf_.reset();
+		graph_.reset();
+		track_.clear();
 		if (opts_.seed >= 0)
 			mrpt::random::getRandomGenerator().randomize(static_cast<uint32_t>(opts_.seed));
-		if (opts_.method == "icp")
+		if (opts_.method == "graph")
+		{
+			graph_ = std::make_unique<offload_nav::PoseGraphSlam>(graph_options());
+			if (x0) graph_->set_origin(*x0);
+		}
+		else if (opts_.method == "icp")
 		{
 			auto b = std::make_unique<mrpt::slam::CMetricMapBuilderICP>();
 			b->ICP_options.loadFromConfigFile(cfg_, opts_.section);
@@ -826,6 +912,7 @@ class GridSlam
 
 	const COccupancyGridMap2D& best_grid() const
 	{
+		if (graph_) return graph_->grid();
 		const CMultiMetricMap* mm =
 			icp_ ? icp_->getCurrentlyBuiltMetricMap() : rbpf_->getCurrentlyBuiltMetricMap();
 		auto g = mm ? mm->mapByClass<COccupancyGridMap2D>() : COccupancyGridMap2D::Ptr();
@@ -838,6 +925,8 @@ class GridSlam
 	mrpt::obs::CActionRobotMovement2D::TMotionModelOptions motion_;
 	std::unique_ptr<mrpt::slam::CMetricMapBuilderICP> icp_;
 	std::unique_ptr<mrpt::slam::CMetricMapBuilderRBPF> rbpf_;
+	std::unique_ptr<offload_nav::PoseGraphSlam> graph_;
+	std::vector<std::array<double, 4>> track_;	// icp / rbpf: (stamp, x, y, yaw) of every scan
 	mutable std::mutex mtx_;
 
 	CPose2D prev_odo_;
@@ -908,6 +997,30 @@ PYBIND11_MODULE(_slam_core, m)
 	// inside it: two threads whose first process() calls meet (cloud_slam's clients) deadlock on the
 	// static's guard and the GIL. Done here, at import, it happens once under the import lock.
 	py::detail::npy_api::get();
+
+	m.def(
+		"match_scans",
+		[](py::array_t<float, py::array::c_style | py::array::forcecast> ref,
+		   py::array_t<float, py::array::c_style | py::array::forcecast> scan, double angle_min, double angle_inc,
+		   double range_min, double range_max, std::array<double, 3> guess, double resolution) {
+			if (ref.ndim() != 1 || scan.ndim() != 1 || ref.shape(0) != scan.shape(0) || ref.shape(0) < 2)
+				throw py::value_error("ref and scan must be 1-D range arrays of one length (>= 2)");
+			check_finite(angle_inc, "angle_increment");
+			if (angle_inc == 0) throw py::value_error("angle_increment must be non-zero");
+			if (!(resolution > 0)) throw py::value_error("resolution must be > 0");
+			std::array<double, 4> out;
+			{
+				py::gil_scoped_release nogil;
+				out = offload_nav::match_two_scans(ref.data(), scan.data(), static_cast<size_t>(ref.shape(0)),
+												   angle_min, angle_inc, range_min, range_max,
+												   mrpt::poses::CPose2D(guess[0], guess[1], guess[2]), resolution);
+			}
+			return py::make_tuple(out[0], out[1], out[2], out[3]);
+		},
+		py::arg("ref"), py::arg("scan"), py::arg("angle_min"), py::arg("angle_increment"), py::arg("range_min"),
+		py::arg("range_max"), py::arg("guess"), py::arg("resolution") = 0.05,
+		"The graph front-end's scan matcher on two scans of one laser: (x, y, yaw, goodness) of `scan`'s "
+		"laser pose in `ref`'s laser frame, from `guess`. goodness < 0 when the match was refused.");
 
 	py::class_<GridSlam>(m, "GridSlam", R"doc(
 MRPT grid SLAM fed with laser scans and wheel odometry.
@@ -1071,5 +1184,22 @@ number of beams. Returns True when the scan became a map keyframe. Raises ValueE
 		.def_property_readonly("last_degenerate", &GridSlam::last_degenerate,
 							   "Whether the last scan constrained some direction too weakly (min_constraint) "
 							   "so that the odometry was kept along it.")
+		.def(
+			"trajectory",
+			[](const GridSlam& s) {
+				std::vector<std::array<double, 4>> t;
+				{
+					py::gil_scoped_release nogil;
+					t = s.trajectory();
+				}
+				std::vector<double> flat;
+				flat.reserve(4 * t.size());
+				for (const auto& r : t) flat.insert(flat.end(), r.begin(), r.end());
+				return to_numpy_2d<double>(std::move(flat), t.size(), 4);
+			},
+			"(N, 4) float64: stamp, x, y, yaw of the base for every scan since reset; the graph method's at "
+			"its latest optimised keyframe poses, the others' as estimated when each scan came.")
+		.def_property_readonly("n_loop_edges", &GridSlam::n_loop_edges,
+							   "Loop-closure edges in the pose graph (graph method; 0 otherwise).")
 		.def_property_readonly("method", &GridSlam::method);
 }

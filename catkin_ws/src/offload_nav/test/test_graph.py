@@ -26,11 +26,19 @@ def failures(results_dir: Path) -> tuple[int, list[str]]:
     count, problems = 0, []
     for xml in results_dir.rglob("*.xml"):
         root = ET.parse(xml).getroot()
-        for case in root.iter("testcase"):
-            count += 1
-            for bad in list(case.findall("failure")) + list(case.findall("error")):
-                problems.append(f"{xml.name}: {case.get('classname')}.{case.get('name')}: "
-                                f"{(bad.get('message') or bad.text or '').strip()[:2000]}")
+        for suite in root.iter("testsuite"):
+            listed = 0
+            for case in suite.iter("testcase"):
+                count += 1
+                for bad in list(case.findall("failure")) + list(case.findall("error")):
+                    listed += 1
+                    problems.append(f"{xml.name}: {case.get('classname')}.{case.get('name')}: "
+                                    f"{(bad.get('message') or bad.text or '').strip()[:2000]}")
+            # an error outside any test (a setUpClass that raised) is only counted in the suite's attributes
+            unlisted = int(suite.get("errors") or 0) + int(suite.get("failures") or 0) - listed
+            if unlisted > 0:
+                problems.append(f"{xml.name}: {unlisted} error(s) outside the test cases (setUpClass?): "
+                                "see the log tail")
     return count, problems
 
 
@@ -45,3 +53,13 @@ def test_rostest(launch_file, tmp_path):
     count, problems = failures(tmp_path / "results")
     assert count > 0, f"{launch_file}: no test results written (exit {proc.returncode}):\n{text[-4000:]}"
     assert not problems, f"{launch_file}:\n" + "\n".join(problems) + "\n--- log tail ---\n" + text[-4000:]
+
+
+def test_failures_counts_an_error_outside_the_test_cases(tmp_path):
+    """A setUpClass that raises leaves only ``errors="1"`` on the suite (no test case says so), while the
+    rostest runner's own case passes: that is a failure, not a pass."""
+    (tmp_path / "rosunit-x.xml").write_text('<testsuite errors="1" failures="0" tests="0"></testsuite>')
+    (tmp_path / "rostest-x.xml").write_text('<testsuite errors="0" failures="0" tests="1">'
+                                            '<testcase classname="rostest" name="testx"/></testsuite>')
+    count, problems = failures(tmp_path)
+    assert count == 1 and len(problems) == 1 and "outside the test cases" in problems[0]

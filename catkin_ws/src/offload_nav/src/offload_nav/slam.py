@@ -39,7 +39,7 @@ except ImportError as _exc:  # pragma: no cover - depends on the build
 PACKAGE_DIR = Path(__file__).resolve().parents[2]
 """The catkin package directory (holds config/)."""
 
-METHODS = ("icp", "rbpf")
+METHODS = ("icp", "rbpf", "graph")
 
 
 @dataclass

@@ -262,8 +262,10 @@ class GridSlamNode:
         self.tf_pub = tf2_ros.TransformBroadcaster()
         names = self.config.client_names()
         self.clients = [SlamClient(self, n) for n in names] if names else [SlamClient(self, None)]
+        self.last_tf_stamp = None
         if self.config.publish_tf:
-            rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), shutdown_safe(self.publish_tf))
+            # reset: a clock that goes back (a bag played again) restarts the timer instead of ending it
+            rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), shutdown_safe(self.publish_tf), reset=True)
         if self.config.save_map_on_shutdown:
             rospy.on_shutdown(self.save_on_shutdown)
         tf_note = ", publishing map -> odom" if self.config.publish_tf else ""
@@ -292,7 +294,15 @@ class GridSlamNode:
         return sum(c.dropped for c in self.clients)
 
     def publish_tf(self, _event) -> None:
+        """map -> odom at now(), once per stamp. On sim time the timer fires as often as its period
+        fits into each step of /clock, all at one now(), when the clock steps slower than ``tf_rate``
+        (a bag's /clock at the scan rate, a fast playback); tf2 drops a repeated stamp with a
+        TF_REPEATED_DATA warning in every listener, so a stamp that has not advanced is not sent again.
+        A stamp behind the last one is a clock that went back (a bag played again): sent."""
         stamp = rospy.Time.now()
+        if stamp == self.last_tf_stamp:
+            return
+        self.last_tf_stamp = stamp
         self.tf_pub.sendTransform([c.map_to_odom_tf(stamp) for c in self.clients])
 
     def save_on_shutdown(self) -> None:

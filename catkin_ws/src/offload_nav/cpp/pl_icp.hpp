@@ -1,0 +1,64 @@
+// Point-to-line ICP (Censi's PL-ICP family) on 2D points with normals, over an MRPT KD-tree.
+//
+// Why not only mrpt::slam::CICP: its point-to-point residuals are biased by how a scan samples a wall
+// (the pairs slide with the sampling pattern), which costs centimetres per scan on real 1-degree
+// lasers; point-to-line residuals do not penalise sliding along a wall. CICP stays the coarse stage
+// for loop closures, where the initial guess is far off (graph_slam.cpp).
+#pragma once
+
+#include <mrpt/maps/CSimplePointsMap.h>
+#include <mrpt/math/CMatrixFixed.h>
+#include <mrpt/poses/CPose2D.h>
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace offload_nav
+{
+using Point2 = std::array<float, 2>;
+
+// Unit normals of an ordered 2D point sequence (a scan's hits in beam order): a line fit over the
+// neighbours within `half` places that lie on the same surface. ok = 0 where the points do not form a
+// line (corners, clutter, isolated returns).
+void line_normals(const std::vector<Point2>& pts, const std::vector<float>& spacing, int half,
+				  std::vector<Point2>& normals, std::vector<uint8_t>& ok);
+
+// A reference cloud with normals.
+struct NormalCloud
+{
+	mrpt::maps::CSimplePointsMap map;  // KD-tree over the points
+	std::vector<Point2> normals;
+	std::vector<uint8_t> ok;
+	void clear();
+	void add(const std::vector<Point2>& pts, const std::vector<Point2>& normals, const std::vector<uint8_t>& ok,
+			 const mrpt::poses::CPose2D& pose);
+	void finish() { map.mark_as_modified(); }
+	size_t size() const { return normals.size(); }
+};
+
+struct PlIcpOptions
+{
+	double max_pair_dist = 0.3;	 // initial pairing distance (m), halved on convergence ...
+	double min_pair_dist = 0.1;	 // ... down to this
+	double huber = 0.05;		 // residuals beyond this (m) are down-weighted
+	int max_iterations = 40;
+	// Prior on the guess (std, m and rad; <= 0: none): keeps the guess along directions the scan
+	// leaves unconstrained (a corridor's axis).
+	double prior_std_xy = 0;
+	double prior_std_phi = 0;
+};
+
+struct PlIcpResult
+{
+	mrpt::poses::CPose2D pose;
+	double goodness = 0;  // fraction of scan points paired within min_pair_dist at the end
+	size_t paired = 0;
+	mrpt::math::CMatrixDouble33 hessian;  // J^T W J / huber^2 of the line residuals (no prior)
+	bool converged = false;
+};
+
+// Pose of `scan` (points in its own frame) in the frame of `ref`, starting from `guess`.
+PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, const mrpt::poses::CPose2D& guess,
+				   const PlIcpOptions& o);
+}  // namespace offload_nav

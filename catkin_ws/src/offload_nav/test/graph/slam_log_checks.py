@@ -1,0 +1,177 @@
+#!/usr/bin/env python3
+"""rostest checks of grid_slam on ACES (launched by slam_log.test; see there).
+
+The bag is written in setUpClass into a temp dir (the conversion is the log2bag command's own functions)
+and played once, as slam_log.launch plays it; the tests then judge what was received. The SLAM pose is
+scored with the benchmark's relations (Kuemmerle et al. 2009) that lie inside the slice, against the raw
+odometry of the same scans; the figures go to bench/results/slam_log_aces.txt."""
+import collections
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+from pathlib import Path
+
+import numpy as np
+import rosgraph
+import rospy
+import rostest
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import UInt64
+from tf2_msgs.msg import TFMessage
+
+from offload_nav.log_convert import plan_log
+from offload_nav.nodes import convert
+from offload_nav.nodes.log2bag import write_bag
+from offload_nav.slam_metric import read_relations, score
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from datasets import slam_datasets  # noqa: E402
+
+PKG = Path(__file__).resolve().parents[2]
+RESULTS = PKG.parents[2] / "bench" / "results"
+SCANS, RATE = 600, 4.0
+NODE = "/robot_slam"
+PLAY_LIMIT = 150.0          # wall seconds for the playback (~25 s at 4x)
+
+
+class SlamLog(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("slam_log_checks")
+        cls.data = slam_datasets()
+        cls.tmp = Path(tempfile.mkdtemp(prefix="slam_log_"))
+        cls.plan = plan_log(cls.data / "aces" / "aces.clf.bz2", max_scans=SCANS)
+        bag = cls.tmp / "aces.bag"
+        write_bag(cls.plan, str(bag))
+        cls.poses, cls.maps, cls.counters = {}, [], {}
+        cls.tf_stamps, cls.clock_back = collections.Counter(), []
+        cls.last_clock = None
+        rospy.Subscriber(NODE + "/pose", PoseStamped, cls.on_pose, queue_size=5000)
+        rospy.Subscriber(NODE + "/map", OccupancyGrid, cls.maps.append, queue_size=100)
+        for name in ("scans_dropped", "scans_skipped"):
+            rospy.Subscriber(f"{NODE}/{name}", UInt64, lambda m, n=name: cls.counters.__setitem__(n, m.data),
+                             queue_size=100)
+        rospy.Subscriber("/tf", TFMessage, cls.on_tf, queue_size=5000)
+        rospy.Subscriber("/clock", Clock, cls.on_clock, queue_size=5000)
+        cls.wait_for_subscriber("/scan", NODE)
+        cls.play_log = open(cls.tmp / "play.log", "w")
+        cls.play = subprocess.Popen(["rosbag", "play", "--clock", "--wait-for-subscribers", "-q", "-r", str(RATE),
+                                     str(bag)], stdout=cls.play_log, stderr=subprocess.STDOUT)
+        try:
+            cls.play.wait(timeout=PLAY_LIMIT)
+        except subprocess.TimeoutExpired:
+            pass
+        time.sleep(2.0)          # the last scans' outputs arrive
+
+    @classmethod
+    def tearDownClass(cls):
+        if cls.play.poll() is None:
+            cls.play.terminate()
+            cls.play.wait(timeout=10)
+        cls.play_log.close()
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    @classmethod
+    def wait_for_subscriber(cls, topic, node, timeout=60.0):
+        master = rosgraph.Master("/slam_log_checks")
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            _, subs, _ = master.getSystemState()
+            if node in dict(subs).get(topic, []):
+                return
+            time.sleep(0.2)
+        raise AssertionError(f"{node} did not subscribe to {topic} within {timeout:.0f} s")
+
+    @classmethod
+    def on_pose(cls, msg):
+        p = msg.pose
+        cls.poses[msg.header.stamp.to_sec()] = (p.position.x, p.position.y,
+                                                convert.quaternion_to_yaw(p.orientation))
+
+    @classmethod
+    def on_tf(cls, msg):
+        for t in msg.transforms:
+            if t.header.frame_id == "map" and t.child_frame_id == "odom":
+                cls.tf_stamps[t.header.stamp.to_nsec()] += 1
+
+    @classmethod
+    def on_clock(cls, msg):
+        if cls.last_clock is not None and msg.clock < cls.last_clock:
+            cls.clock_back.append((cls.last_clock.to_sec(), msg.clock.to_sec()))
+        cls.last_clock = msg.clock
+
+    def test_0_the_bag_played_to_its_end(self):
+        self.assertEqual(self.play.poll(), 0, (self.tmp / "play.log").read_text()[-2000:])
+
+    def test_1_map_published_with_known_cells(self):
+        self.assertTrue(self.maps, "no map on " + NODE + "/map")
+        last = self.maps[-1]
+        self.assertEqual(last.header.frame_id, "map")
+        self.assertEqual(len(last.data), last.info.width * last.info.height)
+        known = int(np.count_nonzero(np.asarray(last.data, dtype=np.int8) >= 0))
+        # ACES' first 98 s: a corridor loop of ~50 x 10 m seen by 50 m beams; tens of m^2 at least
+        self.assertGreater(known * last.info.resolution ** 2, 50.0, f"{known} known cells")
+        # maps come at most every map_update_interval (1 s) of scan time, up to the end of the log
+        self.assertGreaterEqual(last.header.stamp.to_sec(), self.plan.end - 1.5)
+
+    def test_2_no_scan_dropped_and_every_scan_accounted_for(self):
+        self.assertIn("scans_dropped", self.counters, "no scans_dropped count received")
+        self.assertEqual(self.counters["scans_dropped"], 0)
+        scan_stamps = {s.stamp for s in self.plan.scans}
+        unknown = [t for t in self.poses if min(abs(t - s) for s in scan_stamps) > 1e-6]
+        self.assertFalse(unknown, f"poses at stamps of no scan: {unknown[:5]}")
+        # the counters come with each map: up to the last map's scan, every scan has a pose or was
+        # skipped (the node busy: it keeps the newest scan, a timing matter, so counted, not asserted 0)
+        upto = self.maps[-1].header.stamp.to_sec() + 1e-6
+        played = sum(1 for s in scan_stamps if s <= upto)
+        posed = sum(1 for t in self.poses if t <= upto)
+        self.assertEqual(posed + self.counters["scans_skipped"], played,
+                         f"{posed} poses + {self.counters['scans_skipped']} skipped != {played} scans")
+
+    def test_3_one_map_to_odom_per_stamp_and_the_clock_never_goes_back(self):
+        self.assertGreater(len(self.tf_stamps), 10)
+        repeated = sum(1 for c in self.tf_stamps.values() if c > 1)
+        self.assertEqual(repeated, 0, f"map -> odom repeated at {repeated} stamps")
+        # the bag's own /clock and rosbag play's (--clock) go out through one publisher, in order
+        self.assertEqual(self.clock_back, [])
+
+    def test_4_slam_pose_beats_odometry_on_the_relations(self):
+        rels = [r for r in read_relations(self.data / "aces" / "aces.relations")
+                if self.plan.start <= r.t1 and r.t2 <= self.plan.end]
+        self.assertGreater(len(rels), 20)
+        # both on the relations the SLAM has poses for (a skipped scan has none), so equal poses score equal
+        posed = np.array(sorted(self.poses))
+        def has_pose(t):
+            return bool(np.min(np.abs(posed - t)) <= 1e-6)
+        scored = [r for r in rels if has_pose(r.t1) and has_pose(r.t2)]
+        self.assertGreaterEqual(len(scored), 0.8 * len(rels), f"only {len(scored)} of {len(rels)} relations "
+                                "have SLAM poses at both ends")
+        odom = score({s.stamp: s.odom for s in self.plan.scans}, scored)
+        slam = score(self.poses, scored, tol=1e-6)
+        method = rospy.get_param(NODE + "/method", "?")
+        lines = [f"# grid_slam ({method}) on ACES scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played at "
+                 f"{RATE:g}x; the {len(rels)} relations inside the slice",
+                 f"slam_log_aces_relations: {len(rels)}",
+                 f"slam_log_aces_scored: {slam.n} of {len(rels)} (one ending at a skipped scan has no SLAM pose)",
+                 f"slam_log_aces_scans_skipped: {self.counters.get('scans_skipped')}",
+                 f"slam_log_aces_odometry_trans_m: {odom.trans_mean:.5f} +- {odom.trans_std:.5f}",
+                 f"slam_log_aces_odometry_rot_deg: {odom.rot_mean_deg:.3f} +- {odom.rot_std_deg:.3f}",
+                 f"slam_log_aces_slam_trans_m: {slam.trans_mean:.5f} +- {slam.trans_std:.5f}",
+                 f"slam_log_aces_slam_rot_deg: {slam.rot_mean_deg:.3f} +- {slam.rot_std_deg:.3f}"]
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        (RESULTS / "slam_log_aces.txt").write_text("\n".join(lines) + "\n")
+        print("\n".join(lines))
+        figures = "\n" + "\n".join(lines)
+        # better by more than float noise: a SLAM that only echoes odometry (ICP never accepted) scores
+        # the same up to 1e-16 and must not pass
+        self.assertLess(slam.trans_mean, odom.trans_mean - 1e-4, "SLAM no better than odometry (translation)"
+                        + figures)
+
+
+if __name__ == "__main__":
+    rostest.rosrun("offload_nav", "slam_log", SlamLog)
