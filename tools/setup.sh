@@ -13,7 +13,7 @@ APT_PACKAGES=(
   catkin rosbash ros-message-generation python3-nav-msgs python3-sensor-msgs python3-geometry-msgs
   python3-std-srvs python3-visualization-msgs python3-tf2-msgs python3-rosgraph-msgs
   ros-nav-msgs ros-sensor-msgs ros-visualization-msgs ros-std-srvs ros-move-base-msgs
-  libmrpt-slam-dev pybind11-dev python3-dev python3-venv cmake g++ make
+  libmrpt-slam-dev libmrpt-graphslam-dev pybind11-dev python3-dev python3-venv cmake g++ make
 )
 # rviz is for people looking at the robot; headless runs and CI do not need it.
 [ "${OFFLOAD_NAV_NO_RVIZ:-0}" = 1 ] || APT_PACKAGES+=(rviz)

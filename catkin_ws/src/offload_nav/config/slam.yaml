@@ -1,7 +1,7 @@
 # SLAM core parameters shared by robot_slam and cloud_slam (grid_slam ~params); MRPT's own options are in config/slam_<method>.ini
 # Defaults of offload_nav.slam.SlamConfig; a test checks that this file and the dataclass agree.
 
-# SLAM back-end: icp (MRPT ICP-SLAM, fast) or rbpf (gmapping-like RBPF) [one of icp, rbpf]
+# SLAM back-end: icp (MRPT ICP-SLAM, fast), rbpf (gmapping-like RBPF) or graph (pose graph with loop closures, MRPT's optimiser; the accurate one on real logs) [one of icp, rbpf, graph]
 method: icp
 # MRPT .ini file; empty = config/slam_<method>.ini; relative paths are from the package directory
 ini: ''

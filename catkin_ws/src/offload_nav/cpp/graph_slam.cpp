@@ -131,7 +131,7 @@ bool PoseGraphSlam::match(const NormalCloud& ref, const std::vector<Point2>& pts
 		po.prior_std_xy = 0.1;
 		po.prior_std_phi = mrpt::DEG2RAD(5.0);
 	}
-	const PlIcpResult r = pl_icp(ref, pts, start, po);
+	const PlIcpResult r = pl_icp(ref, pts, start, guess, po);
 	if (r.paired < 10 || r.goodness < min_goodness) return false;
 	out = r.pose;
 	last_constraint_ = weakest_constraint(r);

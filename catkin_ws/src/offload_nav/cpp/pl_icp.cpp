@@ -64,13 +64,13 @@ void NormalCloud::add(const std::vector<Point2>& pts, const std::vector<Point2>&
 	}
 }
 
-PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, const mrpt::poses::CPose2D& guess,
-				   const PlIcpOptions& o)
+PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, const mrpt::poses::CPose2D& start,
+				   const mrpt::poses::CPose2D& prior, const PlIcpOptions& o)
 {
 	PlIcpResult res;
-	res.pose = guess;
+	res.pose = start;
 	if (ref.size() < 3 || scan.size() < 3) return res;
-	double x = guess.x(), y = guess.y(), th = guess.phi();
+	double x = start.x(), y = start.y(), th = start.phi();
 	double thr = o.max_pair_dist;
 	const double wpx = o.prior_std_xy > 0 ? 1.0 / (o.prior_std_xy * o.prior_std_xy) : 0;
 	const double wpp = o.prior_std_phi > 0 ? 1.0 / (o.prior_std_phi * o.prior_std_phi) : 0;
@@ -109,8 +109,8 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 			for (int k = 0; k < 3; ++k) A(a, k) = H(a, k) * wr;
 		for (double& v : b) v *= wr;
 		A(0, 0) += wpx, A(1, 1) += wpx, A(2, 2) += wpp;
-		b[0] += wpx * (x - guess.x()), b[1] += wpx * (y - guess.y());
-		b[2] += wpp * mrpt::math::wrapToPi(th - guess.phi());
+		b[0] += wpx * (x - prior.x()), b[1] += wpx * (y - prior.y());
+		b[2] += wpp * mrpt::math::wrapToPi(th - prior.phi());
 		// Tiny damping: a scan that constrains some direction not at all (and no prior) stays put there.
 		const double damp = 1e-6 * (A(0, 0) + A(1, 1) + A(2, 2) + 1e-9);
 		for (int a = 0; a < 3; ++a) A(a, a) += damp;

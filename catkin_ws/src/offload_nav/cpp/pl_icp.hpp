@@ -58,7 +58,8 @@ struct PlIcpResult
 	bool converged = false;
 };
 
-// Pose of `scan` (points in its own frame) in the frame of `ref`, starting from `guess`.
-PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, const mrpt::poses::CPose2D& guess,
-				   const PlIcpOptions& o);
+// Pose of `scan` (points in its own frame) in the frame of `ref`, starting from `start`; the prior
+// (PlIcpOptions::prior_std_*) holds it to `prior`.
+PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, const mrpt::poses::CPose2D& start,
+				   const mrpt::poses::CPose2D& prior, const PlIcpOptions& o);
 }  // namespace offload_nav

@@ -259,7 +259,14 @@ class GridSlam
 		std::vector<uint8_t> builder_valid(match);
 		last_degenerate_ = false;
 		const auto n_match = static_cast<size_t>(std::count(match.begin(), match.end(), 1));
-		if (n_match < min_match_points_)
+		// Scanner-independent: the minimum is a share of the scan's beams (min_match_fraction) unless
+		// an absolute min_match_points is given.
+		const size_t min_match = min_match_fraction_ >= 0 ? static_cast<size_t>(min_match_fraction_ * n) : min_match_points_;
+		if (icp_ && match_points_ > 0)
+			// Pair about match_points_ scan points per ICP iteration, whatever the beam count.
+			icp_->ICP_params.corresponding_points_decimation =
+				static_cast<unsigned>(std::max<size_t>(1, n / static_cast<size_t>(match_points_)));
+		if (n_match < min_match)
 		{
 			// too few matchable hits (short scans in open space): dead-reckon on odometry, map anyway
 			last_degenerate_ = true;
@@ -341,23 +348,27 @@ class GridSlam
 			}
 		}
 
-		// --- write the grid(s) with the same keyframe, at the pose(s) the builder inserted it
+		// --- write the grid(s) with the same keyframe, at the pose(s) the builder inserted it: rays up
+		// to where neighbouring beams are beam_gap_cells cells apart (no farther than range_max)
 		if (inserted && (n_hits + n_clear) > 0)
 		{
+			const float rins = static_cast<float>(
+				offload_nav::ScanGeometry::derive(angle_inc, rmax, best_grid().getResolution(), beam_gap_cells_)
+					.insertion_range);
 			CObservation2DRangeScan gscan(*scan);
 			gscan.aperture = static_cast<float>(n * inc_abs);
 			gscan.sensorPose = laser_pose3d(angle_min + 0.5 * n * angle_inc);
 			for (size_t i = 0; i < n; ++i)
 			{
 				const bool clear = is_no_return(ranges[i], rmax);
-				gscan.setScanRange(i, clear ? rmax : gscan.getScanRange(i));
+				gscan.setScanRange(i, clear ? rins : gscan.getScanRange(i));
 				gscan.setScanRangeValidity(i, hit[i] || clear);
 			}
 			if (icp_)
 			{
 				const CPose3D pose(icp_->getCurrentPoseEstimation()->getMeanVal());
 				for (auto& g : grids_of(*icp_->getCurrentlyBuiltMetricMap()))
-					insert_into_grid(*g, gscan, pose, rmax);
+					insert_into_grid(*g, gscan, pose, rins);
 			}
 			else
 			{
@@ -369,7 +380,7 @@ class GridSlam
 					const CPose3D pose(pdf.getLastPose(i, valid));
 					if (!valid) continue;
 					for (auto& g : grids_of(pdf.m_particles[i].d->mapTillNow))
-						insert_into_grid(*g, gscan, pose, rmax);
+						insert_into_grid(*g, gscan, pose, rins);
 				}
 			}
 		}
@@ -768,6 +779,9 @@ class GridSlam
 		overlap_radius_ = cfg_.read_double(opts_.section, "overlap_radius", 0.15);
 		min_constraint_ = cfg_.read_double(opts_.section, "min_constraint", 8.0);
 		min_match_points_ = static_cast<size_t>(cfg_.read_int(opts_.section, "min_match_points", 0));
+		min_match_fraction_ = cfg_.read_double(opts_.section, "min_match_fraction", -1.0);
+		match_points_ = cfg_.read_int(opts_.icp_section, "match_points", 0);
+		beam_gap_cells_ = cfg_.read_double(opts_.section, "beam_gap_cells", 4.0);
 	}
 
 	// The graph back-end's options: keys of the builder section, defaults of GraphSlamOptions.
@@ -940,6 +954,9 @@ class GridSlam
 	double overlap_radius_ = 0.15;
 	double min_constraint_ = 8.0;
 	size_t min_match_points_ = 0;
+	double min_match_fraction_ = -1;  // < 0: min_match_points
+	int match_points_ = 0;			  // > 0: ICP decimation derived from the beam count
+	double beam_gap_cells_ = 4;
 	bool last_degenerate_ = false;
 };
 

@@ -142,7 +142,7 @@ def make(method, **kw):
 # --------------------------------------------------------------------------------------------------
 # Mapping accuracy with full-range scans, both back-ends
 # --------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("method", ["icp", "rbpf"])
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
 def test_map_and_pose_accuracy_12m(method):
     sl = make(method)
     path, odom = drive(sl, range_max=12.0)
@@ -181,7 +181,7 @@ def test_pose_is_in_map_frame_of_first_odometry():
     assert np.allclose(sl.pose, (0.0, 0.0, 0.0), atol=1e-9)
 
 
-@pytest.mark.parametrize("method", ["icp", "rbpf"])
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
 def test_origin_at_odom_late_start_shares_the_map_frame(method):
     """The default: a SLAM that gets its first scan late (cloud SLAM once offloading starts) still maps
     in the odom frame, so its grid lines up with that of a SLAM that ran from the start."""
@@ -221,7 +221,7 @@ def test_origin_at_odom_late_start_shares_the_map_frame(method):
 # --------------------------------------------------------------------------------------------------
 # Clipped scans: "no return within range_max" must clear free space up to range_max, nothing beyond
 # --------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("method", ["icp", "rbpf"])
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
 def test_clipped_rays_clear_free_space_only_within_range(method):
     range_max = 1.2
     sl = make(method)
@@ -254,7 +254,7 @@ def test_clipped_rays_clear_free_space_only_within_range(method):
     assert np.mean(prob[known] < 0.5) >= 0.98
 
 
-@pytest.mark.parametrize("method", ["icp", "rbpf"])
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
 def test_short_scans_are_not_worse_than_odometry(method):
     """1.2 m scans give too few matchable hits (ini min_match_points): the pose follows odometry
     instead of drifting on poorly constrained matches."""
@@ -271,7 +271,7 @@ def test_short_scans_are_not_worse_than_odometry(method):
 # --------------------------------------------------------------------------------------------------
 # Reset and memory
 # --------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("method", ["icp", "rbpf"])
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
 def test_reset_gives_empty_map_and_origin_pose(method):
     sl = make(method)
     drive(sl, range_max=12.0, x_end=2.5)
@@ -292,7 +292,7 @@ def test_reset_gives_empty_map_and_origin_pose(method):
     assert sl.grid().known.any()
 
 
-@pytest.mark.parametrize("method", ["icp", "rbpf"])
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
 def test_reset_200_times_does_not_grow_rss(method):
     rng = np.random.default_rng(4)
     scans = [cast((1.0 + 0.3 * k, 0.0, 0.0), 12.0, rng) for k in range(4)]

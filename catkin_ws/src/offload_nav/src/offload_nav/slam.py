@@ -44,7 +44,8 @@ METHODS = ("icp", "rbpf", "graph")
 
 @dataclass
 class SlamConfig:
-    method: str = param("icp", "SLAM back-end: icp (MRPT ICP-SLAM, fast) or rbpf (gmapping-like RBPF)",
+    method: str = param("icp", "SLAM back-end: icp (MRPT ICP-SLAM, fast), rbpf (gmapping-like RBPF) or graph "
+                               "(pose graph with loop closures, MRPT's optimiser; the accurate one on real logs)",
                         choices=METHODS)
     ini: str = param("", "MRPT .ini file; empty = config/slam_<method>.ini; relative paths are from the "
                          "package directory")
@@ -188,6 +189,17 @@ class GridSlam:
     def last_update_ms(self) -> float:
         """Wall time of the MRPT work in the last :meth:`process` call, ms."""
         return float(self._slam.last_update_ms)
+
+    def trajectory(self) -> np.ndarray:
+        """(N, 4) float64 rows (stamp, x, y, yaw) of the base for every scan since the last reset: for the
+        graph method at its latest optimised keyframe poses (what a loop closure corrected), for icp and
+        rbpf as estimated when each scan came."""
+        return np.asarray(self._slam.trajectory())
+
+    @property
+    def n_loop_edges(self) -> int:
+        """Loop-closure edges in the pose graph (graph method; 0 for the others)."""
+        return int(self._slam.n_loop_edges)
 
     @property
     def n_updates(self) -> int:
