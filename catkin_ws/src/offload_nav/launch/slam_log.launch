@@ -7,7 +7,7 @@
 <launch>
   <arg name="bag" doc="the bag to play (an absolute path: roslaunch starts nodes in ~/.ros)"/>
   <arg name="rate" default="1.0" doc="playback speed factor (rosbag play -r)"/>
-  <arg name="method" default="" doc="SLAM back-end, icp or rbpf; empty: grid_slam's default (config/slam.yaml)"/>
+  <arg name="method" default="" doc="SLAM back-end: icp, rbpf or graph (the accurate one on real logs); empty: grid_slam's default (config/slam.yaml)"/>
   <arg name="rviz" default="false"/>
   <arg name="play" default="true" doc="false: only grid_slam; play the bag yourself (the graph test does)"/>
 

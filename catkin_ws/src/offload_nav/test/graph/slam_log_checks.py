@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
-"""rostest checks of grid_slam on ACES (launched by slam_log.test; see there).
+"""rostest checks of grid_slam on a real log (fr079) (launched by slam_log.test; see there).
 
 The bag is written in setUpClass into a temp dir (the conversion is the log2bag command's own functions)
 and played once, as slam_log.launch plays it; the tests then judge what was received. The SLAM pose is
 scored with the benchmark's relations (Kuemmerle et al. 2009) that lie inside the slice, against the raw
-odometry of the same scans; the figures go to bench/results/slam_log_aces.txt."""
+odometry of the same scans; the figures go to bench/results/slam_log_fr079.txt."""
 import collections
 import shutil
 import subprocess
@@ -34,7 +34,9 @@ from datasets import slam_datasets  # noqa: E402
 
 PKG = Path(__file__).resolve().parents[2]
 RESULTS = PKG.parents[2] / "bench" / "results"
-SCANS, RATE = 600, 4.0
+# fr079: its wheel odometry drifts (4.5 cm and 1.1 deg per relation over these scans), so the SLAM's
+# gain shows on a short slice; ACES' odometry is at the relations' own noise over its first minutes.
+DATASET, SCANS, RATE = "fr079", 600, 4.0
 NODE = "/robot_slam"
 PLAY_LIMIT = 150.0          # wall seconds for the playback (~25 s at 4x)
 
@@ -45,8 +47,8 @@ class SlamLog(unittest.TestCase):
         rospy.init_node("slam_log_checks")
         cls.data = slam_datasets()
         cls.tmp = Path(tempfile.mkdtemp(prefix="slam_log_"))
-        cls.plan = plan_log(cls.data / "aces" / "aces.clf.bz2", max_scans=SCANS)
-        bag = cls.tmp / "aces.bag"
+        cls.plan = plan_log(cls.data / DATASET / f"{DATASET}.clf.bz2", max_scans=SCANS)
+        bag = cls.tmp / f"{DATASET}.bag"
         write_bag(cls.plan, str(bag))
         cls.poses, cls.maps, cls.counters = {}, [], {}
         cls.tf_stamps, cls.clock_back = collections.Counter(), []
@@ -114,7 +116,7 @@ class SlamLog(unittest.TestCase):
         self.assertEqual(last.header.frame_id, "map")
         self.assertEqual(len(last.data), last.info.width * last.info.height)
         known = int(np.count_nonzero(np.asarray(last.data, dtype=np.int8) >= 0))
-        # ACES' first 98 s: a corridor loop of ~50 x 10 m seen by 50 m beams; tens of m^2 at least
+        # fr079's first 129 s: corridor and rooms seen by a 360-beam laser; tens of m^2 at least
         self.assertGreater(known * last.info.resolution ** 2, 50.0, f"{known} known cells")
         # maps come at most every map_update_interval (1 s) of scan time, up to the end of the log
         self.assertGreaterEqual(last.header.stamp.to_sec(), self.plan.end - 1.5)
@@ -141,7 +143,7 @@ class SlamLog(unittest.TestCase):
         self.assertEqual(self.clock_back, [])
 
     def test_4_slam_pose_beats_odometry_on_the_relations(self):
-        rels = [r for r in read_relations(self.data / "aces" / "aces.relations")
+        rels = [r for r in read_relations(self.data / DATASET / f"{DATASET}.relations")
                 if self.plan.start <= r.t1 and r.t2 <= self.plan.end]
         self.assertGreater(len(rels), 20)
         # both on the relations the SLAM has poses for (a skipped scan has none), so equal poses score equal
@@ -154,22 +156,23 @@ class SlamLog(unittest.TestCase):
         odom = score({s.stamp: s.odom for s in self.plan.scans}, scored)
         slam = score(self.poses, scored, tol=1e-6)
         method = rospy.get_param(NODE + "/method", "?")
-        lines = [f"# grid_slam ({method}) on ACES scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played at "
+        lines = [f"# grid_slam ({method}) on {DATASET} scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played at "
                  f"{RATE:g}x; the {len(rels)} relations inside the slice",
-                 f"slam_log_aces_relations: {len(rels)}",
-                 f"slam_log_aces_scored: {slam.n} of {len(rels)} (one ending at a skipped scan has no SLAM pose)",
-                 f"slam_log_aces_scans_skipped: {self.counters.get('scans_skipped')}",
-                 f"slam_log_aces_odometry_trans_m: {odom.trans_mean:.5f} +- {odom.trans_std:.5f}",
-                 f"slam_log_aces_odometry_rot_deg: {odom.rot_mean_deg:.3f} +- {odom.rot_std_deg:.3f}",
-                 f"slam_log_aces_slam_trans_m: {slam.trans_mean:.5f} +- {slam.trans_std:.5f}",
-                 f"slam_log_aces_slam_rot_deg: {slam.rot_mean_deg:.3f} +- {slam.rot_std_deg:.3f}"]
+                 f"slam_log_{DATASET}_relations: {len(rels)}",
+                 f"slam_log_{DATASET}_scored: {slam.n} of {len(rels)} (one ending at a skipped scan has no SLAM pose)",
+                 f"slam_log_{DATASET}_scans_skipped: {self.counters.get('scans_skipped')}",
+                 f"slam_log_{DATASET}_odometry_trans_m: {odom.trans_mean:.5f} +- {odom.trans_std:.5f}",
+                 f"slam_log_{DATASET}_odometry_rot_deg: {odom.rot_mean_deg:.3f} +- {odom.rot_std_deg:.3f}",
+                 f"slam_log_{DATASET}_slam_trans_m: {slam.trans_mean:.5f} +- {slam.trans_std:.5f}",
+                 f"slam_log_{DATASET}_slam_rot_deg: {slam.rot_mean_deg:.3f} +- {slam.rot_std_deg:.3f}"]
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "slam_log_aces.txt").write_text("\n".join(lines) + "\n")
+        (RESULTS / f"slam_log_{DATASET}.txt").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         figures = "\n" + "\n".join(lines)
-        # better by more than float noise: a SLAM that only echoes odometry (ICP never accepted) scores
-        # the same up to 1e-16 and must not pass
-        self.assertLess(slam.trans_mean, odom.trans_mean - 1e-4, "SLAM no better than odometry (translation)"
+        # clearly better, in both parts of the pose (a SLAM that only echoed odometry would score equal)
+        self.assertLess(slam.trans_mean, 0.8 * odom.trans_mean, "SLAM no better than odometry (translation)"
+                        + figures)
+        self.assertLess(slam.rot_mean_deg, 0.8 * odom.rot_mean_deg, "SLAM no better than odometry (rotation)"
                         + figures)
 
 
