@@ -21,10 +21,45 @@ using mrpt::poses::CPose3D;
 
 namespace
 {
-bool is_hit(float r, double rmin, double rmax) { return std::isfinite(r) && r >= rmin && r < rmax; }
-bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) || r >= rmax); }
 double norm_xy(const CPose2D& p) { return std::hypot(p.x(), p.y()); }
 }  // namespace
+
+void fill_wall_gaps(COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min, double angle_inc,
+					double range_min, double range_max, double ray_limit, const CPose2D& laser)
+{
+	const double res = g.getResolution(), inc = std::abs(angle_inc);
+	if (!(ray_limit * inc > res)) return;  // beams never a cell apart: thin rays leave no holes
+	// The update of a hit: MRPT applies its occupied log-odds three times per hit (see slam_*.ini).
+	const float p_free = 1.0f - g.insertionOptions.maxOccupancyUpdateCertainty;
+	const double c = std::cos(laser.phi()), s = std::sin(laser.phi());
+	const auto end_point = [&](size_t i, double& x, double& y) {
+		const double a = angle_min + i * angle_inc, r = ranges[i];
+		const double lx = r * std::cos(a), ly = r * std::sin(a);
+		x = laser.x() + c * lx - s * ly, y = laser.y() + s * lx + c * ly;
+	};
+	const auto wall = [&](size_t i) { return is_hit(ranges[i], range_min, range_max) && ranges[i] < ray_limit; };
+	for (size_t i = 0; i + 1 < n; ++i)
+	{
+		if (!wall(i) || !wall(i + 1)) continue;
+		double ax, ay, bx, by;
+		end_point(i, ax, ay);
+		end_point(i + 1, bx, by);
+		const double d = std::hypot(bx - ax, by - ay);
+		if (d <= res || d > 2.5 * std::max(ranges[i], ranges[i + 1]) * inc) continue;
+		const int steps = static_cast<int>(std::ceil(2 * d / res));
+		const int ca = g.x2idx(ax), ra = g.y2idx(ay), cb = g.x2idx(bx), rb = g.y2idx(by);
+		int last_x = ca, last_y = ra;
+		for (int k = 1; k < steps; ++k)
+		{
+			const double t = double(k) / steps;
+			const int cx = g.x2idx(ax + t * (bx - ax)), cy = g.y2idx(ay + t * (by - ay));
+			if ((cx == last_x && cy == last_y) || (cx == ca && cy == ra) || (cx == cb && cy == rb)) continue;
+			last_x = cx, last_y = cy;
+			if (cx < 0 || cy < 0 || cx >= int(g.getSizeX()) || cy >= int(g.getSizeY())) continue;
+			for (int rep = 0; rep < 3; ++rep) g.updateCell(cx, cy, p_free);
+		}
+	}
+}
 
 ScanGeometry ScanGeometry::derive(double angle_increment, double range_max, double resolution,
 								  double beam_gap_cells)
@@ -521,6 +556,8 @@ void PoseGraphSlam::render_keyframe(COccupancyGridMap2D& g, const Keyframe& kf, 
 	}
 	g.insertionOptions.maxDistanceInsertion = clear;
 	g.insertObservation(s, CPose3D(pose));
+	fill_wall_gaps(g, kf.ranges.data(), n, kf.angle_min, kf.angle_inc, kf.range_min, kf.range_max, clear,
+				   pose + CPose2D(o_.laser_x, o_.laser_y, o_.laser_yaw));
 }
 
 const COccupancyGridMap2D& PoseGraphSlam::grid()

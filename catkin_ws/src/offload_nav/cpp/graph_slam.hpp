@@ -19,6 +19,7 @@
 #include "pl_icp.hpp"
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <tuple>
@@ -38,6 +39,23 @@ struct ScanGeometry
 	static ScanGeometry derive(double angle_increment, double range_max, double resolution,
 							   double beam_gap_cells);
 };
+
+// REP 117 ranges: a hit is finite and in [range_min, range_max); "no return within range_max" is +inf
+// or a reading at / beyond range_max (NaN fails r > 0).
+inline bool is_hit(float r, double rmin, double rmax) { return std::isfinite(r) && r >= rmin && r < rmax; }
+inline bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) || r >= rmax); }
+
+// Thin rays from a laser whose beams are more than a cell apart at the range they hit leave holes in
+// the walls (0.5-degree beams at 9.5 m, 5 cm cells: 22 of a wall's 36 rows after one scan). This
+// marks the cells between consecutive hits on one surface (no farther apart than 2.5 beam gaps) as
+// occupied, with the weight of a hit; hits within a cell of each other need nothing. `laser` is the
+// laser's pose in the grid's frame; hits beyond `ray_limit` are not walls the grid shows. The graph
+// method renders every keyframe so; icp and rbpf only their first (applied to every keyframe, the
+// dead-end world's 12 m navigation runs took 75-106 s with 2-3 bumper stops against 47-59 s and none
+// without, 2 runs each: not adopted until that is understood).
+void fill_wall_gaps(mrpt::maps::COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min,
+					double angle_inc, double range_min, double range_max, double ray_limit,
+					const mrpt::poses::CPose2D& laser);
 
 struct GraphSlamOptions
 {

@@ -364,11 +364,21 @@ class GridSlam
 				gscan.setScanRange(i, clear ? rins : gscan.getScanRange(i));
 				gscan.setScanRangeValidity(i, hit[i] || clear);
 			}
+			// The first keyframe is all a map has until the robot moves (ICP inserts on motion): its far
+			// walls get the gaps between hits closed, so a plan made then does not run through them.
+			const auto fill = [&](COccupancyGridMap2D& g, const CPose3D& base) {
+				if (n_keyframes_ > 0) return;
+				const CPose2D laser = CPose2D(base) + CPose2D(opts_.laser_x, opts_.laser_y, opts_.laser_yaw);
+				offload_nav::fill_wall_gaps(g, ranges, n, angle_min, angle_inc, range_min, rmax, rins, laser);
+			};
 			if (icp_)
 			{
 				const CPose3D pose(icp_->getCurrentPoseEstimation()->getMeanVal());
 				for (auto& g : grids_of(*icp_->getCurrentlyBuiltMetricMap()))
+				{
 					insert_into_grid(*g, gscan, pose, rins);
+					fill(*g, pose);
+				}
 			}
 			else
 			{
@@ -380,7 +390,10 @@ class GridSlam
 					const CPose3D pose(pdf.getLastPose(i, valid));
 					if (!valid) continue;
 					for (auto& g : grids_of(pdf.m_particles[i].d->mapTillNow))
+					{
 						insert_into_grid(*g, gscan, pose, rins);
+						fill(*g, pose);
+					}
 				}
 			}
 		}
@@ -548,11 +561,7 @@ class GridSlam
 	std::string method() const { return opts_.method; }
 
    private:
-	static bool is_no_return(float r, float rmax)
-	{
-		// +inf, or a reading at/after range_max: nothing within range_max on this ray (NaN fails r > 0).
-		return r > 0 && (std::isinf(r) || r >= rmax);
-	}
+	static bool is_no_return(float r, float rmax) { return offload_nav::is_no_return(r, rmax); }
 
 	static CPose2D to_pose2d(const std::array<double, 3>& p) { return CPose2D(p[0], p[1], p[2]); }
 

@@ -450,3 +450,27 @@ def test_first_scans_of_several_instances_at_once_in_threads_do_not_deadlock():
     proc = subprocess.run([sys.executable, "-c", FIRST_USE_IN_THREADS], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[0, 1, 2]"
+
+
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
+def test_first_keyframe_has_no_holes_in_a_far_wall(method):
+    """The first keyframe is the whole map until the robot moves. 720 beams are 1.6 cells apart at
+    9.5 m: thin rays alone mark 22 of the back wall's 36 rows; the gaps between consecutive hits on
+    the wall are closed (the dead-end world's goal-time map)."""
+    sl = make(method)
+    rng = np.random.default_rng(0)
+    pose = (BACK_WALL_X - 9.5, 0.0, 0.0)
+    sl.process(cast(pose, 12.0, rng), ANGLE_MIN, ANGLE_INC, RANGE_MIN, 12.0, (0.0, 0.0, 0.0), 0.0)
+    assert sl.n_keyframes == 1
+    g = sl.grid()
+    rows = np.arange(-0.875, 0.9, 0.05)
+    walled = []
+    for y in rows:
+        rc = cells_at(g, pose, [(BACK_WALL_X + dx, y) for dx in (-0.05, 0.0, 0.05)])
+        known, prob = lookup(g, rc)
+        walled.append(bool(np.any(known & (prob > 0.65))))
+    assert all(walled), f"{method}: {sum(walled)} of {len(rows)} rows of the far wall occupied"
+    # ... and nothing was filled across free space: the corridor between robot and wall stays free
+    free = cells_at(g, pose, [(x, 0.0) for x in np.arange(pose[0] + 0.5, BACK_WALL_X - 2.0, 0.25)])
+    known, prob = lookup(g, free)
+    assert known.all() and np.all(prob < 0.5)
