@@ -50,9 +50,10 @@ inline bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) 
 // marks the cells between consecutive hits on one surface (no farther apart than 2.5 beam gaps) as
 // occupied, with the weight of a hit; hits within a cell of each other need nothing. `laser` is the
 // laser's pose in the grid's frame; hits beyond `ray_limit` are not walls the grid shows. The graph
-// method renders every keyframe so; icp and rbpf only their first (applied to every keyframe, the
-// dead-end world's 12 m navigation runs took 75-106 s with 2-3 bumper stops against 47-59 s and none
-// without, 2 runs each: not adopted until that is understood).
+// method renders its keyframes so. (Not used by icp / rbpf: in the dead-end world, applied to every
+// keyframe the 12 m navigation runs took 75-106 s with 2-3 bumper stops against 47-59 s and none
+// without; applied to the first keyframe only, a fresh-clone suite run saw the 12 m run wedge twice
+// in a row. Not adopted until that is understood.)
 void fill_wall_gaps(mrpt::maps::COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min,
 					double angle_inc, double range_min, double range_max, double ray_limit,
 					const mrpt::poses::CPose2D& laser);
@@ -112,9 +113,9 @@ struct GraphSlamOptions
 	// A loop edge whose residual after optimisation exceeds these is taken out as an outlier.
 	double loop_outlier_trans = 0.3;
 	double loop_outlier_rot_deg = 4;
-	// Std of a scan-matched edge (m, deg per edge); odometry-only edges get odom_std_factor times more.
+	// Std of a scan-matched edge, m and rad alike (one isotropic weight: see add_edge); an edge over
+	// scans that did not match gets odom_std_factor times more.
 	double edge_std_xy = 0.02;
-	double edge_std_phi_deg = 0.5;
 	double odom_std_factor = 5;
 	int optimizer_iterations = 30;
 	// Loop edges that agree with the estimate are optimised in batches of this many.

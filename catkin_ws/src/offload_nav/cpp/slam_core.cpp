@@ -364,21 +364,11 @@ class GridSlam
 				gscan.setScanRange(i, clear ? rins : gscan.getScanRange(i));
 				gscan.setScanRangeValidity(i, hit[i] || clear);
 			}
-			// The first keyframe is all a map has until the robot moves (ICP inserts on motion): its far
-			// walls get the gaps between hits closed, so a plan made then does not run through them.
-			const auto fill = [&](COccupancyGridMap2D& g, const CPose3D& base) {
-				if (n_keyframes_ > 0) return;
-				const CPose2D laser = CPose2D(base) + CPose2D(opts_.laser_x, opts_.laser_y, opts_.laser_yaw);
-				offload_nav::fill_wall_gaps(g, ranges, n, angle_min, angle_inc, range_min, rmax, rins, laser);
-			};
 			if (icp_)
 			{
 				const CPose3D pose(icp_->getCurrentPoseEstimation()->getMeanVal());
 				for (auto& g : grids_of(*icp_->getCurrentlyBuiltMetricMap()))
-				{
 					insert_into_grid(*g, gscan, pose, rins);
-					fill(*g, pose);
-				}
 			}
 			else
 			{
@@ -390,10 +380,7 @@ class GridSlam
 					const CPose3D pose(pdf.getLastPose(i, valid));
 					if (!valid) continue;
 					for (auto& g : grids_of(pdf.m_particles[i].d->mapTillNow))
-					{
 						insert_into_grid(*g, gscan, pose, rins);
-						fill(*g, pose);
-					}
 				}
 			}
 		}
@@ -824,7 +811,6 @@ class GridSlam
 		g.loop_outlier_trans = cfg_.read_double(s, "loop_outlier_trans", g.loop_outlier_trans);
 		g.loop_outlier_rot_deg = cfg_.read_double(s, "loop_outlier_rot_deg", g.loop_outlier_rot_deg);
 		g.edge_std_xy = cfg_.read_double(s, "edge_std_xy", g.edge_std_xy);
-		g.edge_std_phi_deg = cfg_.read_double(s, "edge_std_phi_deg", g.edge_std_phi_deg);
 		g.odom_std_factor = cfg_.read_double(s, "odom_std_factor", g.odom_std_factor);
 		g.optimizer_iterations = cfg_.read_int(s, "optimizer_iterations", g.optimizer_iterations);
 		g.optimize_every = cfg_.read_int(s, "optimize_every", g.optimize_every);
@@ -1088,7 +1074,7 @@ False. The grid grows as the robot explores; exports give its current extent.
 			py::arg("resolution") = 0.0, py::arg("map_size") = 0.0, py::arg("particles") = 0,
 			py::arg("laser_x") = 0.0, py::arg("laser_y") = 0.0, py::arg("laser_z") = 0.0,
 			py::arg("laser_yaw") = 0.0, py::arg("seed") = 0, py::arg("origin_at_odom") = true,
-			R"doc(method: "icp" or "rbpf". ini_path: MRPT .ini (read once). section: builder/maps section;
+			R"doc(method: "icp", "rbpf" or "graph". ini_path: MRPT .ini (read once). section: builder/maps section;
 icp_section: CICP options (icp only); motion_section: odometry noise model. resolution, map_size (m,
 initial square extent), particles (rbpf): overrides when > 0. laser_*: laser pose in the base frame.
 seed >= 0 reseeds MRPT's global random generator at construction and on every reset().
