@@ -592,27 +592,3 @@ std::vector<std::array<double, 4>> PoseGraphSlam::trajectory() const
 }
 }  // namespace offload_nav
 
-namespace offload_nav
-{
-std::array<double, 4> match_two_scans(const float* ref, const float* scan, size_t n, double angle_min,
-									  double angle_inc, double range_min, double range_max, const CPose2D& guess,
-									  double resolution)
-{
-	GraphSlamOptions o;
-	o.resolution = resolution;
-	PoseGraphSlam g(o);
-	const ScanGeometry geo = ScanGeometry::derive(angle_inc, range_max, resolution, o.beam_gap_cells);
-	size_t hits = 0;
-	std::vector<float> spacing;
-	PoseGraphSlam::Keyframe kf;
-	kf.pts = g.scan_points(ref, n, angle_min, angle_inc, range_min, range_max, geo, hits, &spacing);
-	line_normals(kf.pts, spacing, 3, kf.nrm, kf.nok);
-	NormalCloud cloud;
-	cloud.add(kf.pts, kf.nrm, kf.nok, CPose2D());
-	cloud.finish();
-	const auto pts = g.scan_points(scan, n, angle_min, angle_inc, range_min, range_max, geo, hits, nullptr);
-	CPose2D out;
-	if (!g.match(cloud, pts, guess, 0.3, g.o_.min_goodness, false, out, true)) return {guess.x(), guess.y(), guess.phi(), -1};
-	return {out.x(), out.y(), out.phi(), 0};
-}
-}  // namespace offload_nav

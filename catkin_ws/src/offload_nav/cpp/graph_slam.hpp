@@ -124,12 +124,6 @@ struct GraphSlamOptions
 	double laser_x = 0, laser_y = 0, laser_yaw = 0;
 };
 
-// Two scans of one laser (laser frames) matched as the front-end does: (x, y, yaw, goodness) of
-// `scan` in `ref`'s frame; goodness < 0 when refused.
-std::array<double, 4> match_two_scans(const float* ref, const float* scan, size_t n, double angle_min,
-									  double angle_inc, double range_min, double range_max,
-									  const mrpt::poses::CPose2D& guess, double resolution);
-
 class PoseGraphSlam
 {
    public:
@@ -176,8 +170,6 @@ class PoseGraphSlam
 									double range_min, double range_max, const ScanGeometry& geo,
 									size_t& n_hits, std::vector<float>* spacing) const;
 	void submap(size_t first, size_t last, const mrpt::poses::CPose2D& frame, NormalCloud& out) const;
-	friend std::array<double, 4> match_two_scans(const float*, const float*, size_t, double, double, double,
-												 double, const mrpt::poses::CPose2D&, double);
 	// PL-ICP from `guess` (with use_prior, held to it along directions the scan leaves free); with
 	// coarse, MRPT's point-to-point CICP first brings a farther guess within PL-ICP's reach.
 	bool match(const NormalCloud& ref, const std::vector<Point2>& pts, const mrpt::poses::CPose2D& guess,

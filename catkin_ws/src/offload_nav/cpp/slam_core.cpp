@@ -1010,30 +1010,6 @@ PYBIND11_MODULE(_slam_core, m)
 	// static's guard and the GIL. Done here, at import, it happens once under the import lock.
 	py::detail::npy_api::get();
 
-	m.def(
-		"match_scans",
-		[](py::array_t<float, py::array::c_style | py::array::forcecast> ref,
-		   py::array_t<float, py::array::c_style | py::array::forcecast> scan, double angle_min, double angle_inc,
-		   double range_min, double range_max, std::array<double, 3> guess, double resolution) {
-			if (ref.ndim() != 1 || scan.ndim() != 1 || ref.shape(0) != scan.shape(0) || ref.shape(0) < 2)
-				throw py::value_error("ref and scan must be 1-D range arrays of one length (>= 2)");
-			check_finite(angle_inc, "angle_increment");
-			if (angle_inc == 0) throw py::value_error("angle_increment must be non-zero");
-			if (!(resolution > 0)) throw py::value_error("resolution must be > 0");
-			std::array<double, 4> out;
-			{
-				py::gil_scoped_release nogil;
-				out = offload_nav::match_two_scans(ref.data(), scan.data(), static_cast<size_t>(ref.shape(0)),
-												   angle_min, angle_inc, range_min, range_max,
-												   mrpt::poses::CPose2D(guess[0], guess[1], guess[2]), resolution);
-			}
-			return py::make_tuple(out[0], out[1], out[2], out[3]);
-		},
-		py::arg("ref"), py::arg("scan"), py::arg("angle_min"), py::arg("angle_increment"), py::arg("range_min"),
-		py::arg("range_max"), py::arg("guess"), py::arg("resolution") = 0.05,
-		"The graph front-end's scan matcher on two scans of one laser: (x, y, yaw, goodness) of `scan`'s "
-		"laser pose in `ref`'s laser frame, from `guess`. goodness < 0 when the match was refused.");
-
 	py::class_<GridSlam>(m, "GridSlam", R"doc(
 MRPT grid SLAM fed with laser scans and wheel odometry.
 
