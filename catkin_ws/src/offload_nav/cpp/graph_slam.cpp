@@ -90,6 +90,18 @@ PoseGraphSlam::PoseGraphSlam(GraphSlamOptions o) : o_(o)
 	io.doRANSAC = false;
 }
 
+double hit_range_quantile(const float* ranges, size_t n, double rmin, double rmax, double q, double none)
+{
+	std::vector<float> hr;
+	hr.reserve(n);
+	for (size_t i = 0; i < n; ++i)
+		if (is_hit(ranges[i], rmin, rmax)) hr.push_back(ranges[i]);
+	if (hr.empty()) return none;
+	const size_t k = std::min(hr.size() - 1, static_cast<size_t>(q * hr.size()));
+	std::nth_element(hr.begin(), hr.begin() + k, hr.end());
+	return hr[k];
+}
+
 std::vector<Point2> PoseGraphSlam::scan_points(const float* ranges, size_t n, double angle_min, double angle_inc,
 												double range_min, double range_max, const ScanGeometry& geo,
 												size_t& n_hits, std::vector<float>* spacing) const
@@ -198,10 +210,16 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	if (!first) path_ += norm_xy(odom_increment);
 	have_scan_ = true;
 
+	// How far the scanner sees here (median of the hits; no hits: its range) sets every spacing, so
+	// consecutive keyframes and the local map overlap alike for a 1 m and a 40 m scan.
+	const double reach = hit_range_quantile(ranges, n, range_min, range_max, 0.5, range_max);
+	const double far = hit_range_quantile(ranges, n, range_min, range_max, kFarHitQuantile, range_max);
+
 	// --- front-end: scan to the local map of the last keyframes
 	last_unmatched_ = true;
 	pose_ = prior;
-	if (!first && n_hits >= std::max<size_t>(10, static_cast<size_t>(o_.min_hit_fraction * n)))
+	if (!first && n_hits >= std::max<size_t>(10, static_cast<size_t>(o_.min_hit_fraction * n)) &&
+		far >= o_.min_far_range_cells * o_.resolution)
 	{
 		if (local_dirty_)
 		{
@@ -221,20 +239,6 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	unmatched_since_kf_ = unmatched_since_kf_ || last_unmatched_;
 
 	// --- keyframe?
-	// How far the scanner sees here (median of the hits; no hits: its range) sets every spacing, so
-	// consecutive keyframes and the local map overlap alike for a 1 m and a 40 m scan.
-	double reach = range_max;
-	{
-		std::vector<float> hr;
-		hr.reserve(n);
-		for (size_t i = 0; i < n; ++i)
-			if (is_hit(ranges[i], range_min, range_max)) hr.push_back(ranges[i]);
-		if (!hr.empty())
-		{
-			std::nth_element(hr.begin(), hr.begin() + hr.size() / 2, hr.end());
-			reach = hr[hr.size() / 2];
-		}
-	}
 	bool inserted = first;
 	if (!first)
 	{

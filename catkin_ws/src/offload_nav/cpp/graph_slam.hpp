@@ -43,6 +43,14 @@ struct ScanGeometry
 // REP 117 ranges: a hit is finite and in [range_min, range_max); "no return within range_max" is +inf
 // or a reading at / beyond range_max (NaN fails r > 0).
 inline bool is_hit(float r, double rmin, double rmax) { return std::isfinite(r) && r >= rmin && r < rmax; }
+
+// The q-quantile (0..1) of a scan's hit ranges (no hits: `none`); q = 0.5: how far the scanner
+// typically sees here.
+double hit_range_quantile(const float* ranges, size_t n, double rmin, double rmax, double q, double none);
+
+// A scan's far hits: this quantile of its hit ranges. A scan clipped to 1.2 m has all of them within
+// 1.2 m; a real laser in a narrow room still sees a door or a corridor.
+constexpr double kFarHitQuantile = 0.9;
 inline bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) || r >= rmax); }
 
 // Thin rays from a laser whose beams are more than a cell apart at the range they hit leave holes in
@@ -75,6 +83,9 @@ struct GraphSlamOptions
 	double beam_gap_cells = 4;
 	// Scans whose share of hits is below this (of their beams) are not matched: odometry only.
 	double min_hit_fraction = 0.05;
+	// Scans whose far hits (kFarHitQuantile of the hit ranges) lie within this many grid cells are
+	// not matched: odometry only (see slam_graph.ini).
+	double min_far_range_cells = 30;
 	// ICP matches accepted when at least this fraction of the scan's points pair up.
 	double min_goodness = 0.5;
 	// Loop closures: candidates within radius + growth * path length since them.

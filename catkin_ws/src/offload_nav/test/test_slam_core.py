@@ -268,6 +268,22 @@ def test_short_scans_are_not_worse_than_odometry(method):
     assert err <= odo_err + 0.03, f"{method}: SLAM {err:.3f} m vs odometry {odo_err:.3f} m"
 
 
+@pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
+def test_scans_that_see_nothing_far_follow_odometry(method):
+    """Scans clipped to 1.2 m have no far hits (ini min_far_range_cells): they are mapped but not
+    matched, so the pose is the odometry's (rbpf: up to its particles' motion noise, ~4 cm here); in
+    the simulator's worlds matching them drifted 0.3-1.9 m in 60 s (bench/slam_sim_accuracy.py)."""
+    sl = make(method)
+    path, odom = drive(sl, range_max=1.2, x_end=6.0, step=0.1)
+    start = path[0]
+    est = compose(start, sl.pose)
+    odo_est = compose(start, compose(inverse(odom[0]), odom[-1]))
+    tol_xy, tol_yaw = (0.08, 0.03) if method == "rbpf" else (0.005, 1e-3)
+    assert math.hypot(est[0] - odo_est[0], est[1] - odo_est[1]) < tol_xy
+    assert abs(wrap(est[2] - odo_est[2])) < tol_yaw
+    assert sl.n_keyframes > 5                    # mapped all the same
+
+
 # --------------------------------------------------------------------------------------------------
 # Reset and memory
 # --------------------------------------------------------------------------------------------------

@@ -1,0 +1,134 @@
+#!/usr/bin/env python3
+"""SLAM trajectory error in the scenario worlds (issue 11): the simulator's ground truth, every method,
+the robot's 1.2 m scans and the cloud's 12 m scans.
+
+Per world (worlds/*.yaml) the reactive wanderer drives --scans scans (10 Hz, 720 beams, 1 m/s) and the
+drive is recorded once; then every method maps it on 1.2 m clipped scans and on the full 12 m scans.
+Error = mean distance between the SLAM trajectory (every scan's pose, GridSlam.trajectory(): for the
+graph method at the final optimised keyframes) and the true base pose, both expressed relative to
+their first pose; odometry's error is the same figure for the raw wheel odometry.
+
+Figures: <world>_odom_err_m, <world>_<method>_<range>_err_m and _ms_per_scan (range 1p2m / 12m).
+--min-far-range-cells N overrides the ini's min_far_range_cells (0 = match every scan, the behaviour
+before issue 11's far-hits rule) to measure before / after on the same drives.
+Usage: python bench/slam_sim_accuracy.py [--worlds dead_end.yaml,office.yaml] [--scans 600]
+"""
+import argparse
+import math
+import re
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _common import pin_to_one_core, report
+
+from offload_nav.jackal_sim import JackalSim, SimConfig
+from offload_nav.paths import resolve
+from offload_nav.scan import clip_ranges, front_clearance
+from offload_nav.slam import METHODS, GridSlam, SlamConfig
+from offload_nav.wander import wander_command
+from offload_nav.world import load_world
+
+RANGES = {"1p2m": 1.2, "12m": 12.0}
+WORLDS_DIR = Path(__file__).resolve().parents[1] / "catkin_ws" / "src" / "offload_nav" / "worlds"
+
+
+def say(msg: str) -> None:
+    print(f"[slam_sim_accuracy] {msg}", flush=True)
+
+
+def record_drive(world_file: str, n_scans: int) -> dict:
+    sim = JackalSim(load_world(resolve(world_file, "worlds")), SimConfig(beams=720, scan_rate=10.0))
+    sim.command(1.0, 0.0)
+    scans = []
+    while len(scans) < n_scans:
+        res = sim.step()
+        if res.scan is not None:
+            o = sim.odometry
+            scans.append((res.scan, res.scan_time, (o.x, o.y, o.yaw), sim.pose))
+            sim.command(*wander_command(front_clearance(res.scan, sim.lidar.angles), speed=1.0))
+    lidar = sim.lidar
+    drive = dict(scans=scans, geometry=(lidar.angle_min, lidar.angle_increment, lidar.range_min, lidar.range_max),
+                 laser=sim.laser_offset)
+    sim.close()
+    return drive
+
+
+def relative_xy(poses: np.ndarray) -> np.ndarray:
+    """(N, 2) positions of `poses` (x, y, yaw rows) in the frame of the first one."""
+    x0, y0, t0 = poses[0]
+    c, s = math.cos(-t0), math.sin(-t0)
+    dx, dy = poses[:, 0] - x0, poses[:, 1] - y0
+    return np.stack([c * dx - s * dy, s * dx + c * dy], axis=1)
+
+
+def mean_error(estimate: np.ndarray, truth: np.ndarray) -> float:
+    return float(np.mean(np.linalg.norm(relative_xy(estimate) - relative_xy(truth), axis=1)))
+
+
+def ini_override(method: str, min_far_range_cells: float | None) -> str:
+    """An ini path: the package's slam_<method>.ini, with min_far_range_cells replaced if given."""
+    if min_far_range_cells is None:
+        return ""
+    path = SlamConfig(method=method).ini_path()
+    text, n = re.subn(r"^min_far_range_cells = .*$", f"min_far_range_cells = {min_far_range_cells:g}",
+                      path.read_text(), flags=re.M)
+    if n != 1:
+        raise SystemExit(f"{path}: expected one 'min_far_range_cells = ' line, found {n}")
+    tmp = tempfile.NamedTemporaryFile("w", suffix=".ini", delete=False)
+    tmp.write(text)
+    tmp.close()
+    return tmp.name
+
+
+def run_method(drive: dict, method: str, max_range: float, ini: str) -> tuple[float, float]:
+    lx, ly, lz, lyaw = drive["laser"]
+    slam = GridSlam(SlamConfig(method=method, ini=ini, laser_x=lx, laser_y=ly, laser_z=lz, laser_yaw=lyaw))
+    angle_min, inc, rmin, rmax_sensor = drive["geometry"]
+    rmax = min(max_range, rmax_sensor)
+    spent = 0.0
+    for ranges, stamp, odom, _ in drive["scans"]:
+        r = clip_ranges(ranges, rmax) if rmax < rmax_sensor else ranges
+        t0 = time.perf_counter()
+        slam.process(r, angle_min, inc, rmin, rmax, odom, stamp)
+        spent += time.perf_counter() - t0
+    truth = np.array([t for *_, t in drive["scans"]], dtype=float)
+    estimate = slam.trajectory()[:, 1:4]
+    return mean_error(estimate, truth), spent / len(drive["scans"]) * 1e3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worlds", default=",".join(sorted(p.name for p in WORLDS_DIR.glob("*.yaml"))),
+                    help="comma-separated world files (default: every worlds/*.yaml)")
+    ap.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated, of {METHODS}")
+    ap.add_argument("--scans", type=int, default=600, help="scans per drive (10 Hz)")
+    ap.add_argument("--min-far-range-cells", type=float, default=None,
+                    help="override the inis' min_far_range_cells (0: match every scan)")
+    ap.add_argument("--name", default="slam_sim_accuracy", help="results file bench/results/<name>.txt")
+    args = ap.parse_args()
+    core = pin_to_one_core()
+    figures, notes = {}, [f"one core ({core}); {args.scans} scans per drive at 10 Hz, 720 beams; "
+                          f"min_far_range_cells {'from the inis' if args.min_far_range_cells is None else args.min_far_range_cells}"]
+    for world in args.worlds.split(","):
+        say(f"{world}: recording {args.scans} scans")
+        drive = record_drive(world, args.scans)
+        name = Path(world).stem
+        truth = np.array([t for *_, t in drive["scans"]], dtype=float)
+        odom = np.array([o for _, _, o, _ in drive["scans"]], dtype=float)
+        figures[f"{name}_odom_err_m"] = round(mean_error(odom, truth), 4)
+        for method in args.methods.split(","):
+            ini = ini_override(method, args.min_far_range_cells)
+            for tag, rng in RANGES.items():
+                err, ms = run_method(drive, method, rng, ini)
+                figures[f"{name}_{method}_{tag}_err_m"] = round(err, 4)
+                figures[f"{name}_{method}_{tag}_ms_per_scan"] = round(ms, 3)
+                say(f"{name} {method} {tag}: error {err:.3f} m (odometry {figures[f'{name}_odom_err_m']:.3f}), "
+                    f"{ms:.3f} ms/scan")
+    report(args.name, figures, notes)
+
+
+if __name__ == "__main__":
+    main()
