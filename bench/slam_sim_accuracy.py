@@ -2,7 +2,7 @@
 """SLAM trajectory error in the scenario worlds (issue 11): the simulator's ground truth, every method,
 the robot's 1.2 m scans and the cloud's 12 m scans.
 
-Per world (worlds/*.yaml) the reactive wanderer drives --scans scans (10 Hz, 720 beams, 1 m/s) and the
+Per scenario world (the five YAML worlds of worlds/) the reactive wanderer drives --scans scans (10 Hz, 720 beams, 1 m/s) and the
 drive is recorded once; then every method maps it on 1.2 m clipped scans and on the full 12 m scans.
 Error = mean distance between the SLAM trajectory (every scan's pose, GridSlam.trajectory(): for the
 graph method at the final optimised keyframes) and the true base pose, both expressed relative to
@@ -32,7 +32,7 @@ from offload_nav.wander import wander_command
 from offload_nav.world import load_world
 
 RANGES = {"1p2m": 1.2, "12m": 12.0}
-WORLDS_DIR = Path(__file__).resolve().parents[1] / "catkin_ws" / "src" / "offload_nav" / "worlds"
+SCENARIO_WORLDS = "cylinders.yaml,dead_end.yaml,office.yaml,open_room.yaml,out_of_range.yaml"
 
 
 def say(msg: str) -> None:
@@ -101,8 +101,7 @@ def run_method(drive: dict, method: str, max_range: float, ini: str) -> tuple[fl
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--worlds", default=",".join(sorted(p.name for p in WORLDS_DIR.glob("*.yaml"))),
-                    help="comma-separated world files (default: every worlds/*.yaml)")
+    ap.add_argument("--worlds", default=SCENARIO_WORLDS, help="comma-separated world files")
     ap.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated, of {METHODS}")
     ap.add_argument("--scans", type=int, default=600, help="scans per drive (10 Hz)")
     ap.add_argument("--min-far-range-cells", type=float, default=None,

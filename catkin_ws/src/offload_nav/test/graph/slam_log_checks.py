@@ -20,6 +20,7 @@ import rospy
 import rostest
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import Path as PathMsg
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
 from tf2_msgs.msg import TFMessage
@@ -55,6 +56,8 @@ class SlamLog(unittest.TestCase):
         cls.last_clock = None
         rospy.Subscriber(NODE + "/pose", PoseStamped, cls.on_pose, queue_size=5000)
         rospy.Subscriber(NODE + "/map", OccupancyGrid, cls.maps.append, queue_size=100)
+        cls.paths = []
+        rospy.Subscriber(NODE + "/trajectory", PathMsg, cls.paths.append, queue_size=100)
         for name in ("scans_dropped", "scans_skipped"):
             rospy.Subscriber(f"{NODE}/{name}", UInt64, lambda m, n=name: cls.counters.__setitem__(n, m.data),
                              queue_size=100)
@@ -174,6 +177,29 @@ class SlamLog(unittest.TestCase):
                         + figures)
         self.assertLess(slam.rot_mean_deg, 0.8 * odom.rot_mean_deg, "SLAM no better than odometry (rotation)"
                         + figures)
+
+    def test_5_trajectory_path_has_every_scan_and_beats_the_live_poses(self):
+        self.assertTrue(self.paths, "no path on " + NODE + "/trajectory")
+        last = self.paths[-1]
+        self.assertEqual(last.header.frame_id, "map")
+        traj = {p.header.stamp.to_sec(): (p.pose.position.x, p.pose.position.y,
+                                          convert.quaternion_to_yaw(p.pose.orientation)) for p in last.poses}
+        # every processed scan up to the last map, at the scan's stamp (600 < MAX_PATH_POSES: no thinning)
+        upto = last.header.stamp.to_sec() + 1e-6
+        live = {t: v for t, v in self.poses.items() if t <= upto}
+        a, b = np.array(sorted(traj)), np.array(sorted(live))
+        self.assertEqual(len(a), len(b), f"{len(a)} trajectory poses, {len(b)} scans posed")
+        self.assertLess(float(np.max(np.abs(a - b))), 1e-6)          # the same scans' stamps
+        # the optimised trajectory is at least as good as the poses published when each scan came
+        stamps = np.array(sorted(traj))
+        def has_pose(t):
+            return bool(np.min(np.abs(stamps - t)) <= 1e-6)
+        rels = [r for r in read_relations(self.data / DATASET / f"{DATASET}.relations")
+                if self.plan.start <= r.t1 and r.t2 <= upto and has_pose(r.t1) and has_pose(r.t2)]
+        self.assertGreater(len(rels), 20)
+        optimised, at_the_time = score(traj, rels, tol=1e-6), score(live, rels, tol=1e-6)
+        self.assertLessEqual(optimised.trans_mean, at_the_time.trans_mean + 0.005,
+                             f"trajectory {optimised.trans_mean:.4f} m vs live poses {at_the_time.trans_mean:.4f} m")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,11 @@ the scan's pose; dropped scans publish neither):
     :attr:`offload_nav.slam.GridSlam.last_update_ms` of the same scan: the C++ core's own wall time
     (MRPT's work). ``update_time_ms - core_time_ms`` is the node's overhead per scan.
 
+``~trajectory`` (nav_msgs/Path, latched, with each map): every scan's pose since the last reset as the
+SLAM now estimates it (for the graph method at the latest optimised keyframes, so a loop closure shows
+as the whole path bending into place), thinned to MAX_PATH_POSES; ``~pose`` is the pose when the scan
+came.
+
 Load: the scan subscriber keeps one message (queue_size 1), so a node slower than its scans skips the
 older ones and always works on the newest, with no queue growing behind it. ``~scans_skipped``
 (std_msgs/UInt64, latched, with each map) counts the scans that never reached the callback (gaps in
@@ -39,7 +44,7 @@ import rospy
 from rospy.numpy_msg import numpy_msg
 import tf2_ros
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import MapMetaData, OccupancyGrid
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
 from nav_msgs.srv import GetMap, GetMapResponse
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64, UInt64
@@ -55,6 +60,31 @@ from offload_nav.params import from_mapping
 from offload_nav.slam_node_config import GridSlamNodeConfig
 from offload_nav.scan import ScanError, check_scan
 from offload_nav.slam import GridSlam, SlamConfig, to_ros_occupancy
+
+
+MAX_PATH_POSES = 2000
+"""``~trajectory`` carries at most this many poses (every k-th scan's on longer runs): a whole log's
+trajectory every map_update_interval stays a few hundred kB, and rviz draws it at once."""
+
+
+def trajectory_to_path(rows: np.ndarray, stamp: rospy.Time, frame: str, max_poses: int = MAX_PATH_POSES) -> Path:
+    """nav_msgs/Path of GridSlam.trajectory() rows (stamp, x, y, yaw): each pose stamped with its scan's
+    time; thinned to every k-th row (the last row always kept) when there are more than max_poses."""
+    path = Path()
+    path.header.stamp, path.header.frame_id = stamp, frame
+    n = len(rows)
+    if n == 0:
+        return path
+    idx = np.arange(0, n, max(1, -(-n // max_poses)))
+    if idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    for t, x, y, yaw in rows[idx]:
+        p = PoseStamped()
+        p.header.stamp, p.header.frame_id = rospy.Time.from_sec(float(t)), frame
+        p.pose.position.x, p.pose.position.y = float(x), float(y)
+        p.pose.orientation = convert.yaw_to_quaternion(float(yaw))
+        path.poses.append(p)
+    return path
 
 
 def split_params(params: dict, source: str) -> tuple[GridSlamNodeConfig, SlamConfig]:
@@ -111,6 +141,7 @@ class SlamClient:
         self.map_pub = rospy.Publisher(ns + "map", OccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher(ns + "map_metadata", MapMetaData, queue_size=1, latch=True)
         self.pose_pub = rospy.Publisher(ns + "pose", PoseStamped, queue_size=5)
+        self.trajectory_pub = rospy.Publisher(ns + "trajectory", Path, queue_size=1, latch=True)
         self.entropy_pub = rospy.Publisher(ns + "entropy", Float64, queue_size=5)
         self.time_pub = rospy.Publisher(ns + "update_time_ms", Float64, queue_size=5)
         self.core_time_pub = rospy.Publisher(ns + "core_time_ms", Float64, queue_size=5)
@@ -200,6 +231,9 @@ class SlamClient:
 
     def publish_map(self, stamp: rospy.Time) -> None:
         grid, entropy = self.current_grid()
+        with self.lock:
+            rows = self.slam.trajectory()
+        self.trajectory_pub.publish(trajectory_to_path(rows, stamp, self.map_frame))
         msg = grid_to_msg(grid, stamp, self.map_frame)
         self.last_map_msg, self.last_map_stamp = msg, stamp
         self.map_pub.publish(msg)
