@@ -36,7 +36,19 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def measure(out_path: str) -> None:
+def cloud_in_map(msg, far: float = 3.0) -> bool:
+    """True once the fused map holds an occupied cell farther than `far` from the map origin (the
+    robot's start, where it still stands): only the cloud's 12 m scans reach there."""
+    import numpy as np
+    data = np.asarray(msg.data, dtype=np.int16).reshape(msg.info.height, msg.info.width)
+    rows, cols = np.nonzero(data >= 65)
+    r = msg.info.resolution
+    x = msg.info.origin.position.x + (cols + 0.5) * r
+    y = msg.info.origin.position.y + (rows + 0.5) * r
+    return bool(np.any(np.hypot(x, y) > far))
+
+
+def measure(out_path: str, link: str) -> None:
     """Client: one goal through move_base, the track and the result as JSON."""
     import actionlib
     import rospy
@@ -64,7 +76,14 @@ def measure(out_path: str) -> None:
         (m.header.stamp.to_sec(), m.pose.pose.position.x, m.pose.pose.position.y)), queue_size=50)
     rospy.Subscriber("collision", Collision, collisions.append)
     rospy.wait_for_message("map", OccupancyGrid, timeout=60)
-    rospy.sleep(3.0)                      # the first cloud map reaches the fused map (link on)
+    if link == "on":
+        # the goal goes once the cloud's first map is in the fused map (on 2 loaded cores it can take
+        # longer than a fixed wait: a plan made on the robot's 1.2 m map alone leads into the corridor)
+        deadline = rospy.Time.now() + rospy.Duration(30.0)
+        while not cloud_in_map(rospy.wait_for_message("map", OccupancyGrid, timeout=60)):
+            if rospy.Time.now() > deadline:
+                raise SystemExit("the cloud's map never reached the fused map within 30 sim s")
+    rospy.sleep(1.0)
     goal = MoveBaseGoal()
     goal.target_pose = PoseStamped()
     goal.target_pose.header.frame_id = "world"
@@ -100,7 +119,7 @@ def run(link: str, tmp: Path) -> dict:
                               env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     out = tmp / f"result_{link}.json"
     try:
-        subprocess.run([sys.executable, __file__, "--measure", str(out)], env=env, timeout=SIM_LIMIT / RTF + 90,
+        subprocess.run([sys.executable, __file__, "--measure", str(out), link], env=env, timeout=SIM_LIMIT / RTF + 90,
                        check=True, stdout=log, stderr=subprocess.STDOUT)
         return json.loads(out.read_text())
     finally:
@@ -120,12 +139,14 @@ class DeadEnd(unittest.TestCase):
         tmp = Path(tempfile.mkdtemp(prefix="dead_end_"))
         long_ = run("on", tmp)
         # One retry of the 12 m run, reported. On 2 loaded cores the ROS navigator occasionally wedges at
-        # the enclosure's corner (seen in 2 of ~10 full-suite runs, never when run alone). And once in
-        # ~15 runs the 12 m robot drove 5 m into the corridor before turning back: when the goal is sent
-        # the robot has not moved yet, so the cloud map holds one keyframe (ICP inserts on motion), and
-        # at 9.5 m the 0.5 degree beams leave the end wall gappy (22 of its 36 5-cm rows lethal, measured
-        # over 5 runs; all 36 a few seconds after the start). The claim tested is the 1.2 m vs 12 m
-        # difference; a second 12 m run that also fails, or also enters the dead end, fails the test.
+        # the enclosure's corner (seen in 2 of ~10 full-suite runs, never when run alone). And now and
+        # then the 12 m robot drives 1-5 m into the corridor before turning back: when the goal is sent
+        # the robot has not moved, so the cloud map holds one keyframe. Its end wall, 9.5 m away, is
+        # whole (the SLAM core closes the gaps between the first keyframe's hits on a wall: 36 of 36
+        # rows, 22 before), but the corridor's side walls, seen at 5-10 degrees, get one hit every
+        # 0.4-0.7 m beyond x = 9, gaps a plan can leave the corridor through. The claim tested is the
+        # 1.2 m vs 12 m difference; a second 12 m run that also fails, or also enters the dead end,
+        # fails the test.
         first_attempt = long_
         if long_["state"] != GoalStatus.SUCCEEDED or long_["corridor_depth_x"] >= DEEP_X:
             long_ = run("on", tmp)
@@ -170,8 +191,8 @@ class DeadEnd(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 2 and sys.argv[1] == "--measure":
-        measure(sys.argv[2])
+    if len(sys.argv) > 3 and sys.argv[1] == "--measure":
+        measure(sys.argv[2], sys.argv[3])
     else:
         import rostest
         rostest.rosrun("offload_nav", "navigation_dead_end", DeadEnd)
