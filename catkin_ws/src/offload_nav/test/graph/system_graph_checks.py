@@ -70,10 +70,12 @@ class SystemGraph(unittest.TestCase):
         ep = run(self.env, AllCloud(), on_step)
         self.assertIsNotNone(state["killed_at"], "the episode ended before cloud_slam was killed")
         k = state["killed_at"]
-        moved = [(x, y) for (t, x, y) in truth if k <= t <= k + 3.0]
+        # distance driven (not displacement: the kill may come as the robot turns a corner) over 6 s;
+        # a robot that stopped when cloud_slam died drives ~0 (max_vel_x 0.5: up to 3 m)
+        moved = [(x, y) for (t, x, y) in truth if k <= t <= k + 6.0]
         self.assertGreater(len(moved), 10)
-        span = math.hypot(moved[-1][0] - moved[0][0], moved[-1][1] - moved[0][1])
-        self.assertGreater(span, 0.3, "the robot stopped navigating when cloud_slam died")
+        driven = sum(math.dist(a, b) for a, b in zip(moved, moved[1:]))
+        self.assertGreater(driven, 0.3, f"the robot stopped navigating when cloud_slam died ({driven:.2f} m in 6 s)")
         self.assertTrue(any(t > k + 2.5 for t in maps), "cloud maps did not resume after cloud_slam respawned")
         self.assertTrue(ep["success"], f"the run with cloud_slam killed did not reach the goal: {ep}")
 
