@@ -23,13 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from _common import pin_to_one_core, report
+from _drive import record_drive
 
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.paths import resolve
-from offload_nav.scan import clip_ranges, front_clearance
+from offload_nav.scan import clip_ranges
 from offload_nav.slam import METHODS, GridSlam, SlamConfig
-from offload_nav.wander import wander_command
-from offload_nav.world import load_world
 
 RANGES = {"1p2m": 1.2, "12m": 12.0}
 SCENARIO_WORLDS = "cylinders.yaml,dead_end.yaml,office.yaml,open_room.yaml,out_of_range.yaml"
@@ -37,23 +34,6 @@ SCENARIO_WORLDS = "cylinders.yaml,dead_end.yaml,office.yaml,open_room.yaml,out_o
 
 def say(msg: str) -> None:
     print(f"[slam_sim_accuracy] {msg}", flush=True)
-
-
-def record_drive(world_file: str, n_scans: int) -> dict:
-    sim = JackalSim(load_world(resolve(world_file, "worlds")), SimConfig(beams=720, scan_rate=10.0))
-    sim.command(1.0, 0.0)
-    scans = []
-    while len(scans) < n_scans:
-        res = sim.step()
-        if res.scan is not None:
-            o = sim.odometry
-            scans.append((res.scan, res.scan_time, (o.x, o.y, o.yaw), sim.pose))
-            sim.command(*wander_command(front_clearance(res.scan, sim.lidar.angles), speed=1.0))
-    lidar = sim.lidar
-    drive = dict(scans=scans, geometry=(lidar.angle_min, lidar.angle_increment, lidar.range_min, lidar.range_max),
-                 laser=sim.laser_offset)
-    sim.close()
-    return drive
 
 
 def relative_xy(poses: np.ndarray) -> np.ndarray:
@@ -86,7 +66,8 @@ def ini_override(method: str, min_far_range_cells: float | None) -> str:
 def run_method(drive: dict, method: str, max_range: float, ini: str) -> tuple[float, float]:
     lx, ly, lz, lyaw = drive["laser"]
     slam = GridSlam(SlamConfig(method=method, ini=ini, laser_x=lx, laser_y=ly, laser_z=lz, laser_yaw=lyaw))
-    angle_min, inc, rmin, rmax_sensor = drive["geometry"]
+    angle_min, inc, rmin, rmax_sensor = (drive["angle_min"], drive["angle_increment"], drive["range_min"],
+                                         drive["range_max"])
     rmax = min(max_range, rmax_sensor)
     spent = 0.0
     for ranges, stamp, odom, _ in drive["scans"]:

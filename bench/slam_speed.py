@@ -25,14 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from _common import pin_to_one_core, report, unpin
+from _drive import record_drive
 from _launch import measure_under_launch
 
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.paths import resolve
-from offload_nav.scan import clip_ranges, front_clearance
+from offload_nav.scan import clip_ranges
 from offload_nav.slam import METHODS, GridSlam, SlamConfig
-from offload_nav.wander import wander_command
-from offload_nav.world import load_world
 
 LOCAL_RANGE, CLOUD_RANGE = 1.2, 12.0
 WARMUP = 5                     # first scans of each run left out (map origin, first keyframes, caches)
@@ -47,31 +44,13 @@ def say(msg: str) -> None:
 
 
 # --- in-process --------------------------------------------------------------------------------------
-def record_drive(world_file: str, n_scans: int) -> dict:
-    sim = JackalSim(load_world(resolve(world_file, "worlds")), SimConfig(beams=720, scan_rate=10.0))
-    sim.command(1.0, 0.0)
-    scans = []
-    while len(scans) < n_scans:
-        res = sim.step()
-        if res.scan is not None:
-            o = sim.odometry
-            scans.append((res.scan, res.scan_time, (o.x, o.y, o.yaw)))
-            sim.command(*wander_command(front_clearance(res.scan, sim.lidar.angles), speed=1.0))
-    lidar = sim.lidar
-    drive = dict(scans=scans, angle_min=lidar.angle_min, angle_increment=lidar.angle_increment,
-                 range_min=lidar.range_min, range_max=lidar.range_max, laser=sim.laser_offset,
-                 distance=sim.distance_travelled, collisions=sim.collisions)
-    sim.close()
-    return drive
-
-
 def time_slam(drive: dict, method: str, max_range: float, particles: int = 0) -> dict:
     lx, ly, lz, lyaw = drive["laser"]
     slam = GridSlam(SlamConfig(method=method, particles=particles, laser_x=lx, laser_y=ly, laser_z=lz,
                                laser_yaw=lyaw))
     rmax = min(max_range, drive["range_max"])
     clipped = [(clip_ranges(r, rmax) if rmax < drive["range_max"] else r, t, odom)
-               for r, t, odom in drive["scans"]]
+               for r, t, odom, _ in drive["scans"]]
     args = (drive["angle_min"], drive["angle_increment"], drive["range_min"], rmax)
     call, core, keyframe = [], [], []
     for ranges, stamp, odom in clipped:
