@@ -368,23 +368,11 @@ class GridSlam
 				gscan.setScanRange(i, clear ? rins : gscan.getScanRange(i));
 				gscan.setScanRangeValidity(i, hit[i] || clear);
 			}
-			// The first keyframe is the whole map until the robot moves (keyframes are inserted on
-			// motion), and a plan made then must not run through the gaps far beams leave in a wall
-			// (0.5-degree beams are 1.6 cells apart at 9.5 m): the gaps between its consecutive hits on
-			// one surface are closed, as the graph method renders every keyframe.
-			const auto fill_first = [&](COccupancyGridMap2D& g, const CPose3D& base) {
-				if (n_keyframes_ > 0) return;
-				const CPose2D laser = CPose2D(base) + CPose2D(opts_.laser_x, opts_.laser_y, opts_.laser_yaw);
-				offload_nav::fill_wall_gaps(g, ranges, n, angle_min, angle_inc, range_min, rmax, rins, laser);
-			};
 			if (icp_)
 			{
 				const CPose3D pose(icp_->getCurrentPoseEstimation()->getMeanVal());
 				for (auto& g : grids_of(*icp_->getCurrentlyBuiltMetricMap()))
-				{
 					insert_into_grid(*g, gscan, pose, rins);
-					fill_first(*g, pose);
-				}
 			}
 			else
 			{
@@ -396,10 +384,7 @@ class GridSlam
 					const CPose3D pose(pdf.getLastPose(i, valid));
 					if (!valid) continue;
 					for (auto& g : grids_of(pdf.m_particles[i].d->mapTillNow))
-					{
 						insert_into_grid(*g, gscan, pose, rins);
-						fill_first(*g, pose);
-					}
 				}
 			}
 		}

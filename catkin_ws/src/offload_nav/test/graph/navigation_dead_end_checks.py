@@ -141,12 +141,11 @@ class DeadEnd(unittest.TestCase):
         # One retry of the 12 m run, reported. On 2 loaded cores the ROS navigator occasionally wedges at
         # the enclosure's corner (seen in 2 of ~10 full-suite runs, never when run alone). And now and
         # then the 12 m robot drives 1-5 m into the corridor before turning back: when the goal is sent
-        # the robot has not moved, so the cloud map holds one keyframe. Its end wall, 9.5 m away, is
-        # whole (the SLAM core closes the gaps between the first keyframe's hits on a wall: 36 of 36
-        # rows, 22 before), but the corridor's side walls, seen at 5-10 degrees, get one hit every
-        # 0.4-0.7 m beyond x = 9, gaps a plan can leave the corridor through. The claim tested is the
-        # 1.2 m vs 12 m difference; a second 12 m run that also fails, or also enters the dead end,
-        # fails the test.
+        # the robot has not moved, so the cloud map holds one keyframe (keyframes are inserted on
+        # motion). At 9.5 m the 0.5-degree beams leave the end wall gappy (22 of its 36 5-cm rows
+        # lethal), and the corridor's side walls, seen at 5-10 degrees, get one hit every 0.4-0.7 m
+        # beyond x = 9: gaps a plan can leave the corridor through. The claim tested is the 1.2 m vs
+        # 12 m difference; a second 12 m run that also fails, or also enters the dead end, fails the test.
         first_attempt = long_
         if long_["state"] != GoalStatus.SUCCEEDED or long_["corridor_depth_x"] >= DEEP_X:
             long_ = run("on", tmp)
