@@ -77,13 +77,16 @@ def measure(out_path: str, link: str) -> None:
     rospy.Subscriber("collision", Collision, collisions.append)
     rospy.wait_for_message("map", OccupancyGrid, timeout=60)
     if link == "on":
-        # the goal goes once the cloud's first map is in the fused map (on 2 loaded cores it can take
-        # longer than a fixed wait: a plan made on the robot's 1.2 m map alone leads into the corridor)
+        # the cloud's first map must be in the fused map (on 2 loaded cores it can take longer than a
+        # fixed wait: a plan made on the robot's 1.2 m map alone leads into the corridor) ...
         deadline = rospy.Time.now() + rospy.Duration(30.0)
         while not cloud_in_map(rospy.wait_for_message("map", OccupancyGrid, timeout=60)):
             if rospy.Time.now() > deadline:
                 raise SystemExit("the cloud's map never reached the fused map within 30 sim s")
-    rospy.sleep(1.0)
+    # ... and then 3 s more, as a user would wait after starting the robot: the scans of the standing
+    # robot firm up its first map's far walls (one scan leaves cells hit once and crossed once below
+    # lethal; sent at once, the 12 m robot drove to the corridor's end twice in one suite run)
+    rospy.sleep(3.0)
     goal = MoveBaseGoal()
     goal.target_pose = PoseStamped()
     goal.target_pose.header.frame_id = "world"
