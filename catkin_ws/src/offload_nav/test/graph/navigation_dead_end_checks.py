@@ -83,9 +83,9 @@ def measure(out_path: str, link: str) -> None:
         while not cloud_in_map(rospy.wait_for_message("map", OccupancyGrid, timeout=60)):
             if rospy.Time.now() > deadline:
                 raise SystemExit("the cloud's map never reached the fused map within 30 sim s")
-    # ... and then 3 s more, as a user would wait after starting the robot: the scans of the standing
-    # robot firm up its first map's far walls (one scan leaves cells hit once and crossed once below
-    # lethal; sent at once, the 12 m robot drove to the corridor's end twice in one suite run)
+    # ... and then 3 s more, as before the wait above existed. Sent at once, both 12 m attempts of one
+    # suite run drove to the corridor's end; why is not shown (the standing robot's scans do not change
+    # the cloud map: 23 of the end wall's 39 rows lethal after 1 scan and after 31).
     rospy.sleep(3.0)
     goal = MoveBaseGoal()
     goal.target_pose = PoseStamped()
