@@ -9,8 +9,8 @@ graph method at the final optimised keyframes) and the true base pose, both expr
 their first pose; odometry's error is the same figure for the raw wheel odometry.
 
 Figures: <world>_odom_err_m, <world>_<method>_<range>_err_m and _ms_per_scan (range 1p2m / 12m).
---min-far-range-cells N overrides the ini's min_far_range_cells (0 = match every scan, the behaviour
-before issue 11's far-hits rule) to measure before / after on the same drives.
+--min-far-range-cells N overrides the inis' min_far_range_cells (0, the default: match every scan; 30: the
+far-hits rule on) to measure off / on on the same drives.
 Usage: python bench/slam_sim_accuracy.py [--worlds dead_end.yaml,office.yaml] [--scans 600]
 """
 import argparse

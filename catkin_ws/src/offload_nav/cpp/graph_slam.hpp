@@ -85,7 +85,7 @@ struct GraphSlamOptions
 	double min_hit_fraction = 0.05;
 	// Scans whose far hits (kFarHitQuantile of the hit ranges) lie within this many grid cells are
 	// not matched: odometry only (see slam_graph.ini).
-	double min_far_range_cells = 30;
+	double min_far_range_cells = 0;
 	// ICP matches accepted when at least this fraction of the scan's points pair up.
 	double min_goodness = 0.5;
 	// Loop closures: candidates within radius + growth * path length since them.

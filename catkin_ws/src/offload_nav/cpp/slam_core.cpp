@@ -782,7 +782,7 @@ class GridSlam
 		min_match_fraction_ = cfg_.read_double(opts_.section, "min_match_fraction", -1.0);
 		match_points_ = cfg_.read_int(opts_.icp_section, "match_points", 0);
 		beam_gap_cells_ = cfg_.read_double(opts_.section, "beam_gap_cells", 4.0);
-		min_far_range_cells_ = cfg_.read_double(opts_.section, "min_far_range_cells", 30.0);
+		min_far_range_cells_ = cfg_.read_double(opts_.section, "min_far_range_cells", 0.0);
 	}
 
 	// The graph back-end's options: keys of the builder section, defaults of GraphSlamOptions.
@@ -958,7 +958,7 @@ class GridSlam
 	double min_match_fraction_ = -1;  // < 0: min_match_points
 	int match_points_ = 0;			  // > 0: ICP decimation derived from the beam count
 	double beam_gap_cells_ = 4;
-	double min_far_range_cells_ = 30;  // scans whose far hits are nearer are not matched
+	double min_far_range_cells_ = 0;  // scans whose far hits are nearer are not matched (0: off)
 	bool last_degenerate_ = false;
 };
 
