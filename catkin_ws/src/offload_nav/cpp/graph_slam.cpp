@@ -213,13 +213,14 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	// How far the scanner sees here (median of the hits; no hits: its range) sets every spacing, so
 	// consecutive keyframes and the local map overlap alike for a 1 m and a 40 m scan.
 	const double reach = hit_range_quantile(ranges, n, range_min, range_max, 0.5, range_max);
-	const double far = hit_range_quantile(ranges, n, range_min, range_max, kFarHitQuantile, range_max);
+	const bool sees_far = !(o_.min_far_range_cells > 0) ||
+						  hit_range_quantile(ranges, n, range_min, range_max, kFarHitQuantile, range_max) >=
+							  o_.min_far_range_cells * o_.resolution;
 
 	// --- front-end: scan to the local map of the last keyframes
 	last_unmatched_ = true;
 	pose_ = prior;
-	if (!first && n_hits >= std::max<size_t>(10, static_cast<size_t>(o_.min_hit_fraction * n)) &&
-		far >= o_.min_far_range_cells * o_.resolution)
+	if (!first && n_hits >= std::max<size_t>(10, static_cast<size_t>(o_.min_hit_fraction * n)) && sees_far)
 	{
 		if (local_dirty_)
 		{

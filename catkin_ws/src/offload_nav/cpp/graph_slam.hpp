@@ -60,8 +60,8 @@ inline bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) 
 // laser's pose in the grid's frame; hits beyond `ray_limit` are not walls the grid shows. The graph
 // method renders its keyframes so. (Not used by icp / rbpf: in the dead-end world, applied to every
 // keyframe the 12 m navigation runs took 75-106 s with 2-3 bumper stops against 47-59 s and none
-// without; applied to the first keyframe only, a fresh-clone suite run saw the 12 m run wedge twice
-// in a row. Not adopted until that is understood.)
+// without; applied to the first keyframe only, fresh-clone suite runs failed the dead-end test once
+// and system.test's cloud_slam-killed run twice. Not adopted until that is understood.)
 void fill_wall_gaps(mrpt::maps::COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min,
 					double angle_inc, double range_min, double range_max, double ray_limit,
 					const mrpt::poses::CPose2D& laser);

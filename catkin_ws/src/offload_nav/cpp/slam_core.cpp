@@ -266,11 +266,13 @@ class GridSlam
 			// Pair about match_points_ scan points per ICP iteration, whatever the beam count.
 			icp_->ICP_params.corresponding_points_decimation =
 				static_cast<unsigned>(std::max<size_t>(1, n / static_cast<size_t>(match_points_)));
-		// Scans that see nothing far (a 1.2 m clip) are not matched either: measured in every scenario
-		// world, matching them drifts 0.3-1.9 m from the truth in 60 s where odometry stays at 0.05-0.2.
-		const double far =
-			offload_nav::hit_range_quantile(ranges, n, rmin, rmax, offload_nav::kFarHitQuantile, rmax);
-		if (n_match < min_match || far < min_far_range_cells_ * best_grid().getResolution())
+		// With min_far_range_cells > 0, scans that see nothing far (a 1.2 m clip) are not matched either:
+		// in every scenario world matching them drifts 0.3-1.9 m in 60 s where odometry stays at 0.05-0.2.
+		const bool sees_far =
+			!(min_far_range_cells_ > 0) ||
+			offload_nav::hit_range_quantile(ranges, n, rmin, rmax, offload_nav::kFarHitQuantile, rmax) >=
+				min_far_range_cells_ * best_grid().getResolution();
+		if (n_match < min_match || !sees_far)
 		{
 			// too few matchable hits (short scans in open space): dead-reckon on odometry, map anyway
 			last_degenerate_ = true;

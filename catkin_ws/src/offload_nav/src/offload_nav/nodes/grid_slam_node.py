@@ -18,8 +18,8 @@ the scan's pose; dropped scans publish neither):
 
 ``~trajectory`` (nav_msgs/Path, latched, with each map): every scan's pose since the last reset as the
 SLAM now estimates it (for the graph method at the latest optimised keyframes, so a loop closure shows
-as the whole path bending into place), thinned to MAX_PATH_POSES; ``~pose`` is the pose when the scan
-came.
+as the whole path bending into place), thinned to MAX_PATH_POSES, built only while someone subscribes;
+``~pose`` is the pose when the scan came.
 
 Load: the scan subscriber keeps one message (queue_size 1), so a node slower than its scans skips the
 older ones and always works on the newest, with no queue growing behind it. ``~scans_skipped``
@@ -231,9 +231,10 @@ class SlamClient:
 
     def publish_map(self, stamp: rospy.Time) -> None:
         grid, entropy = self.current_grid()
-        with self.lock:
-            rows = self.slam.trajectory()
-        self.trajectory_pub.publish(trajectory_to_path(rows, stamp, self.map_frame))
+        if self.trajectory_pub.get_num_connections():   # a Path of 2000 poses is ms of Python per map
+            with self.lock:
+                rows = self.slam.trajectory()
+            self.trajectory_pub.publish(trajectory_to_path(rows, stamp, self.map_frame))
         msg = grid_to_msg(grid, stamp, self.map_frame)
         self.last_map_msg, self.last_map_stamp = msg, stamp
         self.map_pub.publish(msg)
