@@ -12,6 +12,8 @@ try:
 except ImportError:
     sys.path.insert(0, str(PKG / "src"))
 
+from offload_nav.file_io import write_text_atomic  # noqa: E402
+
 
 ALL_CORES = frozenset(os.sched_getaffinity(0))
 
@@ -32,7 +34,5 @@ def report(name: str, figures: dict, notes: list[str] | None = None) -> None:
     """Prints one `key: value` line per figure (last) and writes them to bench/results/<name>.txt."""
     RESULTS.mkdir(parents=True, exist_ok=True)
     lines = [f"# {n}" for n in notes or []] + [f"{k}: {v}" for k, v in figures.items()]
-    tmp = RESULTS / f".{name}.txt.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, RESULTS / f"{name}.txt")
+    write_text_atomic(RESULTS / f"{name}.txt", "\n".join(lines) + "\n")
     print("\n".join(lines))

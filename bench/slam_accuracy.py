@@ -33,6 +33,7 @@ import numpy as np
 from _common import RESULTS, ROOT, pin_to_one_core, report
 
 from offload_nav.carmen import read_log
+from offload_nav.file_io import write_bytes_atomic, write_text_atomic
 from offload_nav.slam import METHODS, GridSlam, SlamConfig
 from offload_nav.slam_metric import read_relations, score
 
@@ -129,10 +130,7 @@ def write_png(path: Path, img) -> None:
     ok, buf = cv2.imencode(".png", img)
     if not ok:
         raise RuntimeError(f"cv2 could not encode {path}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(buf.tobytes())
-    os.replace(tmp, path)
+    write_bytes_atomic(path, buf.tobytes())
 
 
 # --- the table and the targets -------------------------------------------------------------------------
@@ -284,10 +282,7 @@ def main() -> int:
             lines.append(f"(first {args.max_scans} scans only: the reference figures are for the whole logs)")
         verdicts = [t for d in scored for t in targets(d, args.methods, res)]
         md = lines + ["", "Targets:"] + ["- " + t for t in verdicts]
-        RESULTS.mkdir(parents=True, exist_ok=True)
-        tmp = RESULTS / ".slam_accuracy.md.tmp"
-        tmp.write_text("\n".join(md) + "\n")
-        os.replace(tmp, RESULTS / "slam_accuracy.md")
+        write_text_atomic(RESULTS / "slam_accuracy.md", "\n".join(md) + "\n")
         print("\n".join(lines) + "\n", flush=True)
         notes += ["target " + t for t in verdicts] + [f"table: {RESULTS / 'slam_accuracy.md'}"]
     notes.append(f"one configuration for every log (SlamConfig defaults, laser mount from the log); pinned to "

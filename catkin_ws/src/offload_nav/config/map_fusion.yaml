@@ -1,7 +1,7 @@
 # map_fusion node ~params: the fused map /map and its MapFeatures
 # Defaults of offload_nav.fusion.FusionConfig; a test checks that this file and the dataclass agree.
 
-# Publish rate of the fused map, Hz (only when an input map is new) [> 0.0; <= 100.0]
+# How often, Hz, the held cloud map's age is checked (an expired one leaves the fused map); input maps are fused as they arrive, as in the training env [> 0.0; <= 100.0]
 rate: 2.0
 # A cloud map whose header stamp is older than this, s, relative to now, is not merged [> 0.0; <= 1000000.0]
 max_cloud_age: 30.0

@@ -19,11 +19,9 @@ cloud_range: 12.0
 beams: 720
 # Simulation rate, Hz (the lidar runs at 10 Hz) [>= 10.0; <= 1000.0]
 sim_rate: 20.0
-# Navigator (global planner + DWA) rate, Hz [>= 1.0; <= 100.0]
-controller_rate: 10.0
 # Sim seconds between robot-map snapshots fused for the planner (robot_slam's map_update_interval) [>= 0.05; <= 10.0]
 map_interval: 1.0
-# Sim seconds between maps cloud SLAM sends down [>= 0.1; <= 60.0]
+# Cloud SLAM publishes a map with the first scan stamped this long, s, after its last map (cloud_slam's map_update_interval) [>= 0.1; <= 60.0]
 cloud_map_interval: 1.0
 # Robot SLAM back-end [one of icp, rbpf]
 slam_method: icp

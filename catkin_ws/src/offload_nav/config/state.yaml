@@ -3,7 +3,7 @@
 
 # s1 divisor: the lidar's maximum range, m [>= 0.1; <= 100.0]
 max_laser_range: 12.0
-# s1: half width of the front sector, degrees (60 in all) [>= 1.0; <= 180.0]
+# s1 and the oracle's true front range: half width of the front sector, degrees (60 in all) [>= 1.0; <= 180.0]
 front_half_angle_deg: 30.0
 # s2 divisor: the base's maximum speed, m/s [>= 0.01; <= 20.0]
 max_speed: 2.0

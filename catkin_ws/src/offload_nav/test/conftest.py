@@ -8,7 +8,3 @@ try:
 except ImportError:
     sys.path.insert(0, str(SRC))
 
-
-def pytest_configure(config):
-    config.addinivalue_line("markers", "reliability: part of the reliability suite (`make reliability`): bad "
-                                       "input, faults, kills and load; its figures: test/reliability_log.py")

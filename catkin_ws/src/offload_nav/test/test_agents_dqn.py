@@ -9,6 +9,7 @@ from offload_nav.agents.dqn import linear_schedule, train
 from offload_nav.agents.replay import Batch
 from offload_nav.agents.toy_envs import ChainEnv, ContextBanditEnv
 from offload_nav.params import ConfigError, from_mapping
+from offload_nav.policy import Policy
 
 
 def batch(obs_size=3, n=6, seed=0):
@@ -136,13 +137,13 @@ def test_learns_a_contextual_bandit_despite_noise_features():
     assert returns.mean() > evaluate_policy(env, RandomPolicy(2, seed=1), 200, seed=123).mean() + 0.2
 
 
-class Oracle:
+class Oracle(Policy):
     """The optimal bandit policy: reads the context off the one-hot and plays its best arm."""
 
     def __init__(self, q_star):
         self.q_star = q_star
 
-    def act(self, obs):
+    def act(self, obs, info=None):
         return int(self.q_star[int(np.argmax(obs[:len(self.q_star)]))].argmax())
 
 
@@ -161,11 +162,11 @@ def test_smoke_run_reports_every_episode():
     assert {"phase", "episode", "episode_return", "length", "epsilon", "global_step", "loss"} <= set(row)
 
 
-class CountingPolicy:
+class CountingPolicy(Policy):
     def __init__(self, action):
         self.action, self.calls = action, 0
 
-    def act(self, obs):
+    def act(self, obs, info=None):
         self.calls += 1
         return self.action
 
@@ -184,8 +185,8 @@ def test_warm_start_fills_the_buffer_before_learning():
     assert first_train.loss is not None  # the buffer held learning_starts transitions before the agent's first step
 
 
-class InfoPolicy:
-    """The offload_nav.policies interface: act(observation, info=None) and reset()."""
+class InfoPolicy(Policy):
+    """The package's one interface (offload_nav.policy.Policy): act(observation, info=None) and reset()."""
 
     def __init__(self):
         self.infos, self.resets = [], 0

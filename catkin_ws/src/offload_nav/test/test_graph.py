@@ -43,6 +43,7 @@ def failures(results_dir: Path) -> tuple[int, list[str]]:
 
 
 @needs_ros
+@pytest.mark.timeout(TIMEOUT_S + 60)
 @pytest.mark.parametrize("launch_file", TESTS)
 def test_rostest(launch_file, tmp_path):
     log = tmp_path / "rostest.log"

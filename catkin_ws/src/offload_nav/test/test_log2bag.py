@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from datasets import slam_datasets
+from offload_nav.geometry import quat_to_yaw
 from offload_nav.carmen import CarmenLogError, read_log
 from offload_nav.log_convert import build_plan, plan_log
 from carmen_logs import HEADER, POSE, flaser, odom_line, write_log
@@ -23,7 +24,7 @@ def run(*args):
 
 
 def yaw_of(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return quat_to_yaw(q.x, q.y, q.z, q.w)
 
 
 # --- the plan (ROS-free) --------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from offload_nav.geometry import compose, inverse
 from offload_nav import slam
 from offload_nav.params import ConfigError
 from offload_nav.proc_memory import rss_bytes
@@ -51,17 +52,6 @@ def cast(pose, range_max, rng, noise=0.005):
     r = r + rng.normal(0.0, noise, BEAMS) * np.isfinite(r)
     r[r >= range_max] = np.inf
     return r.astype(np.float32)
-
-
-def compose(a, b):
-    """a (+) b for 2D poses (x, y, yaw)."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2]))
-
-
-def inverse(a):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
 
 
 def wrap(t):

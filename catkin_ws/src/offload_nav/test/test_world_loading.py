@@ -11,6 +11,7 @@ import os
 import numpy as np
 import pytest
 
+from offload_nav.geometry import planar_yaw
 from offload_nav.world import (DEFAULT_OBSTACLE_HEIGHT, DEFAULT_WALL_THICKNESS, Box, Cylinder,
                                NetworkSpec, Sphere, TemperatureSpec, TemperatureZone, WorldError,
                                footprint_contains, load_world, obstacle_extent_2d, quat_to_matrix)
@@ -36,7 +37,7 @@ def world_path(name):
 
 
 def yaw_of(q):
-    return 2.0 * math.atan2(q[2], q[3])
+    return planar_yaw(q)
 
 
 def by_name(world, name):

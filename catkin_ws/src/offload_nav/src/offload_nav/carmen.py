@@ -35,7 +35,7 @@ from typing import Iterator, Optional
 
 import numpy as np
 
-from offload_nav.kinematics import compose, inverse
+from offload_nav.geometry import compose, inverse
 
 LASER_MESSAGES = ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2")
 

@@ -26,6 +26,7 @@ from typing import Iterable, Optional
 import cv2
 import numpy as np
 
+from .geometry import planar_yaw
 from .grid import Grid
 from .params import param, validate
 from .world import Box, Cylinder, Sphere, World, footprint_contains, obstacle_extent_2d
@@ -316,19 +317,12 @@ def _half_height(ob) -> float:
     return ob.radius
 
 
-def _yaw_only(q) -> Optional[float]:
-    x, y, z, w = q
-    if abs(x) > 1e-9 or abs(y) > 1e-9:
-        return None
-    return 2.0 * math.atan2(z, w)
-
-
 def _footprint_mask(ob, WX: np.ndarray, WY: np.ndarray, res: float) -> np.ndarray:
     """Cells whose centre lies in the obstacle's footprint grown by half a cell (thin walls stay)."""
     g = 0.5 * res
     if isinstance(ob, Sphere):
         return np.hypot(WX - ob.center[0], WY - ob.center[1]) <= ob.radius + g
-    yaw = _yaw_only(ob.orientation)
+    yaw = planar_yaw(ob.orientation)
     if yaw is not None:
         if isinstance(ob, Cylinder):
             return np.hypot(WX - ob.center[0], WY - ob.center[1]) <= ob.radius + g

@@ -33,7 +33,7 @@ import numpy as np
 
 from .costmap import Costmap
 from .global_planner import Plan
-from .kinematics import wrap_angle
+from .geometry import wrap_angle
 from .params import ConfigError, param, validate
 
 

@@ -2,8 +2,9 @@
 
 Per episode: a world (from a list), the pybullet Jackal and its lidar (:class:`JackalSim`), robot SLAM
 on 1.2 m scans and cloud SLAM on 12 m scans (the same MRPT core as the ``grid_slam`` node), the
-wireless link (:class:`LinkModel`, the ``cloud_link`` node's model: size / capacity delays, loss,
-in-order delivery), the fused map (:func:`fuse`, as ``map_fusion``), the global planner and DWA
+wireless link (:class:`CloudLink`, the very object the ``cloud_link`` node wraps: size / capacity
+delays, loss, in-order delivery, the throttle and its forwarding rules; the cloud SLAM publishes maps
+on the ``grid_slam`` node's :class:`MapSchedule`), the fused map (:func:`fuse`, as ``map_fusion``), the global planner and DWA
 (:class:`Navigator`, as the ``navigator`` node) driving the robot, the state of
 :func:`offload_nav.mdp.build_state` and the reward of :func:`offload_nav.mdp.compute_reward`.
 
@@ -14,7 +15,6 @@ robot's map pose is the robot SLAM's map -> odom correction composed with odomet
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, replace
 from typing import Optional
 
@@ -22,19 +22,21 @@ import gymnasium as gym
 import numpy as np
 
 from . import mdp
-from .costs import CostConfig, EpisodeCosts, compute_energy, radio_energy, scan_computation, throttle_factor
+from .accounting import EpisodeAccounting, StepMeasures
+from .costs import CostConfig, EpisodeCosts, scan_computation, throttle_factor
 from .fusion import fuse
 from .grid import Grid
 from .jackal_sim import JackalSim, SimConfig
-from .kinematics import compose, inverse
+from .geometry import compose, inverse
 from .map_features import known_fraction_near
 from .navigation import Navigator, NavigatorConfig, NavStatus
-from .network import LinkConfig, LinkModel
+from .cloud_link import CloudLink
+from .network import LinkConfig
 from .params import ConfigError, param, validate
 from .paths import resolve
 from .scan import clip_ranges, front_clearance
-from .slam import GridSlam, SlamConfig, to_ros_occupancy
-from .world import NetworkSpec, TemperatureSpec, TemperatureZone, World, load_world
+from .slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
+from .world import TemperatureSpec, TemperatureZone, load_world
 
 LASER_SCAN_OVERHEAD = 70       # bytes of a serialized LaserScan besides ranges/intensities (header, angles)
 OCCUPANCY_GRID_OVERHEAD = 100  # bytes of a serialized OccupancyGrid besides its data
@@ -54,10 +56,10 @@ class EnvConfig:
     cloud_range: float = param(12.0, "Range of the offloaded scans, m", lo=0.2, hi=100.0)
     beams: int = param(720, "Lidar beams per revolution", lo=8, hi=100000)
     sim_rate: float = param(20.0, "Simulation rate, Hz (the lidar runs at 10 Hz)", lo=10.0, hi=1000.0)
-    controller_rate: float = param(10.0, "Navigator (global planner + DWA) rate, Hz", lo=1.0, hi=100.0)
     map_interval: float = param(1.0, "Sim seconds between robot-map snapshots fused for the planner (robot_slam's map_update_interval)",
                                 lo=0.05, hi=10.0)
-    cloud_map_interval: float = param(1.0, "Sim seconds between maps cloud SLAM sends down", lo=0.1, hi=60.0)
+    cloud_map_interval: float = param(1.0, "Cloud SLAM publishes a map with the first scan stamped this long, s, "
+                                      "after its last map (cloud_slam's map_update_interval)", lo=0.1, hi=60.0)
     slam_method: str = param("icp", "Robot SLAM back-end", choices=("icp", "rbpf"))
     cloud_slam_method: str = param("icp", "Cloud SLAM back-end", choices=("icp", "rbpf"))
     max_cloud_age: float = param(30.0, "Cloud maps older than this, s, are not fused (map_fusion's)",
@@ -101,6 +103,7 @@ class OffloadNavEnv(gym.Env):
         self.reward_config = (reward or mdp.RewardConfig()).resolved()
         self.state_config = state or mdp.StateConfig(max_laser_range=self.config.cloud_range)
         self.cost_config = costs or CostConfig()
+        self.front_half_angle = math.radians(self.state_config.front_half_angle_deg)   # s1's sector
         self.link_config = link or LinkConfig()
         self.navigator_config = navigator or NavigatorConfig()
         c = self.config
@@ -118,6 +121,9 @@ class OffloadNavEnv(gym.Env):
         self.action_space = gym.spaces.Discrete(2)
         self.navigator: Optional[Navigator] = None
         self._episode_seed = c.seed
+        self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
+                                            c.max_episode_time, c.goal_tolerance, c.success_radius,
+                                            self.worlds[0].name)
 
     # --- episode set-up ------------------------------------------------------------------------
     def _sim_for(self, index: int) -> JackalSim:
@@ -182,9 +188,9 @@ class OffloadNavEnv(gym.Env):
         sim.reset(self.start, seed=episode_seed)
         self.robot_slam.reset()
         self.cloud_slam.reset()
-        self.link = LinkModel(self.link_config, self.network, rng=np.random.default_rng(episode_seed + 1),
+        self.link = CloudLink(self.link_config, self.network, rng=np.random.default_rng(episode_seed + 1),
                               source=sim.world.source)
-        self.capacity_at_ap = max(self.link.channel.capacity(0.0), 1e-9)
+        self.capacity_at_ap = max(self.link.model.channel.capacity(0.0), 1e-9)
         self.navigator = Navigator(self.navigator_config)
         gx, gy, _ = compose(inverse(self.start), (self.goal_world[0], self.goal_world[1], 0.0))
         self.goal_map = (gx, gy)
@@ -196,15 +202,12 @@ class OffloadNavEnv(gym.Env):
         self.cloud_stamp: Optional[float] = None
         self.cloud_scan_pose: Optional[tuple] = None   # map-frame pose of the newest scan in the cloud map
         self.fused: Optional[Grid] = None
-        self.up_queue: list = []     # (arrival, ranges, odom, stamp, map pose)
-        self.down_queue: list = []   # (arrival, grid, stamp, scan pose)
-        self.cloud_pending = False
-        self.cloud_last_stamp, self.cloud_last_pose = 0.0, None
-        self.last_cloud_map_t = -math.inf
-        self.last_map_t = -math.inf
+        self.robot_maps = MapSchedule(self.config.map_interval)
+        self.cloud_maps = MapSchedule(self.config.cloud_map_interval)
         self.next_control_t = 0.0
         self.slam_credit = 1.0
-        self.costs = EpisodeCosts()
+        self.accounting.start(sim.world.name)
+        self.measured = {"collisions": 0, "scan_computation": 0.0, "cloud_maps": 0}
         self.last_scan = None
         self.last_full_front = math.inf
         self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
@@ -222,49 +225,41 @@ class OffloadNavEnv(gym.Env):
         c = self.config
         d_before = self._goal_distance()
         known_before = self._known_cells()
-        collisions_before = self.costs.collisions
-        t_end = self.t + c.decision_period
         link_state = self.link.state_at(*self._true_xy())
-        offloaded = action == mdp.CLOUD
-        if offloaded:
-            self.costs.cloud_queries += 1
-            if not link_state.up:
-                self.costs.cloud_queries_link_down += 1
-        comp_before = self.costs.scan_computation
-        cloud_gain = self._advance(action, until=t_end)
+        self.accounting.decide(action, link_state.up)
+        self.link.set_offloading(action == mdp.CLOUD, self.t, *self._true_xy())
+        self.measured = {"collisions": 0, "scan_computation": 0.0, "cloud_maps": 0}
+        cloud_gain = self._advance(action, until=self.t + c.decision_period)
         d_after = self._goal_distance()
-        arrived = d_after <= c.goal_tolerance or self.nav_status == NavStatus.SUCCEEDED   # by its own estimate
-        dt = c.decision_period
-        self.costs.energy_compute_j += compute_energy(dt, offloaded and link_state.up, self.cost_config)
-        self.costs.steps += 1
         gain_cells = max(0, self._known_cells() - known_before)
         res = self.fused.resolution if self.fused is not None else 0.05
         obs = self._observation(action, gain_m2=gain_cells * res * res)
         x, y = self._true_xy()
-        temp = self.temperature.at(x, y)
-        staleness = math.inf if self.cloud_stamp is None else self.t - self.cloud_stamp
         from_cloud_scan = math.inf
         if self.cloud_scan_pose is not None:
             p = self._map_pose()
             from_cloud_scan = math.hypot(p[0] - self.cloud_scan_pose[0], p[1] - self.cloud_scan_pose[1])
-        outcome = mdp.StepOutcome(
-            action=action, dt=dt, collided=self.costs.collisions > collisions_before,
+        carried = self.link.model.bytes_carried
+        m = StepMeasures(
+            action=action, dt=c.decision_period, link_up=link_state.up, collisions=self.measured["collisions"],
             goal_distance_before=d_before, goal_distance_after=d_after,
-            scan_computation=self.costs.scan_computation - comp_before, beams=c.beams,
-            cloud_result_gain_m2=cloud_gain, capacity_ratio=link_state.capacity_bps / self.capacity_at_ap,
-            temperature=temp, optimal_temperature=self.temperature.optimal, cloud_staleness=staleness,
-            distance_from_cloud_scan=from_cloud_scan, reached_goal=arrived)
-        reward, terms = mdp.compute_reward(outcome, self.reward_config, self.state_config.max_laser_range)
-        failed = self.nav_status in (NavStatus.FAILED, NavStatus.NO_PATH)
-        terminated = arrived or failed
-        true_d = math.hypot(self.sim.x - self.goal_world[0], self.sim.y - self.goal_world[1])
-        success = terminated and not failed and true_d <= c.success_radius
-        truncated = (not terminated) and self.t >= c.max_episode_time - 1e-9
-        info = self._info(action, terms)
-        info.update(arrived=arrived, success=success, true_goal_distance=true_d, nav_failed=failed, nav_reason=self.nav_reason, link_up=link_state.up)
-        if terminated or truncated:
-            info["episode"] = self.episode_summary(success, true_d, failed)
-        return obs, reward, terminated, truncated, info
+            scan_computation=self.measured["scan_computation"], cloud_result_gain_m2=cloud_gain,
+            capacity_ratio=link_state.capacity_bps / self.capacity_at_ap, temperature=self.temperature.at(x, y),
+            optimal_temperature=self.temperature.optimal,
+            cloud_staleness=math.inf if self.cloud_stamp is None else self.t - self.cloud_stamp,
+            distance_from_cloud_scan=from_cloud_scan,
+            nav_succeeded=self.nav_status == NavStatus.SUCCEEDED,
+            nav_failed=self.nav_status in (NavStatus.FAILED, NavStatus.NO_PATH), sim_time=self.t,
+            true_goal_distance=math.hypot(self.sim.x - self.goal_world[0], self.sim.y - self.goal_world[1]),
+            path_length=self.sim.distance_travelled, cloud_maps=self.measured["cloud_maps"],
+            bytes_up=carried["up"], bytes_down=carried["down"])
+        r = self.accounting.step(m, self.nav_reason)
+        info = self._info(action, r.terms)
+        info.update(arrived=r.arrived, success=r.success, true_goal_distance=m.true_goal_distance,
+                    nav_failed=m.nav_failed, nav_reason=self.nav_reason, link_up=link_state.up)
+        if r.episode is not None:
+            info["episode"] = r.episode
+        return obs, r.reward, r.terminated, r.truncated, info
 
     def _advance(self, action: int, until: float) -> float:
         """Runs the sim, SLAMs, link, fusion and navigator up to sim time ``until``; returns the m^2
@@ -275,23 +270,17 @@ class OffloadNavEnv(gym.Env):
         while self.t < until - 1e-9:
             if self.t >= self.next_control_t - 1e-9:
                 self._control()
-                self.next_control_t += 1.0 / c.controller_rate
+                self.next_control_t += self.navigator.dwa.period   # the navigator node's controller_frequency
             res = sim.step()
             self.sim_steps += 1
             self.t = self.sim_steps * sim.dt     # exact, so equal seeds give equal episodes bit for bit
             if res.new_collision:
-                self.costs.collisions += 1
+                self.measured["collisions"] += 1
             if res.scan is not None:
                 self._on_scan(res.scan, offloading)
-            self._deliver_up()
-            if self.cloud_pending and self.t - self.last_cloud_map_t >= c.cloud_map_interval - 1e-9:
-                self._send_cloud_map()
-            cloud_gain += self._deliver_down()
-            if self.t - self.last_map_t >= c.map_interval - 1e-9:
-                self._refresh_robot_map()
+            cloud_gain += self._deliver()
         p = sim.pose
         self.trajectory.append((p[0], p[1], action))
-        self.costs.path_length = sim.distance_travelled
         return cloud_gain
 
     def _odom(self):
@@ -312,7 +301,7 @@ class OffloadNavEnv(gym.Env):
     def _on_scan(self, ranges: np.ndarray, offloading: bool) -> None:
         c, sim = self.config, self.sim
         angles = sim.lidar.angles
-        self.last_full_front = front_clearance(ranges, angles)
+        self.last_full_front = front_clearance(ranges, angles, self.front_half_angle)
         angle_min, inc = float(angles[0]), float(angles[1] - angles[0])
         odom = self._odom()
         x, y = self._true_xy()
@@ -325,58 +314,43 @@ class OffloadNavEnv(gym.Env):
             self.slam_credit -= 1.0
             self.robot_slam.process(local, angle_min, inc, sim.lidar.range_min, c.robot_range, odom, self.t)
             self.costs.robot_slam_cpu_s += self.robot_slam.last_update_ms * 1e-3
-            self.costs.scan_computation += scan_computation(c.robot_range, c.beams)
+            self.measured["scan_computation"] += scan_computation(c.robot_range, c.beams)
             pose = self.robot_slam.pose
             self.map_to_odom = compose(pose, inverse(odom))
-        if offloading:
+            if self.robot_maps.due(self.t):      # robot_slam publishes its map; map_fusion fuses it
+                self.robot_grid = slam_grid(self.robot_slam)
+                self._fuse()
+        if offloading:    # the clipper's 12 m scan; cloud_link sends it up while offloading
             cloud = clip_ranges(ranges, c.cloud_range)
             self.last_scan = (cloud, c.cloud_range)
-            size = 4 * len(cloud) + LASER_SCAN_OVERHEAD
-            arrival = self.link.send(size, self.t, x, y, "up")
-            if arrival is not None:
-                self.costs.bytes_up += size
-                self.costs.energy_radio_j += radio_energy(size, self.cost_config)
-                self.up_queue.append((arrival, cloud, odom, self.t, self._map_pose(), angle_min, inc))
+            self.link.send_scan((cloud, odom, self._map_pose(), angle_min, inc),
+                                4 * len(cloud) + LASER_SCAN_OVERHEAD, self.t, self.t, x, y)
 
-    def _deliver_up(self) -> None:
+    def _deliver(self) -> float:
+        """The link's arrivals by now: scans into the cloud SLAM (which publishes its map when due,
+        as grid_slam does), maps into the fusion; returns the m^2 the fused map gained."""
         c = self.config
-        while self.up_queue and self.up_queue[0][0] <= self.t + 1e-9:
-            _, cloud, odom, stamp, pose, angle_min, inc = self.up_queue.pop(0)
-            self.cloud_slam.process(cloud, angle_min, inc, self.sim.lidar.range_min, c.cloud_range, odom, stamp)
+        scans, maps = self.link.deliver(self.t + 1e-9)
+        for m in scans:
+            cloud, odom, pose, angle_min, inc = m.item
+            self.cloud_slam.process(cloud, angle_min, inc, self.sim.lidar.range_min, c.cloud_range, odom, m.stamp)
             self.costs.cloud_slam_cpu_s += self.cloud_slam.last_update_ms * 1e-3
-            self.costs.scan_computation += scan_computation(c.cloud_range, c.beams)
-            self.cloud_pending = True
-            self.cloud_last_stamp, self.cloud_last_pose = stamp, pose
-
-    def _send_cloud_map(self) -> None:
-        grid = slam_grid(self.cloud_slam)
-        self.cloud_pending = False
-        self.last_cloud_map_t = self.t
-        size = grid.size + OCCUPANCY_GRID_OVERHEAD
-        x, y = self._true_xy()
-        arrival = self.link.send(size, self.t, x, y, "down")
-        if arrival is not None:
-            self.costs.bytes_down += size
-            self.costs.energy_radio_j += radio_energy(size, self.cost_config)
-            self.down_queue.append((arrival, grid, self.cloud_last_stamp, self.cloud_last_pose))
-
-    def _deliver_down(self) -> float:
+            self.measured["scan_computation"] += scan_computation(c.cloud_range, c.beams)
+            if self.cloud_maps.due(m.stamp):
+                grid = slam_grid(self.cloud_slam)
+                self.link.map_from_cloud((grid, pose), grid.size + OCCUPANCY_GRID_OVERHEAD, m.stamp, self.t,
+                                         *self._true_xy())
         gain = 0.0
-        while self.down_queue and self.down_queue[0][0] <= self.t + 1e-9:
-            _, grid, stamp, pose = self.down_queue.pop(0)
-            self.costs.cloud_maps_received += 1
-            if self.t - stamp > self.config.max_cloud_age:
+        for m in maps:
+            grid, pose = m.item
+            self.measured["cloud_maps"] += 1
+            if self.t - m.stamp > c.max_cloud_age:
                 continue      # too late: discarded by its stamp
             before = self._known_cells()
-            self.cloud_grid, self.cloud_stamp, self.cloud_scan_pose = grid, stamp, pose
+            self.cloud_grid, self.cloud_stamp, self.cloud_scan_pose = grid, m.stamp, pose
             self._fuse()
             gain += max(0, self._known_cells() - before) * grid.resolution ** 2
         return gain
-
-    def _refresh_robot_map(self) -> None:
-        self.last_map_t = self.t
-        self.robot_grid = slam_grid(self.robot_slam)
-        self._fuse()
 
     def _fuse(self) -> None:
         if self.robot_grid is None:
@@ -405,7 +379,8 @@ class OffloadNavEnv(gym.Env):
         p = self._map_pose()
         gx, gy = self.goal_map
         ranges, scan_range = self.last_scan if self.last_scan is not None else (None, self.config.robot_range)
-        front = front_clearance(ranges, self.sim.lidar.angles) if ranges is not None else math.inf
+        front = front_clearance(ranges, self.sim.lidar.angles, self.front_half_angle) if ranges is not None \
+            else math.inf
         inputs = mdp.StateInputs(
             front_range=front, scan_range=scan_range, speed=self.sim.velocity[0],
             temperature=self.temperature.at(x, y), optimal_temperature=self.temperature.optimal,
@@ -425,13 +400,10 @@ class OffloadNavEnv(gym.Env):
                 "nav_status": self.nav_status.name if hasattr(self.nav_status, "name") else str(self.nav_status),
                 "world": self.sim.world.name}
 
-    def episode_summary(self, success: bool, true_goal_distance: float, nav_failed: bool) -> dict:
-        """What every episode reports: success (judged on the true pose), time to goal, costs."""
-        d = self.costs.as_dict()
-        d.update(world=self.sim.world.name, success=bool(success), nav_failed=bool(nav_failed),
-                 time_to_goal=self.t if success else math.nan, sim_time=self.t,
-                 final_goal_distance=true_goal_distance, nav_reason=self.nav_reason)
-        return d
+    @property
+    def costs(self) -> EpisodeCosts:
+        """The episode's running totals (:class:`EpisodeAccounting` keeps them)."""
+        return self.accounting.costs
 
     def close(self):
         for sim in self.sims.values():

@@ -18,15 +18,16 @@ import argparse
 import csv
 import json
 import math
-import os
+import io
 import sys
 import time
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from . import mdp
+from .episode import run_episode
+from .file_io import CsvLog, append_jsonl, drop_torn_tail, save_figure_atomic, write_text_atomic
 
 METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
            "scan_computation", "energy_j")
@@ -62,36 +63,8 @@ def policy_label(name: str) -> str:
     return Path(name).stem if name.endswith(".pt") else name
 
 
-def done_keys(path: Path) -> set:
-    if not path.exists():
-        return set()
-    with open(path, newline="") as fh:
-        return {(r["split"], r["policy"], r["world"], r["seed"]) for r in csv.DictReader(fh)}
-
-
-def append_row(path: Path, fields, row: dict) -> None:
-    new = not path.exists() or path.stat().st_size == 0
-    with open(path, "a", newline="") as fh:
-        w = csv.writer(fh)
-        if new:
-            w.writerow(fields)
-        w.writerow([row.get(k) for k in fields])
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def drop_torn_tail(path: Path) -> bool:
-    """Cuts a last line a kill left half-written (no newline yet); True when it did."""
-    if not path.exists():
-        return False
-    with open(path, "rb+") as fh:
-        data = fh.read()
-        if not data or data.endswith(b"\n"):
-            return False
-        fh.truncate(data.rfind(b"\n") + 1)
-        fh.flush()
-        os.fsync(fh.fileno())
-    return True
+def episode_key(row: dict) -> tuple:
+    return (row["split"], row["policy"], row["world"], str(row["seed"]))
 
 
 def load_trajectories(path: Path, done: set) -> list[dict]:
@@ -106,22 +79,6 @@ def load_trajectories(path: Path, done: set) -> list[dict]:
         if key in done:
             by_key[key] = t
     return list(by_key.values())
-
-
-def append_json(path: Path, obj: dict) -> None:
-    with open(path, "a") as fh:
-        fh.write(json.dumps(obj) + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def run_episode(env, policy, seed: int, options: Optional[dict] = None):
-    policy.reset()
-    obs, info = env.reset(seed=seed, options=options)
-    while True:
-        obs, r, term, trunc, info = env.step(policy.act(obs, info))
-        if term or trunc:
-            return info["episode"], list(getattr(env, "trajectory", []))
 
 
 # --- summary -------------------------------------------------------------------------------------
@@ -167,13 +124,12 @@ def headline(summary: list[dict], split: str = "train") -> list[str]:
 
 def write_summary(out: Path, summary: list[dict], lines: list[str]) -> None:
     fields = ["split", "policy", "episodes"] + [x for m in METRICS for x in (m, m + "_se")]
-    tmp = out / "summary.csv.tmp"
-    with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        for s in summary:
-            w.writerow({k: s[k] for k in fields})
-    os.replace(tmp, out / "summary.csv")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    for s in summary:
+        w.writerow({k: s[k] for k in fields})
+    write_text_atomic(out / "summary.csv", buf.getvalue())
     md = ["| split | policy | episodes | " + " | ".join(METRICS) + " |",
           "|---|---|---|" + "---|" * len(METRICS)]
     for s in summary:
@@ -181,9 +137,7 @@ def write_summary(out: Path, summary: list[dict], lines: list[str]) -> None:
                   " | ".join(f"{s[m]:.3g} ± {s[m + '_se']:.2g}" for m in METRICS) + " |")
     md += ["", "mean ± standard error per episode; time to goal over successful episodes only.", ""]
     md += [f"- {line}" for line in lines]
-    tmp = out / "summary.md.tmp"
-    tmp.write_text("\n".join(md) + "\n")
-    os.replace(tmp, out / "summary.md")
+    write_text_atomic(out / "summary.md", "\n".join(md) + "\n")
 
 
 def plot_comparison(out: Path, summary: list[dict]) -> None:
@@ -204,10 +158,8 @@ def plot_comparison(out: Path, summary: list[dict]) -> None:
             ax.set_xticklabels(names, rotation=30, ha="right", fontsize=8)
             ax.set_title(f"{m} ({split})", fontsize=9)
     fig.tight_layout()
-    tmp = out / "comparison.tmp.png"
-    fig.savefig(tmp, dpi=90)
+    save_figure_atomic(fig, out / "comparison.png", dpi=90)
     plt.close(fig)
-    os.replace(tmp, out / "comparison.png")
 
 
 def plot_trajectories(out: Path, trajectories: list[dict]) -> None:
@@ -216,7 +168,8 @@ def plot_trajectories(out: Path, trajectories: list[dict]) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle, Polygon
     from .paths import resolve
-    from .world import Box, Cylinder, Sphere, load_world, quat_to_matrix
+    from .geometry import quat_to_matrix
+    from .world import Box, Cylinder, Sphere, load_world
     for world_file in sorted({t["world_file"] for t in trajectories}):
         world = load_world(resolve(world_file, "worlds"))
         of_world = [t for t in trajectories if t["world_file"] == world_file]
@@ -253,17 +206,8 @@ def plot_trajectories(out: Path, trajectories: list[dict]) -> None:
         ax.legend(fontsize=7, loc="best")
         fig.tight_layout()
         name = f"trajectories_{Path(world_file).stem}.png"
-        tmp = out / f".{name}"
-        fig.savefig(tmp, dpi=90, format="png")
+        save_figure_atomic(fig, out / name, dpi=90)
         plt.close(fig)
-        os.replace(tmp, out / name)
-
-
-def load_rows(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 def main(argv=None) -> int:
@@ -272,10 +216,12 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     episodes_csv, traj_file = out / "episodes.csv", out / "trajectories.jsonl"
-    for path in (episodes_csv, traj_file):
-        if drop_torn_tail(path):
-            print(f"evaluate: {path}: dropped a line left half-written by an interruption", file=sys.stderr)
-    done = done_keys(episodes_csv)
+    if drop_torn_tail(traj_file):
+        print(f"evaluate: {traj_file}: dropped a line left half-written by an interruption", file=sys.stderr)
+    log = CsvLog(episodes_csv, EPISODE_FIELDS)
+    if log.dropped:
+        print(f"evaluate: {episodes_csv}: dropped a line left half-written by an interruption", file=sys.stderr)
+    done = {episode_key(r) for r in log.rows()}
     policies = [(policy_label(p), make_policy(p)) for p in args.policies]   # fail early on a bad file
     jobs = [("train", w, 0.0) for w in args.worlds]
     if args.held_out:
@@ -294,13 +240,14 @@ def main(argv=None) -> int:
                 if env_key not in envs:
                     envs[env_key] = make_eval_env(args, world, net_range)
                 t0 = time.monotonic()
-                ep, traj = run_episode(envs[env_key], policy, seed)
+                result = run_episode(envs[env_key], policy, seed)
+                ep, traj = result.summary, result.trajectory
                 row = {k: ep.get(k) for k in EPISODE_FIELDS}
                 row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2))
                 # the trajectory first: the episode row is the commit that it is done
-                append_json(traj_file, {"split": split, "policy": label, "world_file": world, "seed": seed,
+                append_jsonl(traj_file, {"split": split, "policy": label, "world_file": world, "seed": seed,
                                         "success": bool(ep["success"]), "trajectory": traj})
-                append_row(episodes_csv, EPISODE_FIELDS, row)
+                log.append(row)
                 if not args.quiet:
                     eta = (time.monotonic() - t_start) / count * (total - count)
                     sys.stderr.write(f"\r[{count}/{total}] {split} {label} {world} seed {seed}: "
@@ -311,12 +258,12 @@ def main(argv=None) -> int:
         sys.stderr.write("\n")
     for env in envs.values():
         env.close()
-    rows = load_rows(episodes_csv)
+    rows = log.rows()
     summary = summarise(rows)
     lines = headline(summary, "train")
     write_summary(out, summary, lines)
     plot_comparison(out, summary)
-    trajectories = load_trajectories(traj_file, done_keys(episodes_csv))
+    trajectories = load_trajectories(traj_file, {episode_key(r) for r in rows})
     plot_trajectories(out, [t for t in trajectories if t["split"] == "train"])
     print((out / "summary.md").read_text())
     return 0

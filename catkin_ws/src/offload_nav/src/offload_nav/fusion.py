@@ -35,7 +35,8 @@ from .params import param, validate
 @dataclass
 class FusionConfig:
     """Parameters of the ``map_fusion`` node; see config/map_fusion.yaml. Topic names are remaps."""
-    rate: float = param(2.0, "Publish rate of the fused map, Hz (only when an input map is new)",
+    rate: float = param(2.0, "How often, Hz, the held cloud map's age is checked (an expired one leaves the "
+                             "fused map); input maps are fused as they arrive, as in the training env",
                         lo=0.0, lo_open=True, hi=100.0)
     max_cloud_age: float = param(30.0, "A cloud map whose header stamp is older than this, s, relative to "
                                        "now, is not merged", lo=0.0, lo_open=True, hi=1.0e6)

@@ -14,7 +14,8 @@ from typing import Optional
 import numpy as np
 
 from .bullet_world import BulletWorld
-from .kinematics import BaseLimits, SkidSteerBase, integrate_pose, wrap_angle
+from .geometry import wrap_angle
+from .kinematics import BaseLimits, SkidSteerBase, integrate_pose
 from .lidar import PlanarLidar
 from .odometry import DriftingOdometry
 from .params import param, validate

@@ -4,6 +4,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .geometry import wrap_angle
+
 
 def clamp(value: float, limit: float) -> float:
     return max(-limit, min(limit, value))
@@ -21,22 +23,6 @@ def integrate_pose(x: float, y: float, yaw: float, v: float, w: float, dt: float
     yaw2 = yaw + w * dt
     r = v / w
     return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), wrap_angle(yaw2)
-
-
-def wrap_angle(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
-def compose(a, b) -> tuple[float, float, float]:
-    """a (+) b for 2D poses (x, y, yaw): pose b given in frame a, expressed in a's parent frame."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2]))
-
-
-def inverse(a) -> tuple[float, float, float]:
-    """The 2D pose p with compose(a, p) = identity."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
 
 
 @dataclass

@@ -47,12 +47,11 @@ division is guarded by ``temperature_floor``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from typing import Optional
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .kinematics import wrap_angle
+from .geometry import wrap_angle
 from .params import param, validate
 
 ROBOT, CLOUD = 0, 1
@@ -68,7 +67,8 @@ STATE_HIGH = np.ones(STATE_SIZE, dtype=np.float32)
 class StateConfig:
     """Normalisations of the offloading state (see the module docstring)."""
     max_laser_range: float = param(12.0, "s1 divisor: the lidar's maximum range, m", lo=0.1, hi=100.0)
-    front_half_angle_deg: float = param(30.0, "s1: half width of the front sector, degrees (60 in all)",
+    front_half_angle_deg: float = param(30.0, "s1 and the oracle's true front range: half width of the front "
+                                        "sector, degrees (60 in all)",
                                         lo=1.0, hi=180.0)
     max_speed: float = param(2.0, "s2 divisor: the base's maximum speed, m/s", lo=0.01, hi=20.0)
     temperature_scale: float = param(25.0, "s3 divisor: degrees C from T_opt that map to +-1", lo=0.1, hi=1000.0)

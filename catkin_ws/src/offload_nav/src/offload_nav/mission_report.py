@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
 
+from .file_io import write_bytes_atomic
 from .grid import Grid
 
 ROBOT_COLOR = (30, 120, 255)    # BGR-free RGB tuples for matplotlib-less rendering
@@ -57,15 +57,6 @@ class MissionReport:
         return "\n".join(lines)
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def render_map(grid: Grid, trajectory: Sequence[tuple[float, float, int]], start: Optional[tuple] = None,
                goal: Optional[tuple] = None, scale: int = 2) -> np.ndarray:
     """RGB image (rows top = +y) of the grid: unknown grey, free white, occupied black; the trajectory
@@ -100,14 +91,14 @@ def save_report(out_dir: Path, report: MissionReport, grid: Optional[Grid],
     import cv2
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / "report.txt", out_dir / "report.json"]
-    write_atomic(paths[0], (report.text() + "\n").encode())
+    write_bytes_atomic(paths[0], (report.text() + "\n").encode())
     d = asdict(report)
     d = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
-    write_atomic(paths[1], json.dumps(d, indent=2).encode())
+    write_bytes_atomic(paths[1], json.dumps(d, indent=2).encode())
     if grid is not None and grid.size:
         img = render_map(grid, trajectory, start, goal)
         ok, png = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
         if ok:
             paths.append(out_dir / "map.png")
-            write_atomic(paths[-1], png.tobytes())
+            write_bytes_atomic(paths[-1], png.tobytes())
     return paths

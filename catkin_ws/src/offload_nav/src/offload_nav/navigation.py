@@ -28,7 +28,7 @@ from .costmap import INSCRIBED, Costmap, CostmapConfig
 from .dwa import DWAConfig, DWAPlanner, DWAResult
 from .global_planner import GlobalPlanner, Plan, PlannerConfig
 from .grid import Grid
-from .kinematics import wrap_angle
+from .geometry import wrap_angle
 from .params import param, validate
 from .recovery import ProgressMonitor, RecoveryBehavior, RecoveryConfig
 

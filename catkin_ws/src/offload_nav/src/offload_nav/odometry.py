@@ -5,7 +5,8 @@ import math
 
 import numpy as np
 
-from .kinematics import integrate_pose, wrap_angle
+from .geometry import wrap_angle
+from .kinematics import integrate_pose
 
 
 class DriftingOdometry:

@@ -1,4 +1,4 @@
-"""Offloading policies behind one interface: ``act(observation, info=None) -> action``.
+"""The offloading baselines, on the package's one interface (:class:`offload_nav.policy.Policy`).
 
 Baselines of the thesis (section 3.4.7) and its heuristic (section 3.4.6):
 
@@ -23,26 +23,12 @@ import numpy as np
 
 from .mdp import CLOUD, ROBOT, STATE_NAMES
 from .params import param, validate
+from .policy import Policy
 
 _S6 = STATE_NAMES.index("s6_network_edge")
 _STALE = STATE_NAMES.index("cloud_staleness")
 
 BASELINES = ("all-robot", "all-cloud", "oracle", "heuristic")
-
-
-class Policy:
-    """Base class: a policy maps the state (and, for privileged baselines, the env's info) to an action."""
-    name = "policy"
-
-    def act(self, observation: np.ndarray, info: Optional[dict] = None) -> int:
-        raise NotImplementedError
-
-    def reset(self) -> None:
-        """Called at the start of each episode."""
-
-    def explain(self, observation: np.ndarray, info: Optional[dict] = None) -> tuple[list[float], str]:
-        """Scores per action (Q-values or probabilities; empty for rule-based ones) and a reason."""
-        return [], self.name
 
 
 class AllRobot(Policy):

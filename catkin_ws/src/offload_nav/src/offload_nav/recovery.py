@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 from .costmap import Costmap
-from .kinematics import wrap_angle
+from .geometry import wrap_angle
 from .params import ConfigError, param, validate
 
 BEHAVIORS = ("backoff", "rotate")

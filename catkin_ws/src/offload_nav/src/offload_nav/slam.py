@@ -216,3 +216,24 @@ class GridSlam:
     @property
     def method(self) -> str:
         return self.config.method
+
+
+class MapSchedule:
+    """When a SLAM publishes its map (the ``grid_slam`` node and the training env alike): with the first
+    scan, then with the first scan stamped ``interval`` s or more after the last published map."""
+
+    def __init__(self, interval: float):
+        if not interval >= 0.0:
+            raise ValueError(f"MapSchedule: interval must be >= 0 s, got {interval!r}")
+        self.interval = float(interval)
+        self.last_stamp: Optional[float] = None
+
+    def due(self, stamp: float) -> bool:
+        """Is a map due with the scan stamped ``stamp``? (If so it counts as published.)"""
+        if self.last_stamp is not None and stamp - self.last_stamp < self.interval - 1e-9:
+            return False
+        self.last_stamp = float(stamp)
+        return True
+
+    def reset(self) -> None:
+        self.last_stamp = None

@@ -15,7 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from offload_nav.kinematics import compose, inverse
+from offload_nav.geometry import compose, inverse
 
 
 @dataclass(frozen=True)

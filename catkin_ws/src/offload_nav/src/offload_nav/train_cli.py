@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import io
 import json
 import math
 import os
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Optional
 
 from . import mdp
+from .file_io import CsvLog, save_figure_atomic, write_text_atomic
 
 ALGOS = ("dqn", "ddqn", "ppo")
 
@@ -93,28 +93,14 @@ class EpisodeLog:
               "time_to_goal", "cloud_queries", "scan_computation", "collisions", "world")
 
     def __init__(self, path: Path, resume_counters: Optional[dict]):
-        self.path = path
-        self.dropped = 0
-        if resume_counters is None or not path.exists():
-            with open(path, "w", newline="") as fh:
-                csv.writer(fh).writerow(self.FIELDS)
-            return
-        covered = {"warm_start": int(resume_counters.get("warm_episodes", 0)),
-                   "train": int(resume_counters.get("episodes", 0))}
-        text = path.read_text()
-        complete = text[:text.rfind("\n") + 1]            # a kill may have torn the last line
-        rows = list(csv.DictReader(io.StringIO(complete)))
-        keep = [r for r in rows if None not in r.values() and r.get("phase") in covered
-                and r.get("episode", "").isdigit() and int(r["episode"]) < covered[r["phase"]]]
-        self.dropped = len(rows) - len(keep) + (complete != text)
-        if self.dropped:
-            buf = io.StringIO()
-            w = csv.DictWriter(buf, fieldnames=self.FIELDS, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(keep)
-            tmp = path.with_suffix(".csv.tmp")
-            tmp.write_text(buf.getvalue())
-            os.replace(tmp, path)
+        covered = {"warm_start": int((resume_counters or {}).get("warm_episodes", 0)),
+                   "train": int((resume_counters or {}).get("episodes", 0))}
+
+        def kept(r: dict) -> bool:
+            return r.get("phase") in covered and r.get("episode", "").isdigit() \
+                and int(r["episode"]) < covered[r["phase"]]
+        self.log = CsvLog(path, self.FIELDS, keep=kept, fresh=resume_counters is None)
+        self.path, self.dropped = path, self.log.dropped
 
     def write(self, info) -> dict:
         ep = info.info.get("episode", {})
@@ -123,10 +109,7 @@ class EpisodeLog:
                "loss": info.loss, "success": ep.get("success"), "time_to_goal": ep.get("time_to_goal"),
                "cloud_queries": ep.get("cloud_queries"), "scan_computation": ep.get("scan_computation"),
                "collisions": ep.get("collisions"), "world": ep.get("world")}
-        with open(self.path, "a", newline="") as fh:
-            csv.writer(fh).writerow([row[k] for k in self.FIELDS])
-            fh.flush()
-            os.fsync(fh.fileno())
+        self.log.append(row)
         return row
 
 
@@ -158,10 +141,8 @@ def plot_reward_curve(csv_path: Path, png_path: Path, title: str) -> None:
     ax.set_title(title)
     ax.legend()
     fig.tight_layout()
-    tmp = png_path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=100)
+    save_figure_atomic(fig, png_path, dpi=100)
     plt.close(fig)
-    os.replace(tmp, png_path)
 
 
 def main(argv=None) -> int:
@@ -202,9 +183,7 @@ def main(argv=None) -> int:
         pass
     run = {"command": " ".join(["rosrun offload_nav train"] + (argv if argv is not None else sys.argv[1:])),
            **vars(args)}
-    tmp = out / "run.json.tmp"
-    tmp.write_text(json.dumps(run, indent=2))
-    os.replace(tmp, out / "run.json")
+    write_text_atomic(out / "run.json", json.dumps(run, indent=2))
 
     last_plot = [time.monotonic()]
 

@@ -11,11 +11,9 @@ import os
 from dataclasses import dataclass, field
 from typing import Optional, Union
 
-Vec2 = tuple[float, float]
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
+from .geometry import IDENTITY, Quat, Vec3, quat_to_matrix
 
-IDENTITY: Quat = (0.0, 0.0, 0.0, 1.0)
+Vec2 = tuple[float, float]
 DEFAULT_OBSTACLE_HEIGHT = 1.0
 """Height of walls, boxes and cylinders given in 2D (YAML), in metres: above the lidar's plane."""
 DEFAULT_WALL_THICKNESS = 0.1
@@ -23,10 +21,6 @@ DEFAULT_WALL_THICKNESS = 0.1
 
 class WorldError(ValueError):
     """A world file is unreadable or invalid; the message names the file and the field."""
-
-
-def yaw_quat(yaw: float) -> Quat:
-    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
 
 
 @dataclass(frozen=True)
@@ -130,14 +124,6 @@ def load_world(path: str | os.PathLike, **overrides) -> World:
 
 
 # --- Geometry helpers shared by the loaders (footprint checks, derived bounds) ---------------------
-
-def quat_to_matrix(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
-    """Rotation matrix (rows) of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    return ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-            (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-            (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
-
 
 def _vertical_line_local(ob: Union[Box, Cylinder], x: float, y: float) -> tuple[Vec3, Vec3]:
     """The vertical line through (x, y) in the obstacle's frame: a point on it and its direction."""

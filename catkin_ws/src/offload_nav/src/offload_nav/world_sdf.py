@@ -19,7 +19,8 @@ from xml.etree.ElementTree import Element, ParseError
 import defusedxml
 import defusedxml.ElementTree as DET
 
-from .world import (IDENTITY, Box, Cylinder, Obstacle, Quat, Sphere, Vec3, World, WorldError,
+from .geometry import Pose3, compose_3d, rpy_to_quat
+from .world import (IDENTITY, Box, Cylinder, Obstacle, Sphere, World, WorldError,
                     obstacle_extent_2d)
 from .world_yaml import (GEOMETRY_KEYS, MAX_MAGNITUDE, META_KEYS, Meta, check_keys,
                          check_overrides, check_placement, load_yaml_mapping, parse_meta,
@@ -30,49 +31,8 @@ BOUNDS_PADDING = 0.5
 
 SKIPPED_INCLUDES = ("model://ground_plane", "model://sun")
 
-Pose = tuple[Vec3, Quat]
+Pose = Pose3
 IDENTITY_POSE: Pose = ((0.0, 0.0, 0.0), IDENTITY)
-
-
-# --- Pose maths ------------------------------------------------------------------------------------
-
-def rpy_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
-    """SDF's fixed-axis roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)) as (x, y, z, w)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy)
-
-
-def quat_mul(a: Quat, b: Quat) -> Quat:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz)
-
-
-def quat_rotate(q: Quat, v: Vec3) -> Vec3:
-    """v rotated by q, i.e. q v q*."""
-    x, y, z, w = q
-    # v + 2w (u x v) + 2 u x (u x v), with u the vector part of q.
-    tx, ty, tz = 2 * (y * v[2] - z * v[1]), 2 * (z * v[0] - x * v[2]), 2 * (x * v[1] - y * v[0])
-    return (v[0] + w * tx + y * tz - z * ty,
-            v[1] + w * ty + z * tx - x * tz,
-            v[2] + w * tz + x * ty - y * tx)
-
-
-def compose(parent: Pose, child: Pose) -> Pose:
-    """The child pose (given in the parent's frame) in the parent's parent frame."""
-    (p, q), (cp, cq) = parent, child
-    r = quat_rotate(q, cp)
-    m = quat_mul(q, cq)
-    n = math.sqrt(sum(c * c for c in m))   # keep unit length against rounding drift
-    return ((p[0] + r[0], p[1] + r[1], p[2] + r[2]), (m[0] / n, m[1] / n, m[2] / n, m[3] / n))
 
 
 # --- XML helpers -----------------------------------------------------------------------------------
@@ -175,10 +135,10 @@ def _model(ctx: _Ctx, model: Element) -> list[Obstacle]:
     obstacles = []
     for link in model.findall("link"):
         lctx = ctx.sub("link", link)
-        link_pose = compose(model_pose, _pose(lctx, link))
+        link_pose = compose_3d(model_pose, _pose(lctx, link))
         for collision in link.findall("collision"):
             cctx = lctx.sub("collision", collision)
-            pose = compose(link_pose, _pose(cctx, collision))
+            pose = compose_3d(link_pose, _pose(cctx, collision))
             full = f"{name}::{link.get('name', '?')}::{collision.get('name', '?')}"
             ob = _geometry(cctx, collision, pose, full)
             if ob is not None:

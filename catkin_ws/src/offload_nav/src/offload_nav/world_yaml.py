@@ -28,7 +28,8 @@ import yaml
 
 from .world import (DEFAULT_OBSTACLE_HEIGHT, DEFAULT_WALL_THICKNESS, Box, Cylinder, NetworkSpec,
                     Obstacle, TemperatureSpec, TemperatureZone, World, WorldError,
-                    footprint_contains, yaw_quat)
+                    footprint_contains)
+from .geometry import yaw_to_quat
 
 MAX_FILE_BYTES = 5 * 1024 * 1024
 """World files (YAML and SDF) larger than this are refused before parsing."""
@@ -299,7 +300,7 @@ def wall_box(x1: float, y1: float, x2: float, y2: float, thickness: float, name:
     h = DEFAULT_OBSTACLE_HEIGHT
     return Box(center=((x1 + x2) / 2.0, (y1 + y2) / 2.0, h / 2.0),
                size=(length + thickness, thickness, h),
-               orientation=yaw_quat(math.atan2(y2 - y1, x2 - x1)), name=name)
+               orientation=yaw_to_quat(math.atan2(y2 - y1, x2 - x1)), name=name)
 
 
 def boundary_walls(bounds: tuple[float, float, float, float],
@@ -337,7 +338,7 @@ def _parse_boxes(rd: _Reader, value: Any) -> list[Box]:
         sx = rd.number(v[2], f"{field}[2]", "size_x", positive=True)
         sy = rd.number(v[3], f"{field}[3]", "size_y", positive=True)
         yaw = v[4] if len(v) == 5 else 0.0
-        boxes.append(Box((v[0], v[1], h / 2), (sx, sy, h), yaw_quat(yaw), name=field))
+        boxes.append(Box((v[0], v[1], h / 2), (sx, sy, h), yaw_to_quat(yaw), name=field))
     return boxes
 
 

@@ -8,7 +8,8 @@ import rosgraph
 import rosnode
 import rospy
 
-from offload_nav.kinematics import compose, inverse
+
+from offload_nav.geometry import compose, inverse
 
 FULL_SYSTEM = ("/jackal_sim", "/scan_clipper_local", "/scan_clipper_cloud", "/robot_slam", "/cloud_slam",
                "/cloud_link", "/map_fusion", "/navigator", "/offload_agent")
@@ -56,18 +57,53 @@ def path_length(truth, t0, t1):
     return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(pts, pts[1:]))
 
 
-def dead_nodes(names=FULL_SYSTEM):
-    """The nodes of ``names`` that do not answer a ping."""
-    return [n for n in names if not rosnode.rosnode_ping(n, max_count=1, verbose=False, skip_cache=True)]
+def process_running(pid) -> bool:
+    """Process ``pid`` exists on this host and is not a zombie (the graph tests run beside their nodes)."""
+    try:
+        with open(f"/proc/{int(pid)}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except (OSError, IndexError, TypeError, ValueError):
+        return False
 
 
-def check_all_alive(test, record_as: str, faults: int = 0) -> None:
-    """The end of a fault test: records the run for the reliability figures (a node of the full system
-    that does not answer counts as a crash), then fails ``test`` if any node died."""
+class NodeProcesses:
+    """The process of every node of ``names``, to count crashes by process, not by ping: a node crashed
+    when the process it had is gone (or it came back with another PID: respawned). A node that is slow
+    to answer one ping under load, or a graph being torn down after the checks, is no crash."""
+
+    def __init__(self, names=FULL_SYSTEM):
+        self.pids = {n: self.pid(n) for n in names}
+        missing = [n for n, p in self.pids.items() if p is None]
+        assert not missing, f"nodes not running at the start: {missing}"
+
+    @staticmethod
+    def pid(name, attempts: int = 3):
+        for i in range(attempts):
+            pid = pid_of(name)
+            if pid is not None:
+                return pid
+            time.sleep(0.5)
+        return None
+
+    def respawned(self, name) -> None:
+        """A deliberate kill: the node's new process is the one watched from now on."""
+        self.pids[name] = self.pid(name)
+
+    def crashed(self) -> list:
+        out = []
+        for name, pid in self.pids.items():
+            if pid is None or not process_running(pid):
+                out.append(name)
+        return out
+
+
+def check_all_alive(test, record_as: str, procs: NodeProcesses, faults: int = 0) -> None:
+    """The end of a fault test: records the run for the reliability figures (a node whose process died
+    counts as a crash, see :class:`NodeProcesses`), then fails ``test`` if any node's process died."""
     from reliability_log import record
-    dead = dead_nodes()
+    dead = procs.crashed()
     record(record_as, faults=faults, runs=1, crashes=len(dead), lost=0)
-    test.assertEqual(dead, [], "nodes died")
+    test.assertEqual(dead, [], "nodes died (their processes are gone)")
 
 
 def pid_of(name):

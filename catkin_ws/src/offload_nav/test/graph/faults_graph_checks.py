@@ -21,7 +21,7 @@ from offload_nav.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import (Recorder, check_all_alive, now, path_length, sim_sleep, wait_until,  # noqa: E402
+from fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_length, sim_sleep, wait_until,  # noqa: E402
                            world_goal_in_map)
 
 DONE = {}
@@ -42,6 +42,7 @@ class FaultsGraph(unittest.TestCase):
                         and cls.status.last() is not None, 60, 90)
         assert ok, "the system did not come up (link_state with the cloud available, navigator status)"
         rospy.wait_for_message("map", OccupancyGrid, timeout=60)
+        cls.procs = NodeProcesses()
         sim_sleep(2.0)
         goal = PoseStamped()
         goal.header.frame_id, goal.header.stamp = "map", rospy.Time.now()
@@ -70,13 +71,14 @@ class FaultsGraph(unittest.TestCase):
         self.assertGreater(moved, 0.3, "the robot stopped navigating when cloud_slam died")
         back = wait_until(lambda: [m for m in self.link.since(t_off) if m.cloud_available], 40)
         self.assertTrue(back, "the respawned cloud_slam was never seen available")
+        self.procs.respawned("/cloud_slam")
         t_back = back[0].header.stamp.to_sec()
         resumed = wait_until(lambda: any(d.action == 1 for d in self.decisions.since(t_back))
                              and [m for m in self.maps.since(t_back) if m.header.stamp.to_sec() > t_back], 20)
         self.assertTrue(resumed, "cloud decisions and cloud maps did not resume after cloud_slam respawned")
         print(f"cloud_slam killed at {k:.1f} s: unavailable at {t_off:.1f} s, back at {t_back:.1f} s; "
               f"robot moved {moved:.2f} m in the 3 s after", flush=True)
-        check_all_alive(self, "faults_cloud_slam_killed", faults=1)
+        check_all_alive(self, "faults_cloud_slam_killed", self.procs, faults=1)
         DONE["kill"] = True
 
     def test_2_link_forced_down_for_a_stretch(self):
@@ -102,7 +104,7 @@ class FaultsGraph(unittest.TestCase):
         self.assertTrue(resumed, "cloud maps did not resume after the link came back")
         print(f"link down {t_down:.1f} .. {t_clear:.1f} s: robot moved {moved:.2f} m, {len(during)} robot decisions",
               flush=True)
-        check_all_alive(self, "faults_link_forced_down", faults=1)
+        check_all_alive(self, "faults_link_forced_down", self.procs, faults=1)
 
     def test_3_thirty_percent_extra_loss(self):
         rospy.set_param("cloud_link/extra_loss", 0.3)
@@ -125,7 +127,7 @@ class FaultsGraph(unittest.TestCase):
         self.assertGreater(fraction, 0.18)
         self.assertLess(fraction, 0.45)
         self.assertGreaterEqual(maps, 3, "cloud maps stopped arriving with 30 % loss")
-        check_all_alive(self, "faults_extra_loss", faults=1)
+        check_all_alive(self, "faults_extra_loss", self.procs, faults=1)
 
     def test_4_goal_reached_after_the_faults(self):
         reached = wait_until(lambda: self.status.last().data.startswith(("SUCCEEDED", "FAILED", "NO_PATH")),
@@ -133,7 +135,7 @@ class FaultsGraph(unittest.TestCase):
         self.assertTrue(reached, f"the robot did not finish: {self.status.last()}")
         self.assertTrue(self.status.last().data.startswith("SUCCEEDED"), self.status.last().data)
         print(f"goal reached {now() - self.t_goal:.1f} s after it was sent", flush=True)
-        check_all_alive(self, "faults_goal_reached")
+        check_all_alive(self, "faults_goal_reached", self.procs)
 
 
 if __name__ == "__main__":

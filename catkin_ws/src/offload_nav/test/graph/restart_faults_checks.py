@@ -24,7 +24,7 @@ from offload_nav.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import (Recorder, check_all_alive, now, path_length, pid_of, sim_sleep,  # noqa: E402
+from fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_length, pid_of, sim_sleep,  # noqa: E402
                            wait_until)
 
 GOAL_DISTANCE = mdp.STATE_NAMES.index("s4_goal_distance")
@@ -50,6 +50,7 @@ class RestartFaults(unittest.TestCase):
         cls.t_goal = now()
         assert wait_until(lambda: len([d for d in cls.decisions.since(cls.t_goal) if d.action == 1]) >= 2, 20), \
             "no cloud decisions after the goal"
+        cls.procs = NodeProcesses()
 
     @classmethod
     def tearDownClass(cls):
@@ -64,6 +65,7 @@ class RestartFaults(unittest.TestCase):
         self.assertIn("killed", out.stdout + out.stderr)
         back = wait_until(lambda: (pid_of("/offload_agent") or pid) != pid, 30)
         self.assertTrue(back, "offload_agent was not respawned")
+        self.procs.respawned("/offload_agent")
         t_respawn = now()       # (its first decision comes a decision period after it registered)
         new = wait_until(lambda: [d for d in self.decisions.since(t_respawn)], 30)
         self.assertTrue(new, "no decisions from the respawned offload_agent")
@@ -84,7 +86,7 @@ class RestartFaults(unittest.TestCase):
         self.assertGreater(moved, 0.2, "the robot stopped while the offload agent was down")
         print(f"offload_agent killed at {k:.1f} s, first new decision at {t_first:.1f} s (s4 {goal_before:.3f} -> "
               f"{goal_after:.3f}); robot moved {moved:.2f} m meanwhile", flush=True)
-        check_all_alive(self, "restart_offload_agent", faults=1)
+        check_all_alive(self, "restart_offload_agent", self.procs, faults=1)
 
     def test_2_navigator_killed_while_driving(self):
         driving = wait_until(lambda: self.truth.last() is not None and speed(self.truth.last()) > 0.2, 20)
@@ -102,6 +104,7 @@ class RestartFaults(unittest.TestCase):
         # respawned: a new process, a fresh status; the mission re-sends the goal and the robot drives again
         back = wait_until(lambda: (pid_of("/navigator") or pid) != pid, 30)
         self.assertTrue(back, "the navigator was not respawned")
+        self.procs.respawned("/navigator")
         active = wait_until(lambda: [t for t, m in self.status.items if t > k and m.data.startswith("ACTIVE")], 30)
         self.assertTrue(active, f"the respawned navigator did not get the goal back: {self.status.last()}")
         t_active = active[0]
@@ -112,7 +115,7 @@ class RestartFaults(unittest.TestCase):
         self.assertGreater(moved, 0.3, "the robot did not drive again after the navigator came back")
         print(f"navigator SIGKILLed at {k:.2f} s: robot stopped after {t_stop - k:.2f} s, goal active again at "
               f"{t_active:.1f} s, then moved {moved:.2f} m", flush=True)
-        check_all_alive(self, "restart_navigator", faults=1)
+        check_all_alive(self, "restart_navigator", self.procs, faults=1)
 
     def test_3_mission_reaches_the_goal(self):
         report = self.out_dir / "report.json"
@@ -123,7 +126,7 @@ class RestartFaults(unittest.TestCase):
         print(f"mission: {data['navigator_result']}, reached {data['reached']}, notes {data['notes']}", flush=True)
         self.assertTrue(data["reached"], data)
         self.assertTrue(any("goal re-sent" in n for n in data["notes"]), data["notes"])
-        check_all_alive(self, "restart_mission")
+        check_all_alive(self, "restart_mission", self.procs)
 
 
 if __name__ == "__main__":

@@ -2,14 +2,13 @@
 """rostest checks of the full system through NavigationEnvROS (launched by system.test)."""
 import math
 import subprocess
-import time
 import unittest
 
 import rospy
 import rostest
 from nav_msgs.msg import OccupancyGrid, Odometry
 
-from offload_nav import mdp
+from offload_nav.episode import run_episode
 from offload_nav.nodes.ros_env import NavigationEnvROS
 from offload_nav.paths import package_dir, resolve
 from offload_nav.policies import AllCloud, make_policy
@@ -20,13 +19,7 @@ RESULTS = {}
 
 
 def run(env, policy, on_step=None):
-    obs, info = env.reset()
-    while True:
-        obs, r, term, trunc, info = env.step(policy.act(obs, info))
-        if on_step is not None:
-            on_step(env, info)
-        if term or trunc:
-            return info["episode"]
+    return run_episode(env, policy, on_step=on_step).summary
 
 
 class SystemGraph(unittest.TestCase):

@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fault_helpers import pid_of  # noqa: E402
 from reliability_log import record  # noqa: E402
 
+from offload_nav.geometry import quat_to_yaw  # noqa: E402
 from offload_nav.paths import resolve  # noqa: E402
 from offload_nav.world import load_world, footprint_contains, obstacle_extent_2d  # noqa: E402
 
@@ -82,7 +83,7 @@ def on_walls_fraction(xs, ys, mask, origin):
 
 
 def yaw_of(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return quat_to_yaw(q.x, q.y, q.z, q.w)
 
 
 class TwoRobotsGraph(unittest.TestCase):

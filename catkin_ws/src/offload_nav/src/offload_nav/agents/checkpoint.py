@@ -1,9 +1,4 @@
-"""Atomic files and the training checkpoint.
-
-Every file the agents write goes through :func:`atomic_write`: the bytes go to a temp file in the
-target's directory, are flushed and fsync'ed, and ``os.replace`` puts them in place. A process killed
-at any moment (SIGKILL included) leaves either the previous file or the new one, never a mix; a
-leftover ``.<name>.*.tmp`` is ignored.
+"""The training checkpoint, written atomically (:func:`offload_nav.file_io.atomic_write`).
 
 A checkpoint is one file, ``<checkpoint_dir>/checkpoint.pt``, written by ``torch.save`` and read back
 with ``torch.load(weights_only=True)`` (tensors and plain data only: loading never runs code). It
@@ -17,13 +12,14 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any, BinaryIO, Callable
+from typing import Any
 
 import numpy as np
 import torch
+
+from ..file_io import atomic_write
 
 CHECKPOINT_NAME = "checkpoint.pt"
 CHECKPOINT_FORMAT = "offload_nav.checkpoint"
@@ -32,39 +28,6 @@ CHECKPOINT_VERSION = 1
 
 class CheckpointError(RuntimeError):
     """A checkpoint cannot be read or does not belong to the run trying to resume from it."""
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], Any]) -> Path:
-    """Calls ``write(fh)`` on a temp file beside ``path`` and renames it to ``path`` once complete."""
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    directory.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with _suppress_os_error():
-            os.unlink(tmp)
-        raise
-    with _suppress_os_error():  # make the rename itself durable
-        dfd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    return path
-
-
-class _suppress_os_error:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, value, tb):
-        return kind is not None and issubclass(kind, OSError)
 
 
 def torch_save_atomic(path: str | os.PathLike, obj: Any) -> Path:

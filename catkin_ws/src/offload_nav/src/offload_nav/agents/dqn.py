@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import inspect
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -83,7 +82,7 @@ def linear_schedule(start_e: float, end_e: float, duration: float, t: int) -> fl
     return max(slope * t + start_e, end_e) if end_e <= start_e else min(slope * t + start_e, end_e)
 
 
-class DQNAgent:
+class DQNAgent(Policy):
     """The online and target Q-networks, their optimizer and one gradient update.
 
     ``act(obs)`` is greedy (the policy after training); exploration lives in :func:`train`."""
@@ -175,17 +174,6 @@ def observation_names_of(env, obs_size: int) -> Optional[list[str]]:
     return None
 
 
-def _acts_with_info(policy) -> bool:
-    """Whether ``policy.act`` takes a second argument (``act(observation, info=None)``, the interface
-    of :mod:`offload_nav.policies`, whose privileged baselines read the env's info)."""
-    try:
-        params = list(inspect.signature(policy.act).parameters.values())
-    except (TypeError, ValueError):
-        return False
-    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
-    return len(positional) >= 2 or any(p.kind == p.VAR_POSITIONAL for p in params)
-
-
 def _check_action(action, n_actions: int, who: str) -> int:
     a = int(action)
     if not 0 <= a < n_actions:
@@ -238,16 +226,13 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
             if ckpt["finished"]:
                 return agent
         elif warm_start_policy is not None:
-            with_info = _acts_with_info(warm_start_policy)
             for _ in range(config.warm_start_episodes):
-                if hasattr(warm_start_policy, "reset"):
-                    warm_start_policy.reset()
+                warm_start_policy.reset()
                 obs, info = env.reset(seed=episode_seed(rng))
                 obs = check_observation(obs, obs_size, "env.reset")
                 ret, length, done = 0.0, 0, False
                 while not done:
-                    chosen = warm_start_policy.act(obs, info) if with_info else warm_start_policy.act(obs)
-                    action = _check_action(chosen, n_actions, "warm_start_policy.act")
+                    action = _check_action(warm_start_policy.act(obs, info), n_actions, "warm_start_policy.act")
                     next_obs, reward, terminated, truncated, info = env.step(action)
                     next_obs = check_observation(next_obs, obs_size, "env.step")
                     buffer.add(obs, action, float(reward), next_obs, terminated)

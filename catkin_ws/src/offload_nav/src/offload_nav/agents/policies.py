@@ -1,28 +1,18 @@
-"""The one policy interface, ``act(observation) -> action``, and the simple policies.
-
-Anything with that method is a :class:`Policy`: a trained agent (DQNAgent, PPOAgent), a loaded
-policy file (:class:`~offload_nav.agents.policy_io.TorchPolicy`), a heuristic, or the baselines
-below (always map on the robot = ``ConstantPolicy(0)``, always offload = ``ConstantPolicy(1)``).
-Actions are ints in ``range(n_actions)``; a trained policy's ``act`` is greedy (deterministic).
-The agents and the policies here also take an optional, ignored ``info``
-(``act(observation, info=None)``), so they fit the :mod:`offload_nav.policies` interface, whose
-privileged baselines read the env's info.
+"""Policies for any env, on the package's one interface (:class:`offload_nav.policy.Policy`,
+``act(observation, info=None) -> action``): a constant action (always map on the robot =
+``ConstantPolicy(0)``, always offload = ``ConstantPolicy(1)``) and a seeded random one.
 """
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
-
-@runtime_checkable
-class Policy(Protocol):
-    def act(self, observation: Any) -> int:
-        """The action to take in ``observation`` (a 1-D float vector)."""
-        ...
+from ..episode import run_episode
+from ..policy import Policy
 
 
-class ConstantPolicy:
+class ConstantPolicy(Policy):
     """Always the same action."""
 
     def __init__(self, action: int):
@@ -32,7 +22,7 @@ class ConstantPolicy:
         return self.action
 
 
-class RandomPolicy:
+class RandomPolicy(Policy):
     """Uniformly random actions from its own seeded generator."""
 
     def __init__(self, n_actions: int, seed: int | None = 0):
@@ -45,12 +35,4 @@ class RandomPolicy:
 
 def evaluate_policy(env, policy: Policy, episodes: int, seed: int = 0) -> np.ndarray:
     """Undiscounted returns of ``episodes`` episodes of ``policy`` (episode i reset with seed + i)."""
-    returns = np.zeros(episodes)
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        done = False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(policy.act(obs))
-            returns[i] += float(reward)
-            done = terminated or truncated
-    return returns
+    return np.array([run_episode(env, policy, seed + i).episode_return for i in range(episodes)])

@@ -34,8 +34,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from .checkpoint import atomic_write, safe_torch_load, torch_save_atomic
+from ..file_io import atomic_write
+from .checkpoint import safe_torch_load, torch_save_atomic
 from .networks import mlp
+from .policies import Policy
 
 POLICY_FORMAT = "offload_nav.policy"
 POLICY_VERSION = 1
@@ -169,7 +171,7 @@ def load_policy(path: str | os.PathLike, *, expected_obs_size: Optional[int] = N
     return TorchPolicy(net, meta, path)
 
 
-class TorchPolicy:
+class TorchPolicy(Policy):
     """A loaded policy: ``act(obs) -> int`` (greedy), ``q_values(obs)`` (DQN) or
     ``probabilities(obs)`` (PPO), ``scores(obs)`` (the raw network output: Q-values or logits).
 

@@ -30,6 +30,7 @@ from .common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, ch
                      deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
 from .dqn import observation_names_of
 from .networks import Actor, Critic
+from .policies import Policy
 
 
 @dataclass
@@ -118,7 +119,7 @@ class RolloutBuffer:
         self.pos = pos
 
 
-class PPOAgent:
+class PPOAgent(Policy):
     """Actor, critic, their optimizer and the PPO update. ``act(obs)`` is greedy."""
 
     def __init__(self, obs_size: int, n_actions: int, config: Optional[PPOConfig] = None,

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from .checkpoint import atomic_write
+from ..file_io import atomic_write
 
 FIELDS = ("obs", "actions", "rewards", "next_obs", "dones")
 

@@ -1,4 +1,5 @@
-"""ROS wrapper of :class:`offload_nav.network.LinkModel`: the emulated robot <-> cloud wireless link.
+"""ROS wrapper of :class:`offload_nav.cloud_link.CloudLink`: the emulated robot <-> cloud wireless link
+(the training env runs the same object, so the forwarding rules below are the env's too).
 
 While offloading, each scan on ``scan_cloud`` (robot side) is sent up and published on ``cloud/scan``
 (cloud side) when it arrives, and each map on ``cloud_slam/map`` (cloud side) is sent down and
@@ -28,10 +29,9 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger, TriggerResponse
 
-from offload_nav.cloud_watch import CloudWatch
-from offload_nav.delay_line import DelayLine
+from offload_nav.cloud_link import CloudLink
 from offload_nav.msg import LinkState
-from offload_nav.network import LinkConfig, LinkModel, Throttle
+from offload_nav.network import LinkConfig
 from offload_nav.nodes import convert
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.params import ConfigError, from_mapping
@@ -55,19 +55,15 @@ class CloudLinkNode:
         if self.world.network is None:
             raise ConfigError(f"{self.world.source or c.world}: the world has no 'network' section "
                               "(access_point, range): there is no link to emulate")
-        self.model = LinkModel(c, self.world.network, source=self.world.source or c.world)
+        self.link = CloudLink(c, self.world.network, source=self.world.source or c.world,
+                              offloading=c.force == "on")
+        self.model = self.link.model
         self.lock = threading.Lock()
         self.position = (float(self.world.start[0]), float(self.world.start[1]))
-        self.offloading = c.force == "on"
         self.was_up = None
-        self.up_line, self.down_line = DelayLine(), DelayLine()
-        self.scan_throttle = Throttle(c.max_scan_rate)
-        self.latest_map = None
         self.bad_positions = 0
-        self.unanswered_stamp = None    # stamp of the newest scan delivered to the cloud not yet answered
         # cloud availability: the server's connection to cloud/scan and its answers
         self.cloud_server = rospy.resolve_name(c.cloud_server) if c.cloud_server else ""
-        self.cloud_watch = CloudWatch(c.cloud_map_interval, c.cloud_timeout, c.cloud_retry)
         self.was_available = None
         self.faults = (self.model.extra_loss, self.model.forced_down)
 
@@ -109,31 +105,19 @@ class CloudLinkNode:
     def on_request(self, msg: Bool) -> None:
         self.set_offloading(bool(msg.data), "offload_request")
 
+    @property
+    def offloading(self) -> bool:
+        return self.link.offloading
+
     def on_scan(self, msg: LaserScan) -> None:
         now, size = rospy.Time.now().to_sec(), serialized_size(msg)
         with self.lock:
-            if not self.offloading or not self.scan_throttle.allow(now):
-                return
-            arrival = self.model.send(size, now, *self.position, direction="up")
-            if arrival is not None:
-                self.up_line.push(arrival, msg)
+            self.link.send_scan(msg, size, msg.header.stamp.to_sec(), now, *self.position)
 
     def on_map(self, msg: OccupancyGrid) -> None:
         now, size = rospy.Time.now().to_sec(), serialized_size(msg)
         with self.lock:
-            self.latest_map = (msg, size)
-            self.cloud_watch.map_received(msg.header.stamp.to_sec())
-            # while offloading every map goes down; after it stopped, the map that answers the last
-            # scans sent (stamped at or after them) still does: a query gets its result
-            answers = self.unanswered_stamp is not None and msg.header.stamp >= self.unanswered_stamp
-            if self.offloading or answers:
-                self.unanswered_stamp = None
-                self.send_map_locked(msg, size, now)
-
-    def send_map_locked(self, msg: OccupancyGrid, size: int, now: float) -> None:
-        arrival = self.model.send(size, now, *self.position, direction="down")
-        if arrival is not None:
-            self.down_line.push(arrival, msg)
+            self.link.map_from_cloud(msg, size, msg.header.stamp.to_sec(), now, *self.position)
 
     def poll_faults(self, _event=None) -> None:
         """Re-reads the fault-injection params (~extra_loss, ~force_down); a bad value is refused with a warning."""
@@ -166,20 +150,15 @@ class CloudLinkNode:
             connected = self.cloud_server in subscribers if self.cloud_server else bool(subscribers)
         except (AttributeError, TypeError):      # rospy internals changed: any subscriber counts
             connected = self.cloud_scan_pub.get_num_connections() > 0
-        return self.cloud_watch.status(connected, now, self.cloud_server or "no node",
-                                       self.cloud_scan_pub.resolved_name)
+        return self.link.cloud_status(connected, now, self.cloud_server or "no node",
+                                      self.cloud_scan_pub.resolved_name)
 
     # --- state -----------------------------------------------------------------------------
     def set_offloading(self, on: bool, why: str) -> None:
         with self.lock:
-            if self.config.force != "auto" or on == self.offloading:
+            if self.config.force != "auto" or \
+                    not self.link.set_offloading(on, rospy.Time.now().to_sec(), *self.position):
                 return
-            self.offloading = on
-            now = rospy.Time.now().to_sec()
-            if on:
-                self.scan_throttle.reset()
-                if self.latest_map is not None:   # the robot starts listening: it gets the latched map
-                    self.send_map_locked(*self.latest_map, now)
         rospy.loginfo("%s: offloading %s (%s)", rospy.get_name(), "started" if on else "stopped", why)
         self.publish_state()
 
@@ -230,27 +209,16 @@ class CloudLinkNode:
     # --- loop ------------------------------------------------------------------------------
     def deliver(self, now: float) -> None:
         with self.lock:
-            scans, maps = self.up_line.pop_due(now), self.down_line.pop_due(now)
+            scans, maps = self.link.deliver(now)
         for m in scans:
-            self.cloud_scan_pub.publish(m)
-        if scans:
-            with self.lock:
-                self.unanswered_stamp = scans[-1].header.stamp
-                self.cloud_watch.scan_delivered(scans[-1].header.stamp.to_sec(), now)
+            self.cloud_scan_pub.publish(m.item)
         for m in maps:
-            self.cloud_map_pub.publish(m)
+            self.cloud_map_pub.publish(m.item)
 
     def empty_link(self, forget_map: bool) -> None:
         """Drops the messages in flight, zeroes the counters and the cloud's answer tracking."""
         with self.lock:
-            self.model.reset()
-            self.up_line.clear()
-            self.down_line.clear()
-            self.scan_throttle.reset()
-            self.unanswered_stamp = None
-            self.cloud_watch.reset()
-            if forget_map:
-                self.latest_map = None
+            self.link.reset(forget_map)
 
     def restart(self) -> None:
         self.empty_link(forget_map=False)

@@ -1,20 +1,21 @@
 """Message <-> numpy conversions at the node boundary."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import rospy
 from geometry_msgs.msg import Quaternion, TransformStamped
 from sensor_msgs.msg import LaserScan
 
+from offload_nav import geometry
+
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:
-    return Quaternion(0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+    return Quaternion(*geometry.yaw_to_quat(yaw))
 
 
 def quaternion_to_yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return geometry.quat_to_yaw(q.x, q.y, q.z, q.w)
 
 
 def transform(stamp: rospy.Time, parent: str, child: str, x: float, y: float, z: float,
@@ -29,11 +30,7 @@ def transform(stamp: rospy.Time, parent: str, child: str, x: float, y: float, z:
 
 
 def rpy_to_quaternion(roll: float, pitch: float, yaw: float) -> Quaternion:
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return Quaternion(sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                      cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+    return Quaternion(*geometry.rpy_to_quat(roll, pitch, yaw))
 
 
 def scan_ranges(msg: LaserScan) -> np.ndarray:

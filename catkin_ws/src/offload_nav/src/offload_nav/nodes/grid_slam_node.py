@@ -51,7 +51,7 @@ from std_msgs.msg import Float64, UInt64
 from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.grid import Grid
-from offload_nav.kinematics import compose, inverse
+from offload_nav.geometry import compose, inverse
 from offload_nav.map_io import save_map
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_to_msg, metadata
@@ -59,7 +59,7 @@ from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.params import from_mapping
 from offload_nav.slam_node_config import GridSlamNodeConfig
 from offload_nav.scan import ScanError, check_scan
-from offload_nav.slam import GridSlam, SlamConfig, to_ros_occupancy
+from offload_nav.slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
 
 
 MAX_PATH_POSES = 2000
@@ -134,7 +134,7 @@ class SlamClient:
         self.slam = None            # built at the first scan, once the laser's mount is known from tf
         self.lock = threading.Lock()
         self.map_to_odom = (0.0, 0.0, 0.0)
-        self.last_map_stamp = None
+        self.schedule = MapSchedule(node.config.map_update_interval)
         self.last_map_msg = None
         self.processed = self.dropped = self.skipped = 0
         self.seq = SeqTracker()
@@ -209,9 +209,7 @@ class SlamClient:
         ms = (time.perf_counter() - t0) * 1e3
         self.time_pub.publish(Float64(ms))
         self.core_time_pub.publish(Float64(core_ms))
-        due = self.last_map_stamp is None or \
-            (msg.header.stamp - self.last_map_stamp).to_sec() >= c.map_update_interval
-        if due:
+        if self.schedule.due(msg.header.stamp.to_sec()):
             self.publish_map(msg.header.stamp)
 
     # --- outputs ---------------------------------------------------------------------------
@@ -236,7 +234,7 @@ class SlamClient:
                 rows = self.slam.trajectory()
             self.trajectory_pub.publish(trajectory_to_path(rows, stamp, self.map_frame))
         msg = grid_to_msg(grid, stamp, self.map_frame)
-        self.last_map_msg, self.last_map_stamp = msg, stamp
+        self.last_map_msg = msg
         self.map_pub.publish(msg)
         self.meta_pub.publish(metadata(grid, stamp))
         self.entropy_pub.publish(Float64(entropy))
@@ -281,7 +279,7 @@ class SlamClient:
             if self.slam is not None:
                 self.slam.reset()
             self.map_to_odom = (0.0, 0.0, 0.0)
-            self.last_map_stamp = None
+            self.schedule.reset()
         rospy.loginfo("%s: map and pose reset", self.name)
         return TriggerResponse(True, "reset")
 

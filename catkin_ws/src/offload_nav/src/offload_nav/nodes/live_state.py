@@ -76,7 +76,7 @@ class LiveState:
             return
         ranges = np.asarray(msg.ranges, dtype=np.float32)
         angles = msg.angle_min + msg.angle_increment * np.arange(n)
-        front = front_clearance(ranges, angles)
+        front = front_clearance(ranges, angles, math.radians(self.config.front_half_angle_deg))
         with self.lock:
             self.front[which] = front
             self.scan_range[which] = float(msg.range_max)

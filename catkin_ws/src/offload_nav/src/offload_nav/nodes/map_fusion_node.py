@@ -1,8 +1,9 @@
 """ROS wrapper of :func:`offload_nav.fusion.fuse`: the robot's own map plus the most recent cloud map.
 
 Subscribes ``robot_map`` and ``cloud_map`` (nav_msgs/OccupancyGrid; remap them), publishes ``map``
-(latched, the fused grid), ``map_metadata`` (latched) and ``map_features`` (offload_nav/MapFeatures) at
-``~rate`` whenever an input map is new since the last publish (or the held cloud map expired).
+(latched, the fused grid), ``map_metadata`` (latched) and ``map_features`` (offload_nav/MapFeatures) as
+each input map arrives (as the training env fuses: a cloud result reaches the planner at once), and
+when the held cloud map expires (checked at ``~rate``).
 """
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ class MapFusionNode:
         self.config = from_mapping(FusionConfig, convert.private_params(), f"{rospy.get_name()} ~params")
         self.tracker = MapFeatureTracker(self.config.feature_radius)
         self.lock = threading.Lock()
+        self.publish_lock = threading.Lock()   # one fused map at a time, in input order
         self.robot: Optional[tuple[Grid, rospy.Time]] = None
         self.cloud: Optional[tuple[Grid, rospy.Time]] = None
         self.cloud_stamp: Optional[rospy.Time] = None   # newest cloud map received, merged or not
@@ -60,26 +62,30 @@ class MapFusionNode:
             rospy.logwarn_throttle(self.config.warn_period, "%s: dropped malformed map on %s (%s); %d dropped"
                                    % (rospy.get_name(), rospy.resolve_name(topic), exc, self.dropped[topic]))
             return
-        stamp = msg.header.stamp
         with self.lock:
-            if topic == "robot_map":
-                self.robot = (grid, stamp)
-                self.dirty = True
-                return
-            if self.cloud_stamp is not None and stamp < self.cloud_stamp:
-                rospy.logdebug("%s: ignored a cloud map older than the last one", rospy.get_name())
-                return
-            self.cloud_stamp = stamp
-            age = (rospy.Time.now() - stamp).to_sec()
-            if age > self.config.max_cloud_age:
-                rospy.loginfo("%s: cloud map on %s is %.1f s old (> max_cloud_age %.1f s): not merged",
-                              rospy.get_name(), rospy.resolve_name(topic), age, self.config.max_cloud_age)
-                if self.cloud is not None:
-                    self.cloud = None
-                    self.dirty = True
-                return
-            self.cloud = (grid, stamp)
+            self.hold(grid, msg.header.stamp, topic)
+        self.publish_if_dirty()
+
+    def hold(self, grid: Grid, stamp: rospy.Time, topic: str) -> None:
+        """Keeps an input map for the next fusion (call with self.lock held)."""
+        if topic == "robot_map":
+            self.robot = (grid, stamp)
             self.dirty = True
+            return
+        if self.cloud_stamp is not None and stamp < self.cloud_stamp:
+            rospy.logdebug("%s: ignored a cloud map older than the last one", rospy.get_name())
+            return
+        self.cloud_stamp = stamp
+        age = (rospy.Time.now() - stamp).to_sec()
+        if age > self.config.max_cloud_age:
+            rospy.loginfo("%s: cloud map on %s is %.1f s old (> max_cloud_age %.1f s): not merged",
+                          rospy.get_name(), rospy.resolve_name(topic), age, self.config.max_cloud_age)
+            if self.cloud is not None:
+                self.cloud = None
+                self.dirty = True
+            return
+        self.cloud = (grid, stamp)
+        self.dirty = True
 
     def on_reset(self, _req) -> TriggerResponse:
         """New episode: forgets both maps and the feature tracker until new maps arrive."""
@@ -99,16 +105,23 @@ class MapFusionNode:
                               rospy.get_name(), (now - self.cloud[1]).to_sec(), self.config.max_cloud_age)
                 self.cloud = None
                 self.dirty = True
-            if not self.dirty or self.robot is None:
-                return
-            robot, cloud, cloud_stamp = self.robot, self.cloud, self.cloud_stamp
-            self.dirty = False
-        fused = fuse(robot[0], cloud[0] if cloud is not None else None)
-        stamp = max(robot[1], cloud[1]) if cloud is not None else robot[1]
-        frame = self.config.map_frame
-        self.map_pub.publish(grid_to_msg(fused, stamp, frame))
-        self.meta_pub.publish(metadata(fused, stamp))
-        self.publish_features(fused, stamp, now, cloud_stamp)
+        self.publish_if_dirty()
+
+    def publish_if_dirty(self) -> None:
+        """Fuses and publishes the held maps if either changed since the last fused map."""
+        with self.publish_lock:
+            now = rospy.Time.now()
+            with self.lock:
+                if not self.dirty or self.robot is None:
+                    return
+                robot, cloud, cloud_stamp = self.robot, self.cloud, self.cloud_stamp
+                self.dirty = False
+            fused = fuse(robot[0], cloud[0] if cloud is not None else None)
+            stamp = max(robot[1], cloud[1]) if cloud is not None else robot[1]
+            frame = self.config.map_frame
+            self.map_pub.publish(grid_to_msg(fused, stamp, frame))
+            self.meta_pub.publish(metadata(fused, stamp))
+            self.publish_features(fused, stamp, now, cloud_stamp)
 
     def publish_features(self, fused: Grid, stamp: rospy.Time, now: rospy.Time,
                          cloud_stamp: Optional[rospy.Time]) -> None:

@@ -26,7 +26,7 @@ from sensor_msgs.msg import LaserScan
 
 from offload_nav.costs import CostConfig, compute_energy, radio_energy, scan_computation
 from offload_nav.mission_report import MissionReport, save_report
-from offload_nav.kinematics import compose, inverse
+from offload_nav.geometry import compose, inverse
 from offload_nav.msg import Collision, LinkState, OffloadDecision
 from offload_nav.nodes.grid_convert import grid_from_msg
 from offload_nav.paths import resolve

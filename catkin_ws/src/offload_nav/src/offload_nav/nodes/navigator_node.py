@@ -27,6 +27,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from offload_nav.costmap import CostmapConfig
 from offload_nav.dwa import DWAConfig
+from offload_nav.geometry import planar_yaw
 from offload_nav.global_planner import PlannerConfig
 from offload_nav.grid import Grid
 from offload_nav.navigation import GoalError, Navigator, NavigatorConfig, NavOutput, NavStatus
@@ -64,10 +65,10 @@ def yaw_of(q) -> float:
     norm = math.sqrt(sum(v * v for v in values))
     if norm < 1e-6:
         raise GoalRejected("orientation is a zero quaternion")
-    x, y, z, w = (v / norm for v in values)
-    if abs(x) > 1e-3 or abs(y) > 1e-3:
+    yaw = planar_yaw(tuple(v / norm for v in values), tolerance=1e-3)
+    if yaw is None:
         raise GoalRejected("orientation is not about the z axis (not a 2D goal)")
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return yaw
 
 
 class NavigatorNode:

@@ -10,6 +10,7 @@ Use it to check that a policy trained in the fast env behaves the same through R
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Optional
 
 import actionlib
@@ -24,9 +25,11 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from offload_nav import mdp
-from offload_nav.costs import CostConfig, EpisodeCosts, compute_energy, scan_computation
-from offload_nav.kinematics import compose, inverse
-from offload_nav.msg import Collision, LinkState
+from offload_nav.accounting import EpisodeAccounting, StepMeasures
+from offload_nav.costs import CostConfig, EpisodeCosts, scan_computation
+from offload_nav.env import EnvConfig
+from offload_nav.geometry import compose, inverse
+from offload_nav.msg import Collision
 from offload_nav.network import LinkConfig, effective_channel
 from offload_nav.nodes.live_state import LiveState
 from offload_nav.srv import ResetSim, ResetSimRequest
@@ -36,25 +39,30 @@ from offload_nav.world import World
 class NavigationEnvROS(gym.Env):
     metadata = {"render_modes": []}
 
-    def __init__(self, world: World, decision_period: float = 1.0, max_episode_time: float = 150.0,
+    def __init__(self, world: World, config: Optional[EnvConfig] = None,
                  reward: Optional[mdp.RewardConfig] = None, state: Optional[mdp.StateConfig] = None,
-                 costs: Optional[CostConfig] = None, link: Optional[LinkConfig] = None, beams: int = 720,
-                 robot_range: float = 1.2, cloud_range: float = 12.0, success_radius: float = 1.0,
-                 service_timeout: float = 30.0):
+                 costs: Optional[CostConfig] = None, link: Optional[LinkConfig] = None,
+                 service_timeout: float = 30.0, **overrides):
+        """``config`` (or EnvConfig fields as keywords): the fast env's options that apply to the graph:
+        decision_period, max_episode_time, beams, robot_range, cloud_range, goal_tolerance and
+        success_radius (the rest is the launch file's)."""
         self.world = world
-        self.decision_period, self.max_episode_time = decision_period, max_episode_time
+        c = self.config = replace(config or EnvConfig(), **overrides) if overrides else (config or EnvConfig())
+        self.decision_period, self.max_episode_time = c.decision_period, c.max_episode_time
         self.reward_config = (reward or mdp.RewardConfig()).resolved()
-        self.state_config = state or mdp.StateConfig(max_laser_range=cloud_range)
+        self.state_config = state or mdp.StateConfig(max_laser_range=c.cloud_range)
         self.cost_config = costs or CostConfig()
-        self.beams, self.robot_range, self.cloud_range = beams, robot_range, cloud_range
-        self.success_radius = success_radius
+        self.beams, self.robot_range, self.cloud_range = c.beams, c.robot_range, c.cloud_range
         self.capacity_at_ap = max(effective_channel(link or LinkConfig(), world.network).capacity(0.0), 1e-9)
         self.observation_space = gym.spaces.Box(mdp.STATE_LOW, mdp.STATE_HIGH, dtype=np.float32)
         self.action_space = gym.spaces.Discrete(2)
         self.live = LiveState(self.state_config, optimal_temperature=world.temperature.optimal)
+        self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
+                                            c.max_episode_time, c.goal_tolerance, c.success_radius, world.name)
         self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
         self.counts = {"robot_scans": 0, "cloud_scans": 0, "cloud_maps": 0, "collisions": 0}
-        self.truth = None
+        self.truth = None                # true position, from ground_truth/odom stamped since truth_from
+        self.truth_from, self.path_length = math.inf, 0.0   # m driven (true) since the goal was sent
         rospy.Subscriber("scan_local", LaserScan, self._count, callback_args="robot_scans", queue_size=20)
         rospy.Subscriber("cloud/scan", LaserScan, self._count, callback_args="cloud_scans", queue_size=20)
         rospy.Subscriber("cloud_map", OccupancyGrid, self._count, callback_args="cloud_maps", queue_size=5)
@@ -74,7 +82,12 @@ class NavigationEnvROS(gym.Env):
         self.counts[key] += 1
 
     def _on_truth(self, msg) -> None:
-        self.truth = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        if msg.header.stamp.to_sec() < self.truth_from:
+            return      # from before the episode's reset (the sim teleported the robot since)
+        p = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        if self.truth is not None:
+            self.path_length += math.hypot(p[0] - self.truth[0], p[1] - self.truth[1])
+        self.truth = p
 
     def _goal_map(self):
         """The world's goal in the map frame (jackal_sim puts map at the start pose)."""
@@ -96,18 +109,21 @@ class NavigationEnvROS(gym.Env):
         goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = self._goal_map()
         goal.target_pose.pose.orientation.w = 1.0
         self.live.goal = None
-        self.t0 = rospy.Time.now().to_sec()
         deadline = rospy.Time.now() + rospy.Duration(20.0)
         while self.live.robot_pose() is None or self.live.link is None:
             if rospy.Time.now() > deadline:
                 raise RuntimeError(f"NavigationEnvROS: still waiting for {', '.join(self.live.missing())}")
             rospy.sleep(0.1)
+        self.t0 = rospy.Time.now().to_sec()
+        self.truth, self.path_length, self.truth_from = None, 0.0, self.t0
         self.move_base.send_goal(goal)
         self.live.on_goal(goal.target_pose)
-        self.costs = EpisodeCosts()
-        self.last_action = mdp.ROBOT
+        self.accounting.start()
         self.cloud_scan_pose = None
-        rospy.sleep(self.decision_period)
+        # the first decision comes with the first robot scan after the goal, as in the fast env
+        scans = self.counts["robot_scans"]
+        while self.counts["robot_scans"] == scans and rospy.Time.now().to_sec() - self.t0 < self.decision_period:
+            rospy.sleep(0.02)
         obs, info = self.live.take_state(mdp.ROBOT, rospy.Time.now().to_sec())
         self.last_pose = info["pose"]
         return obs, info
@@ -120,55 +136,45 @@ class NavigationEnvROS(gym.Env):
         pose0 = self.live.robot_pose() or self.last_pose
         d_before = math.hypot(self.live.goal[0] - pose0[0], self.live.goal[1] - pose0[1])
         link = self.live.link
+        self.accounting.decide(action, link.up)
         self.request_pub.publish(Bool(action == mdp.CLOUD))
-        if action == mdp.CLOUD:
-            self.costs.cloud_queries += 1
-            self.costs.cloud_queries_link_down += int(not link.up)
         rospy.sleep(self.decision_period)
         now = rospy.Time.now().to_sec()
-        self.last_action = action
         obs, info = self.live.take_state(action, now)
         inputs = info["inputs"]
         pose = self.last_pose = info["pose"]
         d = {k: self.counts[k] - before[k] for k in self.counts}
-        comp = scan_computation(self.robot_range, self.beams) * d["robot_scans"] + \
-            scan_computation(self.cloud_range, self.beams) * d["cloud_scans"]
-        self.costs.scan_computation += comp
-        self.costs.collisions += d["collisions"]
-        self.costs.cloud_maps_received += d["cloud_maps"]
-        self.costs.steps += 1
-        self.costs.sim_time = now - self.t0
-        self.costs.energy_compute_j += compute_energy(self.decision_period, action == mdp.CLOUD and link.up,
-                                                      self.cost_config)
         if d["cloud_maps"]:
             self.cloud_scan_pose = pose
         from_cloud = math.inf if self.cloud_scan_pose is None else \
             math.hypot(pose[0] - self.cloud_scan_pose[0], pose[1] - self.cloud_scan_pose[1])
         state = self.move_base.get_state()
-        arrived = state == GoalStatus.SUCCEEDED
-        failed = state in (GoalStatus.ABORTED, GoalStatus.REJECTED)
-        outcome = mdp.StepOutcome(
-            action=action, dt=self.decision_period, collided=d["collisions"] > 0,
+        truth = self.truth
+        link_now = self.live.link
+        m = StepMeasures(
+            action=action, dt=self.decision_period, link_up=link.up, collisions=d["collisions"],
             goal_distance_before=d_before, goal_distance_after=inputs.goal_distance,
-            scan_computation=comp, beams=self.beams,
+            scan_computation=scan_computation(self.robot_range, self.beams) * d["robot_scans"]
+            + scan_computation(self.cloud_range, self.beams) * d["cloud_scans"],
             cloud_result_gain_m2=inputs.information_gain_m2 if d["cloud_maps"] else 0.0,
             capacity_ratio=link.capacity_bps / self.capacity_at_ap, temperature=inputs.temperature,
             optimal_temperature=inputs.optimal_temperature, cloud_staleness=inputs.cloud_staleness,
-            distance_from_cloud_scan=from_cloud, reached_goal=arrived)
-        reward, terms = mdp.compute_reward(outcome, self.reward_config, self.state_config.max_laser_range)
-        terminated = arrived or failed
-        truncated = not terminated and self.costs.sim_time >= self.max_episode_time
-        info.update(reward_terms=terms, link_up=link.up, arrived=arrived, nav_failed=failed)
-        if terminated or truncated:
-            true_d = math.inf if self.truth is None else \
-                math.hypot(self.truth[0] - self.world.goal[0], self.truth[1] - self.world.goal[1])
-            success = arrived and true_d <= self.success_radius
-            ep = self.costs.as_dict()
-            ep.update(world=self.world.name, success=success, nav_failed=failed, final_goal_distance=true_d,
-                      time_to_goal=self.costs.sim_time if success else math.nan)
-            link_now = self.live.link
-            ep["bytes_up"], ep["bytes_down"] = int(link_now.bytes_up), int(link_now.bytes_down)
-            ep["bytes_offloaded"] = ep["bytes_up"] + ep["bytes_down"]
-            info["episode"] = ep
+            distance_from_cloud_scan=from_cloud, nav_succeeded=state == GoalStatus.SUCCEEDED,
+            nav_failed=state in (GoalStatus.ABORTED, GoalStatus.REJECTED), sim_time=now - self.t0,
+            true_goal_distance=math.inf if truth is None else
+            math.hypot(truth[0] - self.world.goal[0], truth[1] - self.world.goal[1]),
+            path_length=self.path_length, cloud_maps=d["cloud_maps"],
+            bytes_up=int(link_now.bytes_up), bytes_down=int(link_now.bytes_down))
+        r = self.accounting.step(m)
+        info.update(reward_terms=r.terms, link_up=link.up, arrived=r.arrived, nav_failed=m.nav_failed,
+                    success=r.success, true_goal_distance=m.true_goal_distance)
+        if r.episode is not None:
+            info["episode"] = r.episode
             self.request_pub.publish(Bool(False))
-        return obs, reward, terminated, truncated, info
+            self.move_base.cancel_all_goals()     # arrived by its own estimate: stop there, as the env does
+        return obs, r.reward, r.terminated, r.truncated, info
+
+    @property
+    def costs(self) -> EpisodeCosts:
+        """The episode's running totals (:class:`EpisodeAccounting` keeps them)."""
+        return self.accounting.costs
