@@ -12,7 +12,9 @@ try:
 except ImportError:
     sys.path.insert(0, str(PKG / "src"))
 
-from offload_nav.file_io import write_text_atomic  # noqa: E402
+from offload_nav.core.file_io import write_text_atomic  # noqa: E402
+
+sys.path.insert(0, str(PKG / "test"))   # the test helpers the benches share (proc_memory)
 
 
 ALL_CORES = frozenset(os.sched_getaffinity(0))

@@ -20,9 +20,9 @@ from _common import PKG, pin_to_one_core, report
 
 import numpy as np
 
-from offload_nav import mdp
-from offload_nav.env import make_env
-from offload_nav.policies import make_policy
+from offload_nav.offload import mdp
+from offload_nav.offload.baselines import make_policy
+from offload_nav.offload.env import make_env
 
 DEFAULT_POLICY = PKG / "models" / "offload_ddqn.pt"
 

@@ -29,7 +29,7 @@ from pathlib import Path
 from _common import report, unpin
 from _launch import measure_under_launch
 
-from offload_nav.proc_memory import rss_bytes
+from proc_memory import rss_bytes
 
 LAUNCH = """<launch>
   <include file="$(find offload_nav)/launch/mapping.launch">
@@ -86,9 +86,9 @@ def listen(master_uri: str, warmup: float, seconds: float, out) -> None:
     from sensor_msgs.msg import LaserScan
     from std_msgs.msg import UInt64
 
+    from offload_nav.core.scan import front_clearance
     from offload_nav.msg import LinkState
-    from offload_nav.scan import front_clearance
-    from offload_nav.wander import wander_command
+    from offload_nav.nav.wander import wander_command
 
     rospy.init_node("load_bench", anonymous=True, disable_signals=True)
     counts = {t: 0 for t in COUNTED}

@@ -24,15 +24,15 @@ import time
 
 from _common import pin_to_one_core, report
 
-from offload_nav.env import make_env, slam_grid
-from offload_nav.fusion import fuse
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.paths import resolve
-from offload_nav.policies import make_policy
-from offload_nav.proc_memory import rss_bytes
-from offload_nav.scan import clip_ranges, front_clearance
-from offload_nav.slam import GridSlam, SlamConfig
-from offload_nav.wander import wander_command
+from offload_nav.core.paths import resolve
+from offload_nav.nav.fusion import fuse
+from offload_nav.offload.baselines import make_policy
+from offload_nav.offload.env import make_env, slam_grid
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
+from proc_memory import rss_bytes
+from offload_nav.core.scan import clip_ranges, front_clearance
+from offload_nav.nav.wander import wander_command
+from offload_nav.slam.grid_slam import GridSlam, SlamConfig
 from offload_nav.world import load_world
 
 LOCAL_RANGE, CLOUD_RANGE = 1.2, 12.0

@@ -13,7 +13,7 @@ import time
 from _common import PKG, report
 from _launch import measure_under_launch
 
-from offload_nav.parity import METRICS, TOLERANCE, compare, failures
+from offload_nav.offload.parity import METRICS, TOLERANCE, compare, failures
 
 POLICIES = {"heuristic": "heuristic", "ddqn": str(PKG / "models" / "offload_ddqn.pt")}
 FIELDS = ("success", "time_to_goal", "path_length", "cloud_queries", "bytes_offloaded", "scan_computation",
@@ -36,10 +36,10 @@ def ros_episodes(master: str, world: str, seeds: int, queue) -> None:
     import os
     os.environ["ROS_MASTER_URI"] = master
     import rospy
-    from offload_nav.episode import run_episode
+    from offload_nav.core.episode import run_episode
+    from offload_nav.core.paths import resolve
     from offload_nav.nodes.ros_env import NavigationEnvROS
-    from offload_nav.paths import resolve
-    from offload_nav.policies import make_policy
+    from offload_nav.offload.baselines import make_policy
     from offload_nav.world import load_world
     rospy.init_node("parity_bench", anonymous=True)
     env = NavigationEnvROS(load_world(resolve(world, "worlds")), max_episode_time=150.0, service_timeout=60.0)
@@ -53,9 +53,9 @@ def ros_episodes(master: str, world: str, seeds: int, queue) -> None:
 
 
 def env_episodes(world: str, seeds: int) -> dict:
-    from offload_nav.env import EnvConfig, OffloadNavEnv
-    from offload_nav.episode import run_episode
-    from offload_nav.policies import make_policy
+    from offload_nav.core.episode import run_episode
+    from offload_nav.offload.baselines import make_policy
+    from offload_nav.offload.env import EnvConfig, OffloadNavEnv
     env = OffloadNavEnv(EnvConfig(worlds=[world]))
     out = {}
     for label, name in POLICIES.items():

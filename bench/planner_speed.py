@@ -17,11 +17,11 @@ import numpy as np
 
 from _common import pin_to_one_core, report
 
-from offload_nav.costmap import Costmap, CostmapConfig
-from offload_nav.dwa import DWAConfig, DWAPlanner
-from offload_nav.global_planner import GlobalPlanner, PlannerConfig
-from offload_nav.grid import Grid
-from offload_nav.navigation import Navigator
+from offload_nav.core.grid import Grid
+from offload_nav.nav.costmap import Costmap, CostmapConfig
+from offload_nav.nav.dwa import DWAConfig, DWAPlanner
+from offload_nav.nav.global_planner import GlobalPlanner, PlannerConfig
+from offload_nav.nav.navigator import Navigator
 
 
 def bench_grid() -> Grid:

@@ -14,10 +14,10 @@ import time
 
 from _common import pin_to_one_core, report, unpin
 
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.paths import resolve
-from offload_nav.scan import front_clearance
-from offload_nav.wander import wander_command
+from offload_nav.core.paths import resolve
+from offload_nav.core.scan import front_clearance
+from offload_nav.nav.wander import wander_command
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 from offload_nav.world import load_world
 
 

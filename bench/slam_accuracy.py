@@ -2,7 +2,7 @@
 """SLAM accuracy on real logs: every method on ACES and fr079, scored with the relations metric.
 
 For each dataset (a CARMEN log and its ground-truth ``.relations``, Kuemmerle et al. 2009) and each method
-of offload_nav.slam.METHODS, ONE configuration runs over the whole log: the SlamConfig defaults with only
+of offload_nav.slam.grid_slam.METHODS, ONE configuration runs over the whole log: the SlamConfig defaults with only
 laser_x / laser_y / laser_yaw set from the log's laser mount (no per-dataset settings). The trajectory
 (GridSlam.trajectory(): for graph the latest optimised poses) is scored against the relations (mean and
 std of the translational error, mean absolute rotational error); raw odometry is scored the same way.
@@ -32,10 +32,10 @@ import numpy as np
 
 from _common import RESULTS, ROOT, pin_to_one_core, report
 
-from offload_nav.carmen import read_log
-from offload_nav.file_io import write_bytes_atomic, write_text_atomic
-from offload_nav.slam import METHODS, GridSlam, SlamConfig
-from offload_nav.slam_metric import read_relations, score
+from offload_nav.core.file_io import write_bytes_atomic, write_text_atomic
+from offload_nav.slam.carmen import read_log
+from offload_nav.slam.grid_slam import METHODS, GridSlam, SlamConfig
+from offload_nav.slam.metric import read_relations, score
 
 DATASETS = ("aces", "fr079")
 PROGRESS_EVERY = 1000          # scans between progress lines (stderr)

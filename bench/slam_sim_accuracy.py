@@ -25,8 +25,8 @@ import numpy as np
 from _common import pin_to_one_core, report
 from _drive import record_drive
 
-from offload_nav.scan import clip_ranges
-from offload_nav.slam import METHODS, GridSlam, SlamConfig
+from offload_nav.core.scan import clip_ranges
+from offload_nav.slam.grid_slam import METHODS, GridSlam, SlamConfig
 
 RANGES = {"1p2m": 1.2, "12m": 12.0}
 SCENARIO_WORLDS = "cylinders.yaml,dead_end.yaml,office.yaml,open_room.yaml,out_of_range.yaml"

@@ -28,8 +28,8 @@ from _common import pin_to_one_core, report, unpin
 from _drive import record_drive
 from _launch import measure_under_launch
 
-from offload_nav.scan import clip_ranges
-from offload_nav.slam import METHODS, GridSlam, SlamConfig
+from offload_nav.core.scan import clip_ranges
+from offload_nav.slam.grid_slam import METHODS, GridSlam, SlamConfig
 
 LOCAL_RANGE, CLOUD_RANGE = 1.2, 12.0
 WARMUP = 5                     # first scans of each run left out (map origin, first keyframes, caches)

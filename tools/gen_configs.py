@@ -10,8 +10,8 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "catkin_ws" / "src" / "offload_nav"
 sys.path.insert(0, str(PKG / "src"))
 
-from offload_nav.config_files import CONFIG_FILES  # noqa: E402
-from offload_nav.params import commented_yaml  # noqa: E402
+from offload_nav.cli.config_files import CONFIG_FILES  # noqa: E402
+from offload_nav.core.params import commented_yaml  # noqa: E402
 
 for name, (cls, title) in CONFIG_FILES.items():
     (PKG / "config" / name).write_text(commented_yaml(cls, title))

@@ -1,4 +1,8 @@
 from setuptools import setup
 from catkin_pkg.python_setup import generate_distutils_setup
 
-setup(**generate_distutils_setup(packages=["offload_nav", "offload_nav.nodes", "offload_nav.agents"], package_dir={"": "src"}))
+# one package per subsystem (src/offload_nav/<name>/); the C++ modules land in offload_nav itself
+PACKAGES = ["offload_nav"] + [f"offload_nav.{sub}" for sub in
+                              ("core", "world", "sim", "slam", "net", "nav", "offload", "agents", "cli", "nodes")]
+
+setup(**generate_distutils_setup(packages=PACKAGES, package_dir={"": "src"}))

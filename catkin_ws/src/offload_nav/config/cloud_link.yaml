@@ -1,5 +1,5 @@
 # cloud_link node ~params: the robot <-> cloud wireless link (thesis eq. 2.4); the world's network section gives the access point, range and may override the channel
-# Defaults of offload_nav.network.LinkConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.net.link_model.LinkConfig; a test checks that this file and the dataclass agree.
 
 # Channel bandwidth B of eq. 2.4, Hz (a world's network.bandwidth wins) [> 0.0; <= 1000000000000.0]
 bandwidth: 1000000.0

@@ -1,5 +1,5 @@
 # navigator ~params: the costmap (costmap_2d's inflation of the Jackal footprint)
-# Defaults of offload_nav.costmap.CostmapConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.nav.costmap.CostmapConfig; a test checks that this file and the dataclass agree.
 
 # Footprint length along x, m, before padding (jackal_navigation: 0.42) [> 0.0; <= 10.0]
 footprint_length: 0.42

@@ -1,5 +1,5 @@
-# Energy model and temperature throttling of the cost accounting (offload_nav.costs)
-# Defaults of offload_nav.costs.CostConfig; a test checks that this file and the dataclass agree.
+# Energy model and temperature throttling of the cost accounting (offload_nav.offload.costs)
+# Defaults of offload_nav.offload.costs.CostConfig; a test checks that this file and the dataclass agree.
 
 # Robot computer power at idle, W [>= 0.0; <= 10000.0]
 idle_power: 10.0

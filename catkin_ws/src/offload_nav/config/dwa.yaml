@@ -1,5 +1,5 @@
 # navigator ~params: the DWA local planner (dwa_local_planner's names, Jackal values)
-# Defaults of offload_nav.dwa.DWAConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.nav.dwa.DWAConfig; a test checks that this file and the dataclass agree.
 
 # Maximum forward velocity, m/s (Jackal: 0.5 in jackal_navigation, up to 2.0) [> 0.0; <= 10.0]
 max_vel_x: 0.5

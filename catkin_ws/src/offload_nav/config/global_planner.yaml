@@ -1,5 +1,5 @@
 # navigator ~params: the global planner (navfn-like Dijkstra potential)
-# Defaults of offload_nav.global_planner.PlannerConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.nav.global_planner.PlannerConfig; a test checks that this file and the dataclass agree.
 
 # Plan on cells this many costmap cells wide (2: 0.1 m cells on a 0.05 m map) [>= 1; <= 16]
 downsample: 2

@@ -1,5 +1,5 @@
 # grid_slam node-level ~params (launch sets publish_tf per instance)
-# Defaults of offload_nav.slam_node_config.GridSlamNodeConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.slam.node_config.GridSlamNodeConfig; a test checks that this file and the dataclass agree.
 
 # Minimum sim seconds between two published maps [>= 0.0; <= 3600.0]
 map_update_interval: 1.0

@@ -1,5 +1,5 @@
 # The thesis' heuristic offloading policy (also the DQN warm start)
-# Defaults of offload_nav.policies.HeuristicConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.offload.baselines.HeuristicConfig; a test checks that this file and the dataclass agree.
 
 # Offload when cloud_staleness (normalised) reaches this [>= 0.0; <= 1.0]
 staleness_threshold: 0.33

@@ -1,5 +1,5 @@
 # jackal_sim node ~params: the pybullet Jackal, its lidar and odometry
-# Defaults of offload_nav.jackal_sim.SimConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.sim.jackal_sim.SimConfig; a test checks that this file and the dataclass agree.
 
 # World file (.yaml or .sdf); relative names are looked up in worlds/
 world: dead_end.yaml

@@ -1,5 +1,5 @@
 # map_fusion node ~params: the fused map /map and its MapFeatures
-# Defaults of offload_nav.fusion.FusionConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.nav.fusion.FusionConfig; a test checks that this file and the dataclass agree.
 
 # How often, Hz, the held cloud map's age is checked (an expired one leaves the fused map); input maps are fused as they arrive, as in the training env [> 0.0; <= 100.0]
 rate: 2.0

@@ -1,5 +1,5 @@
-# navigator ~params: replanning (the move_base drop-in of offload_nav.navigation)
-# Defaults of offload_nav.navigation.NavigatorConfig; a test checks that this file and the dataclass agree.
+# navigator ~params: replanning (the move_base drop-in of offload_nav.nav.navigator)
+# Defaults of offload_nav.nav.navigator.NavigatorConfig; a test checks that this file and the dataclass agree.
 
 # Periodic replanning rate, Hz; 0 replans only when needed (map changed under the path, path blocked, after a recovery) as move_base's default [>= 0.0; <= 100.0]
 planner_frequency: 0.0

@@ -1,5 +1,5 @@
 # navigator node-level ~params: frames, tf, markers
-# Defaults of offload_nav.navigator_node_config.NavigatorNodeConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.nav.node_config.NavigatorNodeConfig; a test checks that this file and the dataclass agree.
 
 # Frame of the map, the plans and the goals (tf global_frame -> robot_base_frame gives the pose; 'odom' works before SLAM runs)
 global_frame: map

@@ -1,5 +1,5 @@
 # offload_agent node ~params
-# Defaults of offload_nav.offload_agent_config.OffloadAgentConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.offload.agent_config.OffloadAgentConfig; a test checks that this file and the dataclass agree.
 
 # all-robot, all-cloud, oracle, heuristic, or a policy file (.pt; relative paths are looked up in the package's models/)
 policy: heuristic

@@ -1,5 +1,5 @@
-# OffloadNavEnv options: the fast ROS-free training env (offload_nav.env)
-# Defaults of offload_nav.env.EnvConfig; a test checks that this file and the dataclass agree.
+# OffloadNavEnv options: the fast ROS-free training env (offload_nav.offload.env)
+# Defaults of offload_nav.offload.env.EnvConfig; a test checks that this file and the dataclass agree.
 
 # World files; each episode draws one (names in worlds/ or paths)
 worlds: [dead_end.yaml]

@@ -1,5 +1,5 @@
 # navigator ~params: stuck detection and recovery behaviours
-# Defaults of offload_nav.recovery.RecoveryConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.nav.recovery.RecoveryConfig; a test checks that this file and the dataclass agree.
 
 # Seconds without a valid local trajectory before a recovery (move_base's name) [>= 0.0; <= 3600.0]
 controller_patience: 3.0

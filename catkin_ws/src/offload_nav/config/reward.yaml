@@ -1,5 +1,5 @@
 # Offloading reward weights (thesis eq. 2.6); priority presets override them
-# Defaults of offload_nav.mdp.RewardConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.offload.mdp.RewardConfig; a test checks that this file and the dataclass agree.
 
 # Weight preset: awareness, balance or cloud_efficiency (the thesis' NavigationEnvROS priority); custom keeps the values below [one of awareness, balance, cloud_efficiency, custom]
 priority: balance

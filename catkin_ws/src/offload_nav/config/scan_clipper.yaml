@@ -1,5 +1,5 @@
 # scan_clipper node ~params (launch sets max_range per instance)
-# Defaults of offload_nav.scan.ClipperConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.core.scan.ClipperConfig; a test checks that this file and the dataclass agree.
 
 # Readings at or beyond this range, m, become +inf; range_max is set to it [> 0.0; <= 100.0]
 max_range: 1.2

@@ -1,5 +1,5 @@
 # SLAM core parameters shared by robot_slam and cloud_slam (grid_slam ~params); MRPT's own options are in config/slam_<method>.ini
-# Defaults of offload_nav.slam.SlamConfig; a test checks that this file and the dataclass agree.
+# Defaults of offload_nav.slam.grid_slam.SlamConfig; a test checks that this file and the dataclass agree.
 
 # SLAM back-end: icp (MRPT ICP-SLAM, fast), rbpf (gmapping-like RBPF) or graph (pose graph with loop closures, MRPT's optimiser; the accurate one on real logs) [one of icp, rbpf, graph]
 method: icp

@@ -1,5 +1,5 @@
-# Normalisations of the offloading state (offload_nav.mdp)
-# Defaults of offload_nav.mdp.StateConfig; a test checks that this file and the dataclass agree.
+# Normalisations of the offloading state (offload_nav.offload.mdp)
+# Defaults of offload_nav.offload.mdp.StateConfig; a test checks that this file and the dataclass agree.
 
 # s1 divisor: the lidar's maximum range, m [>= 0.1; <= 100.0]
 max_laser_range: 12.0

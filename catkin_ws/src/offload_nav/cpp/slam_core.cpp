@@ -1012,7 +1012,7 @@ PYBIND11_MODULE(_slam_core, m)
 {
 	m.doc() =
 		"2D grid SLAM over MRPT (CMetricMapBuilderICP or CMetricMapBuilderRBPF), for offload_nav.\n"
-		"Use offload_nav.slam (the Python facade) rather than this module directly.";
+		"Use offload_nav.slam.grid_slam (the Python facade) rather than this module directly.";
 	m.attr("MRPT_VERSION") = py::str(MRPT_version_str);
 	// pybind11 < 2.12 looks numpy's C API up in a function-local static on first use, importing numpy
 	// inside it: two threads whose first process() calls meet (cloud_slam's clients) deadlock on the

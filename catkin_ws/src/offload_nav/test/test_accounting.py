@@ -1,17 +1,17 @@
-"""One bookkeeping for the fast env and the ROS graph (offload_nav.accounting), one episode runner
-(offload_nav.episode) and the parity comparison (offload_nav.parity)."""
+"""One bookkeeping for the fast env and the ROS graph (offload_nav.offload.accounting), one episode runner
+(offload_nav.core.episode) and the parity comparison (offload_nav.offload.parity)."""
 import math
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from offload_nav import mdp
-from offload_nav.accounting import EpisodeAccounting, StepMeasures
-from offload_nav.costs import CostConfig, compute_energy, radio_energy, scan_computation
-from offload_nav.episode import run_episode
-from offload_nav.parity import compare, failures
-from offload_nav.policy import Policy
+from offload_nav.core.episode import run_episode
+from offload_nav.core.policy import Policy
+from offload_nav.offload import mdp
+from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
+from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy, scan_computation
+from offload_nav.offload.parity import compare, failures
 
 
 def accounting(**kw):

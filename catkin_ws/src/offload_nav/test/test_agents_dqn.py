@@ -7,9 +7,9 @@ import torch
 from offload_nav.agents import ConstantPolicy, DQNAgent, DQNConfig, RandomPolicy, evaluate_policy
 from offload_nav.agents.dqn import linear_schedule, train
 from offload_nav.agents.replay import Batch
-from offload_nav.agents.toy_envs import ChainEnv, ContextBanditEnv
-from offload_nav.params import ConfigError, from_mapping
-from offload_nav.policy import Policy
+from toy_envs import ChainEnv, ContextBanditEnv
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.core.policy import Policy
 
 
 def batch(obs_size=3, n=6, seed=0):
@@ -186,7 +186,7 @@ def test_warm_start_fills_the_buffer_before_learning():
 
 
 class InfoPolicy(Policy):
-    """The package's one interface (offload_nav.policy.Policy): act(observation, info=None) and reset()."""
+    """The package's one interface (offload_nav.core.policy.Policy): act(observation, info=None) and reset()."""
 
     def __init__(self):
         self.infos, self.resets = [], 0

@@ -5,8 +5,8 @@ import torch
 
 from offload_nav.agents import PPOAgent, PPOConfig, evaluate_policy
 from offload_nav.agents.ppo import RolloutBuffer, train
-from offload_nav.agents.toy_envs import ChainEnv, ContextBanditEnv
-from offload_nav.params import ConfigError
+from toy_envs import ChainEnv, ContextBanditEnv
+from offload_nav.core.params import ConfigError
 
 
 def test_defaults_are_the_thesis_setup():

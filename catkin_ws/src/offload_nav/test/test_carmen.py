@@ -1,4 +1,4 @@
-"""CARMEN log reading (offload_nav.carmen) and the relations metric (offload_nav.slam_metric), on tiny
+"""CARMEN log reading (offload_nav.slam.carmen) and the relations metric (offload_nav.slam.metric), on tiny
 hand-written logs and relations whose answers are worked out by hand."""
 import bz2
 import math
@@ -7,8 +7,8 @@ import re
 import numpy as np
 import pytest
 
-from offload_nav.carmen import CarmenLogError, flaser_angles, read_log
-from offload_nav.slam_metric import Relation, read_relations, relation_errors, score
+from offload_nav.slam.carmen import CarmenLogError, flaser_angles, read_log
+from offload_nav.slam.metric import Relation, read_relations, relation_errors, score
 
 from carmen_logs import HEADER, POSE, flaser, odom_line, robotlaser, write_log
 

@@ -1,13 +1,13 @@
-"""The link's behaviour shared by the training env and the cloud_link node (offload_nav.cloud_link)."""
+"""The link's behaviour shared by the training env and the cloud_link node (offload_nav.net.cloud_link)."""
 import math
 
 import numpy as np
 import pytest
 
-from offload_nav.cloud_link import CloudLink
-from offload_nav.network import LinkConfig
-from offload_nav.slam import MapSchedule
-from offload_nav.world import NetworkSpec
+from offload_nav.net.cloud_link import CloudLink
+from offload_nav.net.link_model import LinkConfig
+from offload_nav.slam.grid_slam import MapSchedule
+from offload_nav.world.model import NetworkSpec
 
 AP = NetworkSpec(access_point=(0.0, 0.0), range=18.0)
 SCAN, MAP = 2937, 112099   # bytes

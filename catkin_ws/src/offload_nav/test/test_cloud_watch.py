@@ -1,7 +1,7 @@
 """CloudWatch: the cloud's availability from its connection and its answers (no ROS)."""
 import pytest
 
-from offload_nav.cloud_watch import CloudWatch
+from offload_nav.net.cloud_watch import CloudWatch
 
 
 def watch() -> CloudWatch:

@@ -5,8 +5,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from offload_nav.config_files import CONFIG_FILES
-from offload_nav.params import ConfigError, from_mapping, load_yaml, to_dict
+from offload_nav.cli.config_files import CONFIG_FILES
+from offload_nav.core.params import ConfigError, from_mapping, load_yaml, to_dict
 
 from reliability_log import FIELDS, module_tally
 

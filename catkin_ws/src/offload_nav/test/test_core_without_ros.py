@@ -14,10 +14,16 @@ class Block(importlib.abc.MetaPathFinder):
 sys.meta_path.insert(0, Block())
 sys.path.insert(0, %r)
 import pkgutil, importlib, offload_nav
-for m in pkgutil.iter_modules(offload_nav.__path__):
-    if m.name not in ('nodes', 'msg', 'srv'):
-        importlib.import_module('offload_nav.' + m.name)
-print('ok')
+n = 0
+for top in pkgutil.iter_modules(offload_nav.__path__):
+    if top.name in ('nodes', 'msg', 'srv'):
+        continue
+    mod = importlib.import_module('offload_nav.' + top.name)
+    n += 1
+    for sub in pkgutil.iter_modules(getattr(mod, '__path__', [])):
+        importlib.import_module(f'offload_nav.{top.name}.{sub.name}')
+        n += 1
+print(n, 'ok')
 """
 
 
@@ -25,3 +31,4 @@ def test_core_modules_import_without_ros():
     out = subprocess.run([sys.executable, "-c", BLOCK_ROS % str(SRC)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith("ok")
+    assert int(out.stdout.split()[-2]) >= 50, out.stdout     # every subsystem's modules were imported

@@ -4,10 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.costmap import INSCRIBED, LETHAL, Costmap, CostmapConfig, world_grid
-from offload_nav.grid import Grid
-from offload_nav.params import ConfigError, from_mapping
-from offload_nav.world import Box, World
+from offload_nav.nav.costmap import INSCRIBED, LETHAL, Costmap, CostmapConfig
+
+from helpers import world_grid
+from offload_nav.core.grid import Grid
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.world.model import Box, World
 
 RES = 0.05
 

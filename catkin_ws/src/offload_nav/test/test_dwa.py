@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.costmap import Costmap, CostmapConfig
-from offload_nav.dwa import DWAConfig, DWAPlanner, rollout
-from offload_nav.global_planner import GlobalPlanner
-from offload_nav.grid import Grid
-from offload_nav.kinematics import BaseLimits, SkidSteerBase, integrate_pose
+from offload_nav.core.grid import Grid
+from offload_nav.nav.costmap import Costmap, CostmapConfig
+from offload_nav.nav.dwa import DWAConfig, DWAPlanner, rollout
+from offload_nav.nav.global_planner import GlobalPlanner
+from offload_nav.sim.kinematics import BaseLimits, SkidSteerBase, integrate_pose
 
 RES = 0.05
 
@@ -164,7 +164,7 @@ def test_slows_and_stops_at_the_goal_within_tolerance():
 
 
 def test_config_checks():
-    from offload_nav.params import ConfigError
+    from offload_nav.core.params import ConfigError
     with pytest.raises(ConfigError, match="min_vel_x"):
         DWAConfig(min_vel_x=1.0, max_vel_x=0.5)
     with pytest.raises(ConfigError, match="sim_time"):

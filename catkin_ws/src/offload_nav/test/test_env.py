@@ -6,9 +6,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from offload_nav import mdp
-from offload_nav.env import ENV_IDS, EnvConfig, OffloadNavEnv, make_env
-from offload_nav.params import ConfigError
+from offload_nav.core.params import ConfigError
+from offload_nav.offload import mdp
+from offload_nav.offload.env import ENV_IDS, EnvConfig, OffloadNavEnv, make_env
 
 from reliability_log import record
 
@@ -135,7 +135,7 @@ def test_bad_action_is_refused(env):
 def test_late_cloud_results_are_discarded_by_their_stamps():
     """A 5 s latency spike (base RTT 5 s) with max_cloud_age 2 s: the cloud maps arrive, but older than
     the limit by their stamps, so none is merged as if fresh."""
-    from offload_nav.network import LinkConfig
+    from offload_nav.net.link_model import LinkConfig
     e = make_env("OffloadNav-DeadEnd-v0", max_cloud_age=2.0, max_episode_time=15.0, link=LinkConfig(base_rtt=5.0))
     e.reset(seed=4)
     for _ in range(13):

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from offload_nav.evaluate_cli import headline, main, summarise
+from offload_nav.cli.evaluate import headline, main, summarise
 
 
 def test_short_evaluation_writes_table_and_plots_and_resumes(tmp_path):

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.fusion import FusionConfig, fuse
-from offload_nav.grid import Grid
-from offload_nav.map_features import MapFeatureTracker, known_fraction_near
-from offload_nav.params import ConfigError, from_mapping
+from offload_nav.core.grid import Grid
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.nav.fusion import FusionConfig, fuse
+from offload_nav.offload.map_features import MapFeatureTracker, known_fraction_near
 
 
 def grid(rows, resolution=1.0, x0=0.0, y0=0.0):

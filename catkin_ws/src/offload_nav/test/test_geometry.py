@@ -1,10 +1,10 @@
-"""The package's one copy of pose and quaternion maths (offload_nav.geometry)."""
+"""The package's one copy of pose and quaternion maths (offload_nav.core.geometry)."""
 import math
 
 import numpy as np
 import pytest
 
-from offload_nav import geometry as g
+from offload_nav.core import geometry as g
 
 
 def test_compose_and_inverse_are_se2():

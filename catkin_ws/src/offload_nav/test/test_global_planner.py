@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.costmap import INSCRIBED, Costmap, CostmapConfig
 from offload_nav._planner_core import cost_to_go
-from offload_nav.global_planner import BLOCKED, GlobalPlanner, PlannerConfig
-from offload_nav.grid import Grid
+from offload_nav.core.grid import Grid
+from offload_nav.nav.costmap import INSCRIBED, Costmap, CostmapConfig
+from offload_nav.nav.global_planner import BLOCKED, GlobalPlanner, PlannerConfig
 
 RES = 0.05
 
@@ -45,7 +45,7 @@ def reference_dijkstra(step, goal):
 
 
 def reference_lattice_cost(cm, start, goal, k=2):
-    from offload_nav.global_planner import _pool_max
+    from offload_nav.nav.global_planner import _pool_max
     cost = _pool_max(cm.cost, k)
     step = np.where(cost >= INSCRIBED, BLOCKED, 1.0)
     res = cm.resolution * k

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from offload_nav import mdp
-from offload_nav.costmap import CostmapConfig
-from offload_nav.grid import Grid
-from offload_nav.navigation import GoalError, Navigator, NavStatus
-from offload_nav.scan import ScanError, check_scan, clip_ranges, front_clearance, sanitize_ranges
-from offload_nav.slam import GridSlam
+from offload_nav.core.grid import Grid
+from offload_nav.core.scan import ScanError, check_scan, clip_ranges, front_clearance, sanitize_ranges
+from offload_nav.nav.costmap import CostmapConfig
+from offload_nav.nav.navigator import GoalError, Navigator, NavStatus
+from offload_nav.offload import mdp
+from offload_nav.slam.grid_slam import GridSlam
 
 from reliability_log import FIELDS, module_tally
 

@@ -138,7 +138,7 @@ def test_evaluation_killed_resumes_without_redoing_or_losing_episodes(tmp_path):
 
 
 def test_torn_training_log_is_repaired_on_resume(tmp_path):
-    from offload_nav.train_cli import EpisodeLog
+    from offload_nav.cli.train import EpisodeLog
     path = tmp_path / "episodes.csv"
     header = ",".join(EpisodeLog.FIELDS) + "\n"
     body = "".join(f"train,{i},{i}.0,5,{5 * (i + 1)},0.1,0.2,True,3.0,1,100,0,open_room\n" for i in range(4))

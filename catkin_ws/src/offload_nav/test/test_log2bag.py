@@ -1,4 +1,4 @@
-"""log2bag: what the conversion plans (offload_nav.log_convert, no ROS) and the bag the command writes
+"""log2bag: what the conversion plans (offload_nav.slam.log_convert, no ROS) and the bag the command writes
 (read back with the rosbag Python API), on ACES' first 200 scans and on tiny hand-written logs."""
 import math
 import subprocess
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from datasets import slam_datasets
-from offload_nav.geometry import quat_to_yaw
-from offload_nav.carmen import CarmenLogError, read_log
-from offload_nav.log_convert import build_plan, plan_log
+from offload_nav.core.geometry import quat_to_yaw
+from offload_nav.slam.carmen import CarmenLogError, read_log
+from offload_nav.slam.log_convert import build_plan, plan_log
 from carmen_logs import HEADER, POSE, flaser, odom_line, write_log
 
 PKG = Path(__file__).resolve().parents[1]

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import yaml
 
-from offload_nav import map_io
-from offload_nav.grid import Grid
-from offload_nav.map_io import MapFileError, load_map, read_pgm, save_map
+from offload_nav.core import map_io
+from offload_nav.core.grid import Grid
+from offload_nav.core.map_io import MapFileError, load_map, read_pgm, save_map
 
 
 @pytest.fixture

@@ -4,9 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav import costs, mdp
-from offload_nav.params import ConfigError
-from offload_nav.policies import AllCloud, AllRobot, Heuristic, HeuristicConfig, Oracle, make_policy
+from offload_nav.offload import costs
+
+from offload_nav.core.params import ConfigError
+from offload_nav.offload import mdp
+from offload_nav.offload.baselines import AllCloud, AllRobot, Heuristic, HeuristicConfig, Oracle, make_policy
 
 
 def inputs(**kw):

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import pytest
 
-from offload_nav.env import make_env
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.paths import resolve
-from offload_nav.policies import make_policy
-from offload_nav.proc_memory import rss_bytes
-from offload_nav.scan import clip_ranges, front_clearance
-from offload_nav.slam import GridSlam, SlamConfig
-from offload_nav.wander import wander_command
+from offload_nav.core.paths import resolve
+from offload_nav.offload.baselines import make_policy
+from offload_nav.offload.env import make_env
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
+from proc_memory import rss_bytes
+from offload_nav.core.scan import clip_ranges, front_clearance
+from offload_nav.nav.wander import wander_command
+from offload_nav.slam.grid_slam import GridSlam, SlamConfig
 from offload_nav.world import load_world
 from reliability_log import record
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.params import ConfigError, from_mapping
-from offload_nav.slam_node_config import GridSlamNodeConfig
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
+from offload_nav.slam.node_config import GridSlamNodeConfig
 
 from helpers import wall_world
 

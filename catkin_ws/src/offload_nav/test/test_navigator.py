@@ -6,14 +6,13 @@ import time
 import numpy as np
 import pytest
 
-from helpers import EXACT
-from offload_nav.costmap import world_grid
-from offload_nav.dwa import DWAConfig
-from offload_nav.grid import Grid
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.navigation import Navigator, NavigatorConfig, NavStatus
-from offload_nav.paths import resolve
-from offload_nav.recovery import RecoveryConfig
+from helpers import EXACT, world_grid
+from offload_nav.core.grid import Grid
+from offload_nav.core.paths import resolve
+from offload_nav.nav.dwa import DWAConfig
+from offload_nav.nav.navigator import Navigator, NavigatorConfig, NavStatus
+from offload_nav.nav.recovery import RecoveryConfig
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 from offload_nav.world import load_world
 
 from test_dwa import Unicycle

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.delay_line import DelayLine
-from offload_nav.network import (LinkConfig, LinkModel, Throttle, capacity_bps, effective_channel,
-                                 loss_probability)
-from offload_nav.params import ConfigError, from_mapping
-from offload_nav.world import NetworkSpec
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.net.delay_line import DelayLine
+from offload_nav.net.link_model import (LinkConfig, LinkModel, Throttle, capacity_bps, effective_channel,
+                                        loss_probability)
+from offload_nav.world.model import NetworkSpec
 
 AP = NetworkSpec(access_point=(0.0, 0.0), range=18.0)
 SCAN_BYTES = 2937      # a 720-beam LaserScan with frame_id "laser", serialized

@@ -13,7 +13,7 @@ import torch
 from offload_nav.agents import (ConstantPolicy, DQNAgent, DQNConfig, Policy, PolicyFileError, PPOAgent,
                                 PPOConfig, RandomPolicy, TorchPolicy, evaluate_policy, export_torchscript,
                                 load_policy, save_policy)
-from offload_nav.agents.toy_envs import ChainEnv
+from toy_envs import ChainEnv
 
 from reliability_log import FIELDS, module_tally
 
@@ -55,7 +55,7 @@ def test_dqn_round_trip(policy_file, dqn_agent):
 
 def test_the_file_is_plain_tensors_and_json_metadata(policy_file):
     obj = torch.load(policy_file, weights_only=True)
-    assert obj["format"] == "offload_nav.policy" and obj["version"] == 1
+    assert obj["format"] == "offload_nav.core.policy" and obj["version"] == 1
     meta = obj["metadata"]
     assert json.loads(json.dumps(meta)) == meta
     assert {"algorithm", "obs_size", "n_actions", "hidden", "observation_names", "config"} <= set(meta)
@@ -164,7 +164,7 @@ def test_a_pickle_that_would_run_code_is_refused_without_running_it(tmp_path):
     assert marker.exists()
     marker.unlink()
     # a torch.save zip whose pickle calls open(): refused by the weights-only unpickler
-    torch.save({"format": "offload_nav.policy", "version": 1, "state_dict": {"0.weight": Payload(marker)}},
+    torch.save({"format": "offload_nav.core.policy", "version": 1, "state_dict": {"0.weight": Payload(marker)}},
                tmp_path / "evil.pt")
     check_error(tmp_path / "evil.pt", "refused", "nothing was executed")
     assert not marker.exists()

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.scan import ScanError, check_scan, clip_ranges, sanitize_ranges
+from offload_nav.core.scan import ScanError, check_scan, clip_ranges, sanitize_ranges
 
 INF = float("inf")
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from helpers import drive, exact_sim, wall_world
-from offload_nav.jackal_sim import JackalSim, SimConfig
-from offload_nav.params import ConfigError, from_mapping
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 
 
 def beam(sim, angle):

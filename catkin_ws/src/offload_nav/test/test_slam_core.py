@@ -1,4 +1,4 @@
-"""Tests of the MRPT SLAM core (offload_nav._slam_core through offload_nav.slam).
+"""Tests of the MRPT SLAM core (offload_nav._slam_core through offload_nav.slam.grid_slam).
 
 A small numpy ray caster renders 360-degree, 720-beam scans of a corridor world (two parallel walls
 2 m apart and 12 m long, a back wall closing the far end, open at x = 0); a virtual robot drives along
@@ -12,10 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.geometry import compose, inverse
-from offload_nav import slam
-from offload_nav.params import ConfigError
-from offload_nav.proc_memory import rss_bytes
+from offload_nav.core.geometry import compose, inverse
+from offload_nav.core.params import ConfigError
+from offload_nav.core.paths import package_dir
+from offload_nav.slam import grid_slam as slam
+from proc_memory import rss_bytes
 
 BEAMS = 720
 ANGLE_MIN = -math.pi
@@ -409,7 +410,7 @@ def test_to_ros_occupancy_encodings():
 
 def test_config_defaults_and_errors():
     cfg = slam.SlamConfig()
-    assert cfg.ini_path() == slam.PACKAGE_DIR / "config" / "slam_icp.ini"
+    assert cfg.ini_path() == package_dir() / "config" / "slam_icp.ini"
     assert slam.SlamConfig(method="rbpf").ini_path().name == "slam_rbpf.ini"
     assert cfg.ini_path().is_file() and slam.SlamConfig(method="rbpf").ini_path().is_file()
     with pytest.raises(ConfigError):
@@ -430,7 +431,7 @@ def test_overrides_reach_mrpt():
 FIRST_USE_IN_THREADS = r"""
 import threading
 import numpy as np
-from offload_nav.slam import GridSlam, SlamConfig
+from offload_nav.slam.grid_slam import GridSlam, SlamConfig
 ang = np.linspace(-np.pi, np.pi, 360, endpoint=False)
 gate = threading.Barrier(3)
 done = []

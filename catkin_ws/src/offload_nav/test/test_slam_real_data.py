@@ -18,9 +18,9 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.carmen import read_log
-from offload_nav.slam import METHODS, GridSlam, SlamConfig
-from offload_nav.slam_metric import read_relations, score
+from offload_nav.slam.carmen import read_log
+from offload_nav.slam.grid_slam import METHODS, GridSlam, SlamConfig
+from offload_nav.slam.metric import read_relations, score
 
 from datasets import slam_datasets
 

@@ -3,9 +3,9 @@ import csv
 
 import numpy as np
 
-from offload_nav import mdp
-from offload_nav.policies import make_policy
-from offload_nav.train_cli import main
+from offload_nav.cli.train import main
+from offload_nav.offload import mdp
+from offload_nav.offload.baselines import make_policy
 
 
 def test_short_training_run_writes_outputs_and_resumes(tmp_path):

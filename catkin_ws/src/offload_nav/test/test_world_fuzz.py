@@ -12,9 +12,11 @@ import yaml
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from offload_nav.world import Box, Cylinder, Sphere, World, WorldError, load_world
-from offload_nav.world_sdf import load_world_sdf, parse_sdf
-from offload_nav.world_yaml import GEOMETRY_KEYS, META_KEYS, load_world_yaml, parse_world_dict
+from offload_nav.world.model import Box, Cylinder, Sphere, World, WorldError
+
+from offload_nav.world import load_world
+from offload_nav.world.sdf_loader import load_world_sdf, parse_sdf
+from offload_nav.world.yaml_loader import GEOMETRY_KEYS, META_KEYS, load_world_yaml, parse_world_dict
 
 from reliability_log import FIELDS, module_tally
 

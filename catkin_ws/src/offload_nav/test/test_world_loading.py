@@ -11,12 +11,13 @@ import os
 import numpy as np
 import pytest
 
-from offload_nav.geometry import planar_yaw
-from offload_nav.world import (DEFAULT_OBSTACLE_HEIGHT, DEFAULT_WALL_THICKNESS, Box, Cylinder,
-                               NetworkSpec, Sphere, TemperatureSpec, TemperatureZone, WorldError,
-                               footprint_contains, load_world, obstacle_extent_2d, quat_to_matrix)
-from offload_nav.world_sdf import load_world_sdf, parse_sdf
-from offload_nav.world_yaml import MAX_FILE_BYTES, load_world_yaml, parse_world_dict
+from offload_nav.core.geometry import planar_yaw
+from offload_nav.world import load_world
+from offload_nav.world.model import (DEFAULT_OBSTACLE_HEIGHT, DEFAULT_WALL_THICKNESS, Box, Cylinder,
+                                     NetworkSpec, Sphere, TemperatureSpec, TemperatureZone, WorldError,
+                                     footprint_contains, obstacle_extent_2d, quat_to_matrix)
+from offload_nav.world.sdf_loader import load_world_sdf, parse_sdf
+from offload_nav.world.yaml_loader import MAX_FILE_BYTES, load_world_yaml, parse_world_dict
 
 from reliability_log import FIELDS, module_tally
 

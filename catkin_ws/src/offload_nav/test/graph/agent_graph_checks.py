@@ -11,8 +11,8 @@ from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
-from offload_nav import mdp
 from offload_nav.msg import OffloadDecision
+from offload_nav.offload import mdp
 
 
 class AgentGraph(unittest.TestCase):
@@ -23,7 +23,10 @@ class AgentGraph(unittest.TestCase):
         rospy.Subscriber("offload_agent/decision", OffloadDecision, cls.decisions.append, queue_size=50)
         rospy.Subscriber("offload_request", Bool, cls.requests.append, queue_size=50)
         goal = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
-        rospy.sleep(3.0)
+        # the navigator and the agent take the goal from this latched topic: wait until both listen
+        deadline = time.monotonic() + 60
+        while goal.get_num_connections() < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
         g = PoseStamped()
         g.header.frame_id, g.header.stamp = "map", rospy.Time.now()
         g.pose.position.x, g.pose.orientation.w = 6.0, 1.0

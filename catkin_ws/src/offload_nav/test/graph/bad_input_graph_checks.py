@@ -19,13 +19,13 @@ from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan, Temperature
 
+from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, MapFeatures
-from offload_nav.paths import resolve
 from offload_nav.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import pid_of  # noqa: E402
+from fault_helpers import pid_of, wait_for_subscribers  # noqa: E402
 from reliability_log import record  # noqa: E402
 
 NAN, INF = float("nan"), float("inf")
@@ -149,7 +149,8 @@ class BadInputGraph(unittest.TestCase):
         targets = self.targets()
         self.assertGreaterEqual(len(targets), 8, f"input topics found: {targets}")
         pubs = {t: rospy.Publisher(t, BATTERY[k][0], queue_size=50) for t, k in targets}
-        rospy.sleep(1.5)                       # the nodes connect to these second publishers
+        for topic, pub in pubs.items():        # the nodes connect to these second publishers
+            self.assertGreater(wait_for_subscribers(pub), 0, f"nothing subscribed to {topic}")
         sent = 0
         for _round in range(2):
             for topic, kind in targets:

@@ -9,7 +9,7 @@ import rosnode
 import rospy
 
 
-from offload_nav.geometry import compose, inverse
+from offload_nav.core.geometry import compose, inverse
 
 FULL_SYSTEM = ("/jackal_sim", "/scan_clipper_local", "/scan_clipper_cloud", "/robot_slam", "/cloud_slam",
                "/cloud_link", "/map_fusion", "/navigator", "/offload_agent")
@@ -46,6 +46,14 @@ def wait_until(pred, sim_timeout, wall_timeout=None, poll=0.05):
             return value
         time.sleep(poll)
     return pred()
+
+
+def wait_for_subscribers(publisher, count: int = 1, timeout: float = 30.0) -> int:
+    """Waits (wall clock) until ``publisher`` has ``count`` subscribers connected; returns how many it has."""
+    deadline = time.monotonic() + timeout
+    while publisher.get_num_connections() < count and time.monotonic() < deadline and not rospy.is_shutdown():
+        time.sleep(0.05)
+    return publisher.get_num_connections()
 
 
 def sim_sleep(seconds):

@@ -15,17 +15,14 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
+from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, OffloadDecision
-from offload_nav.paths import resolve
 from offload_nav.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_length, sim_sleep, wait_until,  # noqa: E402
                            world_goal_in_map)
-
-DONE = {}
-
 
 class FaultsGraph(unittest.TestCase):
     @classmethod
@@ -79,9 +76,9 @@ class FaultsGraph(unittest.TestCase):
         print(f"cloud_slam killed at {k:.1f} s: unavailable at {t_off:.1f} s, back at {t_back:.1f} s; "
               f"robot moved {moved:.2f} m in the 3 s after", flush=True)
         check_all_alive(self, "faults_cloud_slam_killed", self.procs, faults=1)
-        DONE["kill"] = True
 
     def test_2_link_forced_down_for_a_stretch(self):
+        self.addCleanup(rospy.set_param, "cloud_link/force_down", False)   # also when a check below fails
         rospy.set_param("cloud_link/force_down", True)
         t_set = now()
         down = wait_until(lambda: [m for m in self.link.since(t_set) if not m.up], 5)
@@ -107,6 +104,7 @@ class FaultsGraph(unittest.TestCase):
         check_all_alive(self, "faults_link_forced_down", self.procs, faults=1)
 
     def test_3_thirty_percent_extra_loss(self):
+        self.addCleanup(rospy.set_param, "cloud_link/extra_loss", 0.0)     # also when a check below fails
         rospy.set_param("cloud_link/extra_loss", 0.3)
         t_set = now()
         lossy = wait_until(lambda: [m for m in self.link.since(t_set) if m.loss_probability >= 0.29], 5)

@@ -16,9 +16,9 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 
 from fake_clock import FakeClockAndRobot
+from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState
-from offload_nav.network import LinkConfig, LinkModel
-from offload_nav.paths import resolve
+from offload_nav.net.link_model import LinkConfig, LinkModel
 from offload_nav.world import load_world
 
 T0 = 100.0

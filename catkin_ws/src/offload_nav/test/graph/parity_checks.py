@@ -1,17 +1,17 @@
 #!/usr/bin/env python3
 """rostest check (parity.test): one episode of the shipped policy through the graph and through the
-fast env agree (offload_nav.parity)."""
+fast env agree (offload_nav.offload.parity)."""
 import unittest
 
 import rospy
 import rostest
 
-from offload_nav.env import EnvConfig, OffloadNavEnv
-from offload_nav.episode import run_episode
+from offload_nav.core.episode import run_episode
+from offload_nav.core.paths import package_dir, resolve
 from offload_nav.nodes.ros_env import NavigationEnvROS
-from offload_nav.parity import METRICS, compare, failures
-from offload_nav.paths import package_dir, resolve
-from offload_nav.policies import make_policy
+from offload_nav.offload.baselines import make_policy
+from offload_nav.offload.env import EnvConfig, OffloadNavEnv
+from offload_nav.offload.parity import METRICS, compare, failures
 from offload_nav.world import load_world
 
 SHIPPED = str(package_dir() / "models" / "offload_ddqn.pt")

@@ -17,9 +17,9 @@ import rostest
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 
-from offload_nav import mdp
+from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, OffloadDecision
-from offload_nav.paths import resolve
+from offload_nav.offload import mdp
 from offload_nav.world import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

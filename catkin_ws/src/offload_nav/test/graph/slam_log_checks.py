@@ -25,10 +25,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
 from tf2_msgs.msg import TFMessage
 
-from offload_nav.log_convert import plan_log
 from offload_nav.nodes import convert
 from offload_nav.nodes.log2bag import write_bag
-from offload_nav.slam_metric import read_relations, score
+from offload_nav.slam.log_convert import plan_log
+from offload_nav.slam.metric import read_relations, score
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from datasets import slam_datasets  # noqa: E402

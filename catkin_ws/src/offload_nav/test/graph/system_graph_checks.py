@@ -8,10 +8,10 @@ import rospy
 import rostest
 from nav_msgs.msg import OccupancyGrid, Odometry
 
-from offload_nav.episode import run_episode
+from offload_nav.core.episode import run_episode
+from offload_nav.core.paths import package_dir, resolve
 from offload_nav.nodes.ros_env import NavigationEnvROS
-from offload_nav.paths import package_dir, resolve
-from offload_nav.policies import AllCloud, make_policy
+from offload_nav.offload.baselines import AllCloud, make_policy
 from offload_nav.world import load_world
 
 SHIPPED = str(package_dir() / "models" / "offload_ddqn.pt")

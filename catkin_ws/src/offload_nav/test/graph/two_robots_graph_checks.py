@@ -25,9 +25,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fault_helpers import pid_of  # noqa: E402
 from reliability_log import record  # noqa: E402
 
-from offload_nav.geometry import quat_to_yaw  # noqa: E402
-from offload_nav.paths import resolve  # noqa: E402
-from offload_nav.world import load_world, footprint_contains, obstacle_extent_2d  # noqa: E402
+from offload_nav.core.geometry import quat_to_yaw  # noqa: E402
+from offload_nav.core.paths import resolve  # noqa: E402
+from offload_nav.world import load_world
+from offload_nav.world.model import footprint_contains, obstacle_extent_2d  # noqa: E402
 
 ROBOTS = ("robot1", "robot2")
 NODES = ["/cloud_slam"] + [f"/{r}/{n}" for r in ROBOTS for n in

@@ -1,4 +1,4 @@
-"""The training checkpoint, written atomically (:func:`offload_nav.file_io.atomic_write`).
+"""The training checkpoint, written atomically (:func:`offload_nav.core.file_io.atomic_write`).
 
 A checkpoint is one file, ``<checkpoint_dir>/checkpoint.pt``, written by ``torch.save`` and read back
 with ``torch.load(weights_only=True)`` (tensors and plain data only: loading never runs code). It
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..file_io import atomic_write
+from offload_nav.core.file_io import atomic_write
 
 CHECKPOINT_NAME = "checkpoint.pt"
 CHECKPOINT_FORMAT = "offload_nav.checkpoint"

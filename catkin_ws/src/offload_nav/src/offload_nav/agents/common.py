@@ -20,7 +20,7 @@ from typing import Any, Callable, Iterator, Optional
 import numpy as np
 import torch
 
-from ..params import ConfigError
+from offload_nav.core.params import ConfigError
 
 PHASES = ("warm_start", "train")
 

@@ -27,13 +27,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..params import param, validate
-from .checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
-from .common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
+from offload_nav.agents.checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
+from offload_nav.agents.common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
                      deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
-from .networks import QNetwork
-from .policies import Policy
-from .replay import Batch, ReplayBuffer
+from offload_nav.agents.networks import QNetwork
+from offload_nav.agents.policies import Policy
+from offload_nav.agents.replay import Batch, ReplayBuffer
+from offload_nav.core.params import param, validate
 
 
 @dataclass

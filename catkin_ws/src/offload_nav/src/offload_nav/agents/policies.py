@@ -1,4 +1,4 @@
-"""Policies for any env, on the package's one interface (:class:`offload_nav.policy.Policy`,
+"""Policies for any env, on the package's one interface (:class:`offload_nav.core.policy.Policy`,
 ``act(observation, info=None) -> action``): a constant action (always map on the robot =
 ``ConstantPolicy(0)``, always offload = ``ConstantPolicy(1)``) and a seeded random one.
 """
@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from ..episode import run_episode
-from ..policy import Policy
+from offload_nav.core.episode import run_episode
+from offload_nav.core.policy import Policy
 
 
 class ConstantPolicy(Policy):

@@ -2,7 +2,7 @@
 
 Policy file (``save_policy``; suffix ``.pt`` by convention), written atomically by ``torch.save``::
 
-    {"format": "offload_nav.policy", "version": 1,
+    {"format": "offload_nav.core.policy", "version": 1,
      "metadata": {"algorithm": "dqn" | "ddqn" | "ppo", "output": "q_values" | "logits",
                   "obs_size": int, "n_actions": int, "hidden": [int, ...], "activation": "relu",
                   "observation_names": [str, ...] | None, "trained_steps": int, "config": {...},
@@ -34,12 +34,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..file_io import atomic_write
-from .checkpoint import safe_torch_load, torch_save_atomic
-from .networks import mlp
-from .policies import Policy
+from offload_nav.agents.checkpoint import safe_torch_load, torch_save_atomic
+from offload_nav.agents.networks import mlp
+from offload_nav.agents.policies import Policy
+from offload_nav.core.file_io import atomic_write
 
-POLICY_FORMAT = "offload_nav.policy"
+POLICY_FORMAT = "offload_nav.core.policy"
 POLICY_VERSION = 1
 ALGORITHMS = ("dqn", "ddqn", "ppo")
 OUTPUTS = ("q_values", "logits")

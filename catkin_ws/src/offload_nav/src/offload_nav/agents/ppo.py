@@ -24,13 +24,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..params import ConfigError, param, validate
-from .checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
-from .common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
+from offload_nav.agents.checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
+from offload_nav.agents.common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
                      deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
-from .dqn import observation_names_of
-from .networks import Actor, Critic
-from .policies import Policy
+from offload_nav.agents.dqn import observation_names_of
+from offload_nav.agents.networks import Actor, Critic
+from offload_nav.agents.policies import Policy
+from offload_nav.core.params import ConfigError, param, validate
 
 
 @dataclass

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from ..file_io import atomic_write
+from offload_nav.core.file_io import atomic_write
 
 FIELDS = ("obs", "actions", "rewards", "next_obs", "dones")
 

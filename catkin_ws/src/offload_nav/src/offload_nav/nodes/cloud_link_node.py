@@ -1,4 +1,4 @@
-"""ROS wrapper of :class:`offload_nav.cloud_link.CloudLink`: the emulated robot <-> cloud wireless link
+"""ROS wrapper of :class:`offload_nav.net.cloud_link.CloudLink`: the emulated robot <-> cloud wireless link
 (the training env runs the same object, so the forwarding rules below are the env's too).
 
 While offloading, each scan on ``scan_cloud`` (robot side) is sent up and published on ``cloud/scan``
@@ -7,7 +7,7 @@ published on ``cloud_map`` (robot side, latched). Arrival times are sim time; he
 unchanged, so consumers compute staleness from them. The link's physics uses the robot's true
 position (``ground_truth/odom``, world frame).
 
-Cloud availability (``link_state.cloud_available``, :class:`offload_nav.cloud_watch.CloudWatch`): the
+Cloud availability (``link_state.cloud_available``, :class:`offload_nav.net.cloud_watch.CloudWatch`): the
 cloud is available while the cloud SLAM server (``~cloud_server``, default ``cloud_slam``) holds a
 connection to ``cloud/scan`` and answers: a scan delivered to it stamped ``~cloud_map_interval`` or
 more after its last map must be answered by a map within ``~cloud_timeout`` (an unresponsive server
@@ -29,13 +29,13 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger, TriggerResponse
 
-from offload_nav.cloud_link import CloudLink
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState
-from offload_nav.network import LinkConfig
+from offload_nav.net.cloud_link import CloudLink
+from offload_nav.net.link_model import LinkConfig
 from offload_nav.nodes import convert
 from offload_nav.nodes.startup import run_node, shutdown_safe
-from offload_nav.params import ConfigError, from_mapping
-from offload_nav.paths import resolve
 from offload_nav.world import load_world
 
 

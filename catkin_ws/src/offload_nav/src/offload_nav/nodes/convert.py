@@ -7,7 +7,7 @@ import rospy
 from geometry_msgs.msg import Quaternion, TransformStamped
 from sensor_msgs.msg import LaserScan
 
-from offload_nav import geometry
+from offload_nav.core import geometry
 
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:

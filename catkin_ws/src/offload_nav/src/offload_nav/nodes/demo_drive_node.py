@@ -12,10 +12,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
+from offload_nav.core.scan import front_clearance
 from offload_nav.msg import Collision
+from offload_nav.nav.wander import wander_command
 from offload_nav.nodes import convert
-from offload_nav.scan import front_clearance
-from offload_nav.wander import wander_command
 
 WATCHED = {"/clock": Clock, "scan": LaserScan, "scan_local": LaserScan, "scan_cloud": LaserScan,
            "odom": Odometry, "ground_truth/odom": Odometry, "/tf": TFMessage, "/tf_static": TFMessage,

@@ -1,4 +1,4 @@
-"""nav_msgs/OccupancyGrid <-> :class:`offload_nav.grid.Grid` at the node boundary."""
+"""nav_msgs/OccupancyGrid <-> :class:`offload_nav.core.grid.Grid` at the node boundary."""
 from __future__ import annotations
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 from geometry_msgs.msg import Pose
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 
-from offload_nav.grid import Grid
+from offload_nav.core.grid import Grid
 
 _ROTATION_TOL = 1e-6
 

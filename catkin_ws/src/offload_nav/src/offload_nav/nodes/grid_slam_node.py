@@ -1,4 +1,4 @@
-"""ROS wrapper of :class:`offload_nav.slam.GridSlam` (run as robot_slam and as cloud_slam).
+"""ROS wrapper of :class:`offload_nav.slam.grid_slam.GridSlam` (run as robot_slam and as cloud_slam).
 
 The map frame of both instances is the odom frame's origin (the robot's start pose), so their maps
 agree and map_fusion can merge them cell by cell. Odometry comes from tf (odom -> base_link at the
@@ -13,7 +13,7 @@ the scan's pose; dropped scans publish neither):
     update and the pose publication. Not counted: the one-off SLAM construction on the first scan
     (laser mount from tf) and the map publication every ``map_update_interval``.
 ``~core_time_ms``
-    :attr:`offload_nav.slam.GridSlam.last_update_ms` of the same scan: the C++ core's own wall time
+    :attr:`offload_nav.slam.grid_slam.GridSlam.last_update_ms` of the same scan: the C++ core's own wall time
     (MRPT's work). ``update_time_ms - core_time_ms`` is the node's overhead per scan.
 
 ``~trajectory`` (nav_msgs/Path, latched, with each map): every scan's pose since the last reset as the
@@ -50,16 +50,16 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64, UInt64
 from std_srvs.srv import Trigger, TriggerResponse
 
-from offload_nav.grid import Grid
-from offload_nav.geometry import compose, inverse
-from offload_nav.map_io import save_map
+from offload_nav.core.geometry import compose, inverse
+from offload_nav.core.grid import Grid
+from offload_nav.core.map_io import save_map
+from offload_nav.core.params import from_mapping
+from offload_nav.core.scan import ScanError, check_scan
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_to_msg, metadata
 from offload_nav.nodes.startup import run_node, shutdown_safe
-from offload_nav.params import from_mapping
-from offload_nav.slam_node_config import GridSlamNodeConfig
-from offload_nav.scan import ScanError, check_scan
-from offload_nav.slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
+from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
+from offload_nav.slam.node_config import GridSlamNodeConfig
 
 
 MAX_PATH_POSES = 2000

@@ -1,4 +1,4 @@
-"""ROS wrapper of :class:`offload_nav.jackal_sim.JackalSim`: params in, messages out.
+"""ROS wrapper of :class:`offload_nav.sim.jackal_sim.JackalSim`: params in, messages out.
 
 Time: by default the node owns sim time, steps at ``real_time_factor`` and publishes ``/clock``. With
 ``publish_clock: false`` it follows ``/clock`` published by another jackal_sim (a second robot in its
@@ -19,15 +19,15 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Temperature
 from visualization_msgs.msg import MarkerArray
 
-from offload_nav.jackal_sim import JackalSim, SimConfig
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.core.paths import resolve
 from offload_nav.msg import Collision
 from offload_nav.nodes import convert
 from offload_nav.nodes.markers import world_markers
 from offload_nav.nodes.startup import run_node
-from offload_nav.params import ConfigError, from_mapping
-from offload_nav.paths import resolve
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
+from offload_nav.sim.urdf import read_joints
 from offload_nav.srv import ResetSim, ResetSimResponse
-from offload_nav.urdf import read_joints
 from offload_nav.world import load_world
 
 LAG_RESYNC_S = 1.0  # wall seconds behind schedule after which pacing restarts instead of racing

@@ -1,7 +1,7 @@
 """The offloading state from live topics: what the offload agent node and NavigationEnvROS observe.
 
-Collects the raw quantities of :class:`offload_nav.mdp.StateInputs` from the running graph and hands
-them to the same :func:`offload_nav.mdp.build_state` the training env uses.
+Collects the raw quantities of :class:`offload_nav.offload.mdp.StateInputs` from the running graph and hands
+them to the same :func:`offload_nav.offload.mdp.build_state` the training env uses.
 
 | input | source |
 |---|---|
@@ -29,10 +29,10 @@ from move_base_msgs.msg import MoveBaseActionGoal
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan, Temperature
 
-from offload_nav import mdp
+from offload_nav.core.scan import front_clearance
 from offload_nav.msg import LinkState, MapFeatures
 from offload_nav.nodes import convert
-from offload_nav.scan import front_clearance
+from offload_nav.offload import mdp
 
 
 class LiveState:

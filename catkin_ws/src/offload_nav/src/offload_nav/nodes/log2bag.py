@@ -10,7 +10,7 @@ Topics (every message's bag time is its header stamp, the log's ipc timestamp):
 ``/tf_static``  ``base_link -> laser`` (the log's laser mount), once at the first stamp, latched on play
 ``/clock``      rosgraph_msgs/Clock at every stamp, so a plain ``rosbag play`` drives sim time too
 
-What to convert is planned by the ROS-free :mod:`offload_nav.log_convert`; this module writes it. The
+What to convert is planned by the ROS-free :mod:`offload_nav.slam.log_convert`; this module writes it. The
 bag is written to ``OUT.tmp`` and renamed, so an interrupted conversion never leaves a half bag.
 """
 from __future__ import annotations
@@ -27,9 +27,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
-from offload_nav.carmen import CarmenLogError, Scan
-from offload_nav.log_convert import BagPlan, plan_log
 from offload_nav.nodes import convert
+from offload_nav.slam.carmen import CarmenLogError, Scan
+from offload_nav.slam.log_convert import BagPlan, plan_log
 
 SCAN_TOPIC, TF_TOPIC, TF_STATIC_TOPIC, CLOCK_TOPIC = "/scan", "/tf", "/tf_static", "/clock"
 ODOM_FRAME, BASE_FRAME, LASER_FRAME = "odom", "base_link", "laser"

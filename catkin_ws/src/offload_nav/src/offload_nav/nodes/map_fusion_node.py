@@ -1,4 +1,4 @@
-"""ROS wrapper of :func:`offload_nav.fusion.fuse`: the robot's own map plus the most recent cloud map.
+"""ROS wrapper of :func:`offload_nav.nav.fusion.fuse`: the robot's own map plus the most recent cloud map.
 
 Subscribes ``robot_map`` and ``cloud_map`` (nav_msgs/OccupancyGrid; remap them), publishes ``map``
 (latched, the fused grid), ``map_metadata`` (latched) and ``map_features`` (offload_nav/MapFeatures) as
@@ -16,14 +16,14 @@ from nav_msgs.msg import MapMetaData, OccupancyGrid
 from rospy.numpy_msg import numpy_msg
 from std_srvs.srv import Trigger, TriggerResponse
 
-from offload_nav.fusion import FusionConfig, fuse
-from offload_nav.grid import Grid
-from offload_nav.map_features import MapFeatureTracker
+from offload_nav.core.grid import Grid
+from offload_nav.core.params import from_mapping
 from offload_nav.msg import MapFeatures
+from offload_nav.nav.fusion import FusionConfig, fuse
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_from_msg, grid_to_msg, metadata
 from offload_nav.nodes.startup import run_node, shutdown_safe
-from offload_nav.params import from_mapping
+from offload_nav.offload.map_features import MapFeatureTracker
 
 
 class MapFusionNode:

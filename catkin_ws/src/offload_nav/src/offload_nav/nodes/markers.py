@@ -7,7 +7,7 @@ from geometry_msgs.msg import Point, Quaternion
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from offload_nav.world import Box, Cylinder, Sphere, World
+from offload_nav.world.model import Box, Cylinder, Sphere, World
 
 OBSTACLE = ColorRGBA(0.55, 0.55, 0.6, 0.9)
 GOAL = ColorRGBA(0.1, 0.8, 0.2, 0.9)

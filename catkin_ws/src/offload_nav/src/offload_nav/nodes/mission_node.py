@@ -24,12 +24,12 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
 
-from offload_nav.costs import CostConfig, compute_energy, radio_energy, scan_computation
-from offload_nav.mission_report import MissionReport, save_report
-from offload_nav.geometry import compose, inverse
+from offload_nav.core.geometry import compose, inverse
+from offload_nav.core.paths import resolve
 from offload_nav.msg import Collision, LinkState, OffloadDecision
 from offload_nav.nodes.grid_convert import grid_from_msg
-from offload_nav.paths import resolve
+from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy, scan_computation
+from offload_nav.offload.mission_report import MissionReport, save_report
 from offload_nav.world import load_world
 
 STATUS = {v: k for k, v in vars(GoalStatus).items() if isinstance(v, int) and k.isupper()}

@@ -1,4 +1,4 @@
-"""ROS wrapper of :class:`offload_nav.navigation.Navigator`: a move_base drop-in.
+"""ROS wrapper of :class:`offload_nav.nav.navigator.Navigator`: a move_base drop-in.
 
 Goals come from the ``move_base`` action server (move_base_msgs/MoveBaseAction: feedback, preemption,
 cancel) and from ``move_base_simple/goal`` (geometry_msgs/PoseStamped, rviz's 2D Nav Goal). The map is
@@ -25,18 +25,18 @@ from rospy.numpy_msg import numpy_msg
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from offload_nav.costmap import CostmapConfig
-from offload_nav.dwa import DWAConfig
-from offload_nav.geometry import planar_yaw
-from offload_nav.global_planner import PlannerConfig
-from offload_nav.grid import Grid
-from offload_nav.navigation import GoalError, Navigator, NavigatorConfig, NavOutput, NavStatus
-from offload_nav.navigator_node_config import NavigatorNodeConfig
+from offload_nav.core.geometry import planar_yaw
+from offload_nav.core.grid import Grid
+from offload_nav.core.params import ConfigError, from_mapping
+from offload_nav.nav.costmap import CostmapConfig
+from offload_nav.nav.dwa import DWAConfig
+from offload_nav.nav.global_planner import PlannerConfig
+from offload_nav.nav.navigator import GoalError, Navigator, NavigatorConfig, NavOutput, NavStatus
+from offload_nav.nav.node_config import NavigatorNodeConfig
+from offload_nav.nav.recovery import RecoveryConfig
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import grid_from_msg
 from offload_nav.nodes.startup import run_node
-from offload_nav.params import ConfigError, from_mapping
-from offload_nav.recovery import RecoveryConfig
 
 CONFIGS = (NavigatorNodeConfig, NavigatorConfig, CostmapConfig, PlannerConfig, DWAConfig, RecoveryConfig)
 TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)

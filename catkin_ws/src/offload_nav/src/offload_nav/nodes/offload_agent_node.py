@@ -1,7 +1,7 @@
 """The offload agent: runs any offloading policy on the live state and drives the cloud link.
 
 At ``~decision_rate`` (sim time) it builds the state with :class:`LiveState` (the training env's own
-:func:`offload_nav.mdp.build_state`), asks the policy, publishes ``offload_request`` (std_msgs/Bool, for
+:func:`offload_nav.offload.mdp.build_state`), asks the policy, publishes ``offload_request`` (std_msgs/Bool, for
 cloud_link), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, reason) and
 ``~markers`` (visualization_msgs/MarkerArray: the trajectory coloured by action, the access point and
 its range, a text panel with the state and scores). A policy file that is missing, corrupt or made for
@@ -25,16 +25,16 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import Bool, ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from offload_nav import mdp
+from offload_nav.agents.policy_io import PolicyFileError
+from offload_nav.core.params import from_mapping
+from offload_nav.core.paths import package_dir, resolve
 from offload_nav.msg import OffloadDecision
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
 from offload_nav.nodes.startup import run_node, shutdown_safe
-from offload_nav.offload_agent_config import OffloadAgentConfig
-from offload_nav.agents.policy_io import PolicyFileError
-from offload_nav.params import from_mapping
-from offload_nav.paths import package_dir, resolve
-from offload_nav.policies import make_policy
+from offload_nav.offload import mdp
+from offload_nav.offload.agent_config import OffloadAgentConfig
+from offload_nav.offload.baselines import make_policy
 from offload_nav.world import load_world
 
 COLORS = {mdp.ROBOT: ColorRGBA(0.2, 0.5, 1.0, 1.0), mdp.CLOUD: ColorRGBA(1.0, 0.55, 0.0, 1.0)}

@@ -1,7 +1,7 @@
 """``NavigationEnvROS``: the offloading MDP driven through the running ROS graph, as in the thesis.
 
-The same observation (:class:`LiveState`, i.e. :func:`offload_nav.mdp.build_state`) and reward
-(:func:`offload_nav.mdp.compute_reward`) as :class:`offload_nav.env.OffloadNavEnv`, but every quantity
+The same observation (:class:`LiveState`, i.e. :func:`offload_nav.offload.mdp.build_state`) and reward
+(:func:`offload_nav.offload.mdp.compute_reward`) as :class:`offload_nav.offload.env.OffloadNavEnv`, but every quantity
 comes from topics of the live graph (``launch/offload_nav.launch`` with ``agent:=false``): reset calls
 the simulator's, both SLAMs', the link's and the fusion's ``~reset`` services and sends the goal to
 ``move_base``; a step publishes ``offload_request`` and waits ``decision_period`` seconds of sim time.
@@ -24,16 +24,18 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from offload_nav import mdp
-from offload_nav.accounting import EpisodeAccounting, StepMeasures
-from offload_nav.costs import CostConfig, EpisodeCosts, scan_computation
-from offload_nav.env import EnvConfig
-from offload_nav.geometry import compose, inverse
+from offload_nav.core.geometry import compose, inverse
+from offload_nav.core.paths import resolve
 from offload_nav.msg import Collision
-from offload_nav.network import LinkConfig, effective_channel
+from offload_nav.net.link_model import LinkConfig, effective_channel
 from offload_nav.nodes.live_state import LiveState
+from offload_nav.offload import mdp
+from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
+from offload_nav.offload.costs import CostConfig, EpisodeCosts, scan_computation
+from offload_nav.offload.env import EnvConfig
 from offload_nav.srv import ResetSim, ResetSimRequest
-from offload_nav.world import World
+from offload_nav.world import load_world
+from offload_nav.world.model import World
 
 
 class NavigationEnvROS(gym.Env):
@@ -178,3 +180,11 @@ class NavigationEnvROS(gym.Env):
     def costs(self) -> EpisodeCosts:
         """The episode's running totals (:class:`EpisodeAccounting` keeps them)."""
         return self.accounting.costs
+
+
+def make_ros_env(world_file: str, node_name: str = "offload_env", **overrides) -> NavigationEnvROS:
+    """A :class:`NavigationEnvROS` on world file ``world_file`` (a name in worlds/ or a path), initialising
+    this process as ROS node ``node_name`` (anonymous) if it is not one yet; ``overrides``: EnvConfig fields."""
+    if not rospy.core.is_initialized():
+        rospy.init_node(node_name, anonymous=True)
+    return NavigationEnvROS(load_world(resolve(world_file, "worlds")), **overrides)

@@ -1,13 +1,13 @@
-"""ROS wrapper of :func:`offload_nav.scan.clip_ranges`: republishes a scan limited to ~max_range."""
+"""ROS wrapper of :func:`offload_nav.core.scan.clip_ranges`: republishes a scan limited to ~max_range."""
 from __future__ import annotations
 
 import rospy
 from sensor_msgs.msg import LaserScan
 
+from offload_nav.core.params import from_mapping
+from offload_nav.core.scan import ClipperConfig, ScanError, check_scan, clip_ranges, sanitize_ranges
 from offload_nav.nodes import convert
 from offload_nav.nodes.startup import run_node
-from offload_nav.params import from_mapping
-from offload_nav.scan import ClipperConfig, ScanError, check_scan, clip_ranges, sanitize_ranges
 
 
 class ScanClipperNode:

@@ -1,0 +1,1 @@
+"""The command-line tools: ``train``, ``evaluate`` and the config-file registry."""

@@ -1,0 +1,301 @@
+"""``rosrun offload_nav evaluate``: every offloading policy over worlds and seeds, the thesis' comparison.
+
+    evaluate --policies all-robot all-cloud oracle heuristic models/offload_ddqn.pt --worlds dead_end.yaml \\
+             office.yaml --seeds 5 --out results/eval
+
+Runs each (policy, world, seed) episode in the fast env (``--ros``: through the running ROS graph,
+see :class:`offload_nav.nodes.ros_env.NavigationEnvROS`), appends it to ``episodes.csv`` and its
+trajectory to ``trajectories.jsonl`` as soon as it ends (an interrupted run started again skips the
+episodes already there), then writes ``summary.csv`` and ``summary.md`` (per policy and split: mean
+and standard error of success rate, time to goal, path length, collisions, cloud queries, bytes,
+scan computation, energy; the headline ratios of the learned policy against all-cloud and oracle),
+``comparison.png`` (the bars of the thesis' figure 3.6) and ``trajectories_<world>.png`` (figure 3.7).
+``--held-out`` adds the held-out split: worlds and network conditions not used in training.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import io
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from offload_nav.core.episode import run_episode
+from offload_nav.core.file_io import (CsvLog, append_jsonl, drop_torn_tail, save_figure_atomic,
+                                      write_text_atomic)
+from offload_nav.offload import mdp
+
+METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
+           "scan_computation", "energy_j")
+EPISODE_FIELDS = ("split", "policy", "world", "seed", "success", "time_to_goal", "path_length", "collisions",
+                  "cloud_queries", "bytes_offloaded", "scan_computation", "energy_j", "robot_slam_cpu_s",
+                  "steps", "sim_time", "final_goal_distance", "nav_reason", "wall_s")
+DEFAULT_POLICIES = ("all-robot", "all-cloud", "oracle", "heuristic")
+LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt")
+# held-out: a world never trained on, and the training worlds with a shrunken network range
+HELD_OUT = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 8.0))
+
+
+def parse_args(argv=None):
+    from offload_nav.core.paths import package_dir
+    p = argparse.ArgumentParser(prog="evaluate", description=__doc__.split("\n\n")[0])
+    models = package_dir() / "models"
+    default = list(DEFAULT_POLICIES) + [str(models / f) for f in LEARNED_FILES if (models / f).exists()]
+    p.add_argument("--policies", nargs="+", default=default,
+                   help="baseline names and/or policy files (default: the baselines and models/*.pt)")
+    p.add_argument("--worlds", nargs="+", default=["dead_end.yaml", "office.yaml", "open_room.yaml",
+                                                  "cylinders.yaml"])
+    p.add_argument("--seeds", type=int, default=3, help="episodes per (policy, world): seeds 0..N-1")
+    p.add_argument("--held-out", action="store_true", help="also evaluate the held-out split")
+    p.add_argument("--max-episode-time", type=float, default=None)
+    p.add_argument("--out", default="results/eval")
+    p.add_argument("--ros", action="store_true", help="run the episodes through the running ROS graph "
+                   "(roslaunch offload_nav offload_nav.launch agent:=false world:=...) instead of the fast env")
+    p.add_argument("--quiet", action="store_true")
+    return p.parse_args(argv)
+
+
+def policy_label(name: str) -> str:
+    return Path(name).stem if name.endswith(".pt") else name
+
+
+def episode_key(row: dict) -> tuple:
+    return (row["split"], row["policy"], row["world"], str(row["seed"]))
+
+
+def load_trajectories(path: Path, done: set) -> list[dict]:
+    """The trajectory of every finished episode, once: an episode killed after its trajectory was
+    written but before its row (the commit) is played again and written again; the last one counts."""
+    if not path.exists():
+        return []
+    by_key = {}
+    for line in open(path):
+        t = json.loads(line)
+        key = (t["split"], t["policy"], t["world_file"], str(t["seed"]))
+        if key in done:
+            by_key[key] = t
+    return list(by_key.values())
+
+
+# --- summary -------------------------------------------------------------------------------------
+
+def mean_se(values) -> tuple[float, float]:
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
+    if v.size == 0:
+        return math.nan, math.nan
+    se = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else 0.0
+    return float(v.mean()), se
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    out = []
+    keys = sorted({(r["split"], r["policy"]) for r in rows}, key=lambda k: (k[0], k[1]))
+    for split, policy in keys:
+        sel = [r for r in rows if r["split"] == split and r["policy"] == policy]
+        s = {"split": split, "policy": policy, "episodes": len(sel)}
+        for m in METRICS:
+            if m == "success_rate":
+                vals = [1.0 if str(r["success"]) == "True" else 0.0 for r in sel]
+            else:
+                vals = [float(r[m]) if r[m] not in ("", None) else math.nan for r in sel]
+            s[m], s[m + "_se"] = mean_se(vals)
+        out.append(s)
+    return out
+
+
+def headline(summary: list[dict], split: str = "train") -> list[str]:
+    """The thesis' ratios: learned policy computation / all-cloud (about 1/3) and / oracle (about 1/2)."""
+    by = {s["policy"]: s for s in summary if s["split"] == split}
+    lines = []
+    learned = [p for p in by if p not in DEFAULT_POLICIES]
+    for p in learned:
+        for ref, thesis in (("all-cloud", "about 1/3"), ("oracle", "about 1/2")):
+            if ref in by and by[ref]["scan_computation"] > 0:
+                lines.append(f"{p}: scan computation / {ref} = {by[p]['scan_computation'] / by[ref]['scan_computation']:.2f}"
+                             f" (thesis: {thesis}); time to goal / {ref} = "
+                             f"{by[p]['time_to_goal'] / by[ref]['time_to_goal']:.2f}; success {by[p]['success_rate']:.2f}"
+                             f" vs {by[ref]['success_rate']:.2f}")
+    return lines
+
+
+def write_summary(out: Path, summary: list[dict], lines: list[str]) -> None:
+    fields = ["split", "policy", "episodes"] + [x for m in METRICS for x in (m, m + "_se")]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    for s in summary:
+        w.writerow({k: s[k] for k in fields})
+    write_text_atomic(out / "summary.csv", buf.getvalue())
+    md = ["| split | policy | episodes | " + " | ".join(METRICS) + " |",
+          "|---|---|---|" + "---|" * len(METRICS)]
+    for s in summary:
+        md.append(f"| {s['split']} | {s['policy']} | {s['episodes']} | " +
+                  " | ".join(f"{s[m]:.3g} ± {s[m + '_se']:.2g}" for m in METRICS) + " |")
+    md += ["", "mean ± standard error per episode; time to goal over successful episodes only.", ""]
+    md += [f"- {line}" for line in lines]
+    write_text_atomic(out / "summary.md", "\n".join(md) + "\n")
+
+
+def plot_comparison(out: Path, summary: list[dict]) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    panels = ("scan_computation", "cloud_queries", "time_to_goal", "success_rate")
+    splits = sorted({s["split"] for s in summary})
+    fig, axes = plt.subplots(len(splits), len(panels), figsize=(4 * len(panels), 3.5 * len(splits)), squeeze=False)
+    for i, split in enumerate(splits):
+        sel = [s for s in summary if s["split"] == split]
+        names = [s["policy"] for s in sel]
+        for j, m in enumerate(panels):
+            ax = axes[i][j]
+            ax.bar(range(len(sel)), [s[m] for s in sel], yerr=[s[m + "_se"] for s in sel], capsize=3,
+                   color=["tab:blue" if n in DEFAULT_POLICIES else "tab:orange" for n in names])
+            ax.set_xticks(range(len(sel)))
+            ax.set_xticklabels(names, rotation=30, ha="right", fontsize=8)
+            ax.set_title(f"{m} ({split})", fontsize=9)
+    fig.tight_layout()
+    save_figure_atomic(fig, out / "comparison.png", dpi=90)
+    plt.close(fig)
+
+
+def plot_trajectories(out: Path, trajectories: list[dict]) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Polygon
+    from offload_nav.core.geometry import quat_to_matrix
+    from offload_nav.core.paths import resolve
+    from offload_nav.world import load_world
+    from offload_nav.world.model import Box, Cylinder, Sphere
+    for world_file in sorted({t["world_file"] for t in trajectories}):
+        world = load_world(resolve(world_file, "worlds"))
+        of_world = [t for t in trajectories if t["world_file"] == world_file]
+        first_seed = min(t["seed"] for t in of_world)
+        sel = [t for t in of_world if t["seed"] == first_seed]
+        fig, ax = plt.subplots(figsize=(8, 6))
+        for ob in world.obstacles:
+            if isinstance(ob, Box):
+                r = quat_to_matrix(ob.orientation)
+                hx, hy = ob.size[0] / 2, ob.size[1] / 2
+                pts = [(ob.center[0] + r[0][0] * a + r[0][1] * b, ob.center[1] + r[1][0] * a + r[1][1] * b)
+                       for a, b in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
+                ax.add_patch(Polygon(pts, color="0.4"))
+            elif isinstance(ob, (Cylinder, Sphere)):
+                ax.add_patch(Circle(ob.center[:2], ob.radius, color="0.4"))
+        colors = plt.cm.tab10.colors
+        for k, t in enumerate(sorted(sel, key=lambda t: t["policy"])):
+            xy = np.asarray([(p[0], p[1]) for p in t["trajectory"]])
+            if len(xy) == 0:
+                continue
+            ax.plot(xy[:, 0], xy[:, 1], color=colors[k % 10], lw=1.5,
+                    label=f"{t['policy']} ({'ok' if t['success'] else 'failed'})")
+            cloud = np.asarray([p[2] == mdp.CLOUD for p in t["trajectory"]])
+            ax.scatter(xy[cloud, 0], xy[cloud, 1], s=12, color=colors[k % 10], marker="^")
+        ax.plot(*world.start[:2], "bs", ms=8, label="start")
+        ax.plot(*world.goal, "g*", ms=14, label="goal")
+        if world.network is not None:
+            ax.add_patch(Circle(world.network.access_point, world.network.range, fill=False, ls="--", color="m"))
+        xmin, ymin, xmax, ymax = world.bounds
+        ax.set_xlim(xmin, xmax)
+        ax.set_ylim(ymin, ymax)
+        ax.set_aspect("equal")
+        ax.set_title(f"{world.name}: trajectories (triangles: cloud queries)")
+        ax.legend(fontsize=7, loc="best")
+        fig.tight_layout()
+        name = f"trajectories_{Path(world_file).stem}.png"
+        save_figure_atomic(fig, out / name, dpi=90)
+        plt.close(fig)
+
+
+def open_logs(out: Path) -> tuple[CsvLog, Path]:
+    """episodes.csv (one row per finished episode: the commit) and trajectories.jsonl, with a line a
+    kill left half-written cut off."""
+    out.mkdir(parents=True, exist_ok=True)
+    episodes_csv, traj_file = out / "episodes.csv", out / "trajectories.jsonl"
+    if drop_torn_tail(traj_file):
+        print(f"evaluate: {traj_file}: dropped a line left half-written by an interruption", file=sys.stderr)
+    log = CsvLog(episodes_csv, EPISODE_FIELDS)
+    if log.dropped:
+        print(f"evaluate: {episodes_csv}: dropped a line left half-written by an interruption", file=sys.stderr)
+    return log, traj_file
+
+
+def plan_jobs(args, policies: list) -> list[tuple]:
+    """Every (split, world, network range, policy label, policy, seed) of the run, in order."""
+    worlds = [("train", w, 0.0) for w in args.worlds] + (list(("held_out", w, r) for w, r in HELD_OUT)
+                                                         if args.held_out else [])
+    return [(split, world, net_range, label, policy, seed) for split, world, net_range in worlds
+            for label, policy in policies for seed in range(args.seeds)]
+
+
+def run_jobs(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
+    """Plays every job not in episodes.csv yet; each finished episode is appended (trajectory first)."""
+    done = {episode_key(r) for r in log.rows()}
+    envs, t_start = {}, time.monotonic()
+    for count, (split, world, net_range, label, policy, seed) in enumerate(jobs, 1):
+        if (split, label, world, str(seed)) in done:
+            continue
+        if (world, net_range) not in envs:
+            envs[(world, net_range)] = make_eval_env(args, world, net_range)
+        t0 = time.monotonic()
+        result = run_episode(envs[(world, net_range)], policy, seed)
+        ep = result.summary
+        row = {k: ep.get(k) for k in EPISODE_FIELDS}
+        row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2))
+        # the trajectory first: the episode row is the commit that it is done
+        append_jsonl(traj_file, {"split": split, "policy": label, "world_file": world, "seed": seed,
+                                 "success": bool(ep["success"]), "trajectory": result.trajectory})
+        log.append(row)
+        if not args.quiet:
+            eta = (time.monotonic() - t_start) / count * (len(jobs) - count)
+            sys.stderr.write(f"\r[{count}/{len(jobs)}] {split} {label} {world} seed {seed}: "
+                             f"{'success' if ep['success'] else 'failed '} in {ep['sim_time']:.0f} s, "
+                             f"{ep['cloud_queries']} queries; eta {eta / 60:.1f} min   ")
+            sys.stderr.flush()
+    if not args.quiet:
+        sys.stderr.write("\n")
+    for env in envs.values():
+        env.close()
+
+
+def report(out: Path, log: CsvLog, traj_file: Path) -> None:
+    """summary.csv / summary.md (the thesis' ratios), comparison.png and trajectories_<world>.png."""
+    rows = log.rows()
+    summary = summarise(rows)
+    write_summary(out, summary, headline(summary, "train"))
+    plot_comparison(out, summary)
+    trajectories = load_trajectories(traj_file, {episode_key(r) for r in rows})
+    plot_trajectories(out, [t for t in trajectories if t["split"] == "train"])
+    print((out / "summary.md").read_text())
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from offload_nav.offload.baselines import make_policy
+    out = Path(args.out)
+    log, traj_file = open_logs(out)
+    policies = [(policy_label(p), make_policy(p)) for p in args.policies]   # fail early on a bad file
+    run_jobs(args, plan_jobs(args, policies), log, traj_file)
+    report(out, log, traj_file)
+    return 0
+
+
+def make_eval_env(args, world: str, net_range: float):
+    if args.ros:
+        from offload_nav.nodes.ros_env import make_ros_env
+        return make_ros_env(world, "evaluate", **({"max_episode_time": args.max_episode_time}
+                                                  if args.max_episode_time else {}))
+    from offload_nav.offload.env import EnvConfig, OffloadNavEnv
+    kw = {"worlds": [world], "network_range": net_range}
+    if args.max_episode_time:
+        kw["max_episode_time"] = args.max_episode_time
+    return OffloadNavEnv(EnvConfig(**kw))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

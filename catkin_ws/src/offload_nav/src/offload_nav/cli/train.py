@@ -1,0 +1,249 @@
+"""``rosrun offload_nav train``: trains an offloading policy in the fast env (no ROS needed).
+
+    train --algo ddqn --priority balance --env OffloadNav-DeadEnd-v0 --steps 3000 --seed 0 --out results/train/ddqn
+
+Writes to ``--out``: ``episodes.csv`` (one row per episode, appended as it ends), ``reward_curve.png``
+(episode return and its moving average, like the thesis' figures 3.3-3.5), ``checkpoint.pt``
+(atomic; an interrupted run started again with the same arguments resumes from it), ``policy.pt``
+(the final weights, loaded with ``torch.load(weights_only=True)``), ``policy.ts`` (TorchScript, for the
+robot) and ``run.json`` (the arguments and the command line). TensorBoard scalars too when the
+``tensorboard`` package is installed.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Optional
+
+from offload_nav.core.file_io import CsvLog, save_figure_atomic, write_text_atomic
+from offload_nav.offload import mdp
+
+ALGOS = ("dqn", "ddqn", "ppo")
+
+
+def parse_args(argv=None):
+    from offload_nav.offload.env import ENV_IDS
+    p = argparse.ArgumentParser(prog="train", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--algo", choices=ALGOS, default="ddqn", help="dqn, ddqn (Double DQN) or ppo")
+    p.add_argument("--priority", choices=tuple(mdp.PRIORITY_PRESETS), default="balance",
+                   help="reward weight preset (the thesis' NavigationEnvROS priority)")
+    p.add_argument("--env", default="OffloadNav-DeadEnd-v0", choices=tuple(ENV_IDS), help="registered env id")
+    p.add_argument("--worlds", nargs="+", help="world files instead of the env id's")
+    p.add_argument("--steps", type=int, default=3000, help="env steps (decisions) to train for")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-episode-time", type=float, default=None, help="sim seconds per episode")
+    p.add_argument("--random-start-goal", action="store_true", help="random start and goal each episode")
+    p.add_argument("--warm-start", type=int, default=None, help="DQN: heuristic episodes in the buffer first "
+                   "(default: dqn.yaml's warm_start_episodes, 5)")
+    p.add_argument("--checkpoint-interval", type=int, default=None, help="steps between checkpoints "
+                   "(default: the algorithm yaml's checkpoint_interval, 500)")
+    p.add_argument("--out", default=None, help="output folder (default results/train/<algo>_<priority>_s<seed>)")
+    p.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    if args.steps < 1:
+        p.error("--steps must be >= 1")
+    if args.out is None:
+        args.out = os.path.join("results", "train", f"{args.algo}_{args.priority}_s{args.seed}")
+    return args
+
+
+class Progress:
+    """A one-line progress bar: steps, episodes, last and mean return, epsilon, speed."""
+
+    def __init__(self, total: int, quiet: bool = False):
+        self.total, self.quiet = total, quiet
+        self.t0 = time.monotonic()
+        self.returns: list[float] = []
+
+    def update(self, info) -> None:
+        self.returns.append(info.episode_return)
+        if self.quiet:
+            return
+        done = info.global_step if info.phase == "train" else 0
+        frac = min(1.0, done / self.total)
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        recent = self.returns[-10:]
+        eps = "" if info.epsilon is None else f" eps {info.epsilon:.2f}"
+        rate = done / max(1e-9, time.monotonic() - self.t0)
+        sys.stderr.write(f"\r[{bar}] {done}/{self.total} {info.phase} ep {info.episode} return "
+                         f"{info.episode_return:8.2f} (mean10 {sum(recent) / len(recent):8.2f}){eps} "
+                         f"{rate:5.1f} steps/s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if not self.quiet:
+            sys.stderr.write("\n")
+
+
+class EpisodeLog:
+    """episodes.csv, appended and flushed per episode so an interruption loses nothing finished.
+
+    On a resume the rows the checkpoint does not cover (episodes after it, which the resumed run plays
+    again, and a line torn by a kill) are dropped first, so every episode appears exactly once."""
+    FIELDS = ("phase", "episode", "episode_return", "length", "global_step", "epsilon", "loss", "success",
+              "time_to_goal", "cloud_queries", "scan_computation", "collisions", "world")
+
+    def __init__(self, path: Path, resume_counters: Optional[dict]):
+        covered = {"warm_start": int((resume_counters or {}).get("warm_episodes", 0)),
+                   "train": int((resume_counters or {}).get("episodes", 0))}
+
+        def kept(r: dict) -> bool:
+            return r.get("phase") in covered and r.get("episode", "").isdigit() \
+                and int(r["episode"]) < covered[r["phase"]]
+        self.log = CsvLog(path, self.FIELDS, keep=kept, fresh=resume_counters is None)
+        self.path, self.dropped = path, self.log.dropped
+
+    def write(self, info) -> dict:
+        ep = info.info.get("episode", {})
+        row = {"phase": info.phase, "episode": info.episode, "episode_return": info.episode_return,
+               "length": info.length, "global_step": info.global_step, "epsilon": info.epsilon,
+               "loss": info.loss, "success": ep.get("success"), "time_to_goal": ep.get("time_to_goal"),
+               "cloud_queries": ep.get("cloud_queries"), "scan_computation": ep.get("scan_computation"),
+               "collisions": ep.get("collisions"), "world": ep.get("world")}
+        self.log.append(row)
+        return row
+
+
+def read_returns(path: Path) -> list[tuple[str, float]]:
+    with open(path, newline="") as fh:
+        return [(r["phase"], float(r["episode_return"])) for r in csv.DictReader(fh)]
+
+
+def plot_reward_curve(csv_path: Path, png_path: Path, title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = read_returns(csv_path)
+    if not rows:
+        return
+    fig, ax = plt.subplots(figsize=(7, 4))
+    warm = [r for ph, r in rows if ph == "warm_start"]
+    train = [r for ph, r in rows if ph == "train"]
+    if warm:
+        ax.plot(range(len(warm)), warm, "o", color="tab:gray", label="warm start (heuristic)")
+    xs = range(len(warm), len(warm) + len(train))
+    ax.plot(xs, train, color="tab:blue", alpha=0.5, label="episode return")
+    if len(train) >= 2:
+        k = max(2, min(10, len(train) // 3))
+        avg = [sum(train[max(0, i - k + 1):i + 1]) / len(train[max(0, i - k + 1):i + 1]) for i in range(len(train))]
+        ax.plot(xs, avg, color="tab:red", label=f"moving average ({k})")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("return")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    save_figure_atomic(fig, png_path, dpi=100)
+    plt.close(fig)
+
+
+def make_training_env(args):
+    """The training env of the command line: --env with --worlds / --max-episode-time /
+    --random-start-goal, the reward of --priority, seeded by --seed."""
+    from offload_nav.offload.env import make_env
+    overrides = {}
+    if args.worlds:
+        overrides["worlds"] = list(args.worlds)
+    if args.max_episode_time:
+        overrides["max_episode_time"] = args.max_episode_time
+    if args.random_start_goal:
+        overrides["random_start_goal"] = True
+    return make_env(args.env, reward=mdp.RewardConfig(priority=args.priority), seed=args.seed, **overrides)
+
+
+def open_episode_log(out: Path, resume: bool) -> EpisodeLog:
+    """episodes.csv, cut back to the episodes the checkpoint covers when resuming."""
+    counters = None
+    if resume and (out / "checkpoint.pt").exists():
+        from offload_nav.agents.checkpoint import load_checkpoint
+        counters = load_checkpoint(out / "checkpoint.pt").get("counters", {})
+    log = EpisodeLog(out / "episodes.csv", counters)
+    if log.dropped:
+        print(f"train: resuming from {out / 'checkpoint.pt'}; {log.dropped} episode row(s) after it "
+              "dropped from episodes.csv (they are played again)", file=sys.stderr)
+    return log
+
+
+def tensorboard_writer(out: Path):
+    """A TensorBoard SummaryWriter in out/tensorboard, or None when tensorboard is not installed."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(str(out / "tensorboard"))
+
+
+def run_trainer(args, env, out: Path, on_episode, resume: bool):
+    """Trains --algo for --steps with the configs of config/dqn.yaml or config/ppo.yaml; returns the agent."""
+    from offload_nav.agents import dqn, ppo
+    from offload_nav.core.params import load_yaml
+    from offload_nav.core.paths import package_dir
+    from offload_nav.offload.baselines import Heuristic
+    config_dir = package_dir() / "config"
+    interval = {"checkpoint_interval": args.checkpoint_interval} if args.checkpoint_interval else {}
+    if args.algo in ("dqn", "ddqn"):
+        cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
+        cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed, **interval,
+                      **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
+        return dqn.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out,
+                         warm_start_policy=Heuristic(), resume=resume)
+    cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed, **interval)
+    return ppo.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out, resume=resume)
+
+
+def save_results(args, agent, out: Path, minutes: float, command: str) -> None:
+    """policy.pt (weights-only, with the run's metadata), policy.ts (TorchScript), reward_curve.png."""
+    from offload_nav.agents.policy_io import export_torchscript, save_policy
+    meta = {"algo": args.algo, "priority": args.priority, "env": args.env, "steps": args.steps,
+            "seed": args.seed, "train_minutes": round(minutes, 2), "command": command}
+    save_policy(out / "policy.pt", agent, observation_names=mdp.STATE_NAMES, extra=meta)
+    export_torchscript(out / "policy.ts", agent, observation_names=mdp.STATE_NAMES)
+    plot_reward_curve(out / "episodes.csv", out / "reward_curve.png", f"{args.algo} ({args.priority})")
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    env = make_training_env(args)
+    resume = not args.no_resume
+    log = open_episode_log(out, resume)
+    progress = Progress(args.steps, args.quiet)
+    writer = tensorboard_writer(out)
+    command = " ".join(["rosrun offload_nav train"] + (argv if argv is not None else sys.argv[1:]))
+    write_text_atomic(out / "run.json", json.dumps({"command": command, **vars(args)}, indent=2))
+    last_plot = [time.monotonic()]
+
+    def on_episode(info):
+        log.write(info)
+        progress.update(info)
+        if writer is not None:
+            writer.add_scalar(f"{info.phase}/episode_return", info.episode_return, info.global_step)
+        if time.monotonic() - last_plot[0] > 30:
+            plot_reward_curve(out / "episodes.csv", out / "reward_curve.png", f"{args.algo} ({args.priority})")
+            last_plot[0] = time.monotonic()
+        return True
+
+    t0 = time.monotonic()
+    agent = run_trainer(args, env, out, on_episode, resume)
+    progress.close()
+    minutes = (time.monotonic() - t0) / 60.0
+    save_results(args, agent, out, minutes, command)
+    if writer is not None:
+        writer.close()
+    env.close()
+    print(f"train: {args.algo} {args.steps} steps in {minutes:.1f} min; policy {out / 'policy.pt'}, "
+          f"TorchScript {out / 'policy.ts'}, curve {out / 'reward_curve.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,27 @@
+"""The one policy interface of the package: ``act(observation, info=None) -> action``.
+
+Everything that decides is a :class:`Policy`: the baselines and the heuristic
+(:mod:`offload_nav.offload.baselines`), the trained agents while they learn (DQNAgent, PPOAgent), a loaded
+policy file (:class:`offload_nav.agents.policy_io.TorchPolicy`). The env's ``info`` is passed to every
+policy; only privileged baselines (the oracle) read it. Actions are ints in ``range(n_actions)``; a
+trained policy's ``act`` is greedy (deterministic).
+"""
+from __future__ import annotations
+
+from typing import Any, Optional
+
+
+class Policy:
+    """Base class of every policy (see the module docstring)."""
+    name = "policy"
+
+    def act(self, observation: Any, info: Optional[dict] = None) -> int:
+        """The action to take in ``observation`` (a 1-D float vector); ``info``: the env's."""
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Called at the start of each episode."""
+
+    def explain(self, observation: Any, info: Optional[dict] = None) -> tuple[list[float], str]:
+        """Scores per action (Q-values or probabilities; empty for rule-based ones) and a reason."""
+        return [], self.name

@@ -1,0 +1,75 @@
+"""Fusion of the robot's own occupancy grid with the most recent cloud grid (thesis action 0: local
+computation plus past cloud results).
+
+Both SLAM instances start at the robot's start pose with the same odometry, so their ``map`` frames
+agree and the grids can be combined cell by cell in the map frame without registration.
+
+Rule, per cell of the fused grid:
+
+* both unknown -> unknown;
+* one known -> that value;
+* both known -> the more confident value, i.e. the one farther from 50 % (larger ``|v - 50|``); on a tie
+  the robot's value, since the robot map is the newer of the two (the cloud map arrives delayed).
+
+Why max-confidence and not a log-odds sum: the robot's 1.2 m scans and the cloud's 12 m scans are the
+same lidar sweeps clipped at different ranges, so wherever both maps know a cell they have integrated the
+same measurements. Adding their log-odds would count that evidence twice and make the fused map
+over-confident (and a stale cloud cell could outvote fresh robot evidence). Taking the more decisive of
+the two keeps each cell as confident as the best single source, never more.
+
+The fused grid lies on the robot map's lattice (its resolution and cell boundaries), enlarged to the
+union of both extents; the robot's cells are copied unchanged and the cloud map is resampled
+nearest-neighbour onto it (see :meth:`offload_nav.core.grid.Grid.sample_axes`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from offload_nav.core.grid import UNKNOWN, Grid, aligned_union
+from offload_nav.core.params import param, validate
+
+
+@dataclass
+class FusionConfig:
+    """Parameters of the ``map_fusion`` node; see config/map_fusion.yaml. Topic names are remaps."""
+    rate: float = param(2.0, "How often, Hz, the held cloud map's age is checked (an expired one leaves the "
+                             "fused map); input maps are fused as they arrive, as in the training env",
+                        lo=0.0, lo_open=True, hi=100.0)
+    max_cloud_age: float = param(30.0, "A cloud map whose header stamp is older than this, s, relative to "
+                                       "now, is not merged", lo=0.0, lo_open=True, hi=1.0e6)
+    feature_radius: float = param(3.0, "Radius, m, of the neighbourhood of known_fraction_near",
+                                  lo=0.0, lo_open=True, hi=50.0)
+    base_frame: str = param("base_link", "Robot base frame (its position comes from tf map_frame -> base_frame)")
+    map_frame: str = param("map", "Frame of both input maps and of the fused map")
+    warn_period: float = param(5.0, "Seconds between repeated warnings (malformed maps, missing tf)",
+                               lo=0.1, hi=3600.0)
+
+    def __post_init__(self):
+        validate(self, "FusionConfig")
+
+
+def fuse(robot: Grid, cloud: Optional[Grid]) -> Grid:
+    """The fused grid of ``robot`` and ``cloud`` (see the module docstring); ``cloud=None`` (or an empty
+    cloud grid) returns a copy of ``robot``. Vectorised: no Python loop over cells."""
+    if cloud is None or cloud.size == 0:
+        return robot.copy()
+    res = robot.resolution
+    row0, col0, height, width = aligned_union(robot, [cloud])
+    out_x0 = robot.origin_x + col0 * res
+    out_y0 = robot.origin_y + row0 * res
+    xs = out_x0 + (np.arange(width) + 0.5) * res
+    ys = out_y0 + (np.arange(height) + 0.5) * res
+    c = cloud.sample_axes(xs, ys, half_x=0.5 * res, half_y=0.5 * res)
+
+    r = np.full((height, width), UNKNOWN, dtype=np.int8)
+    if robot.size:  # row0, col0 <= 0: the window contains the robot grid
+        r[-row0:-row0 + robot.height, -col0:-col0 + robot.width] = robot.data
+
+    r16, c16 = r.astype(np.int16), c.astype(np.int16)
+    r_known, c_known = r16 >= 0, c16 >= 0
+    cloud_wins = c_known & (~r_known | (np.abs(c16 - 50) > np.abs(r16 - 50)))
+    fused = np.where(cloud_wins, c, r)
+    return Grid(fused.astype(np.int8, copy=False), res, out_x0, out_y0)

@@ -1,0 +1,29 @@
+"""Parameters of the offload_agent node (ROS-free, so config/offload_agent.yaml can mirror them)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from offload_nav.core.params import param, validate
+
+
+@dataclass
+class OffloadAgentConfig:
+    """``~params`` of offload_agent; the state's normalisations are those of mdp.StateConfig."""
+    policy: str = param("heuristic", "all-robot, all-cloud, oracle, heuristic, or a policy file (.pt; "
+                        "relative paths are looked up in the package's models/)")
+    decision_rate: float = param(1.0, "Decisions per sim second (the training env's decision_period is "
+                                 "1 / this)", lo=0.01, hi=100.0)
+    world: str = param("dead_end.yaml", "World file: its temperature optimum (state s3) and access point "
+                       "(markers)")
+    robot_range: float = param(1.2, "Range of the robot's own scans, m (the oracle's threshold)",
+                               lo=0.1, hi=100.0)
+    map_frame: str = param("map", "Frame of the robot pose, the goal and the markers")
+    base_frame: str = param("base_link", "Robot base frame")
+    trajectory_points: int = param(5000, "Most trajectory points kept in the markers", lo=10, hi=1000000)
+    warn_period: float = param(5.0, "Seconds between repeated warnings", lo=0.1, hi=3600.0)
+    link_timeout: float = param(3.0, "link_state older than this, s (sim time), counts as the link down: "
+                                "the robot action is taken, as when the link is down or the cloud unavailable",
+                                lo=0.1, hi=3600.0)
+
+    def __post_init__(self):
+        validate(self, "OffloadAgentConfig")

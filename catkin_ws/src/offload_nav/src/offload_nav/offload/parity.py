@@ -1,0 +1,43 @@
+"""Do the fast env and the ROS graph agree? The figures a parity check compares, and the comparison.
+
+The same policy, world and seed run through :class:`offload_nav.offload.env.OffloadNavEnv` and through the
+running graph (:class:`offload_nav.nodes.ros_env.NavigationEnvROS`); their episode summaries are
+compared here (``bench/parity.py``, ``test/graph/parity.test``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+METRICS = ("cloud_queries", "bytes_offloaded", "scan_computation", "path_length", "time_to_goal")
+"""Compared as ratios ROS / fast env of their means over episodes."""
+TOLERANCE = 0.15
+"""Each ratio must lie within 1 +- this (the issue's 15 %)."""
+
+
+def mean_of(episodes: list[dict], metric: str) -> float:
+    v = [float(e[metric]) for e in episodes if e.get(metric) is not None and not math.isnan(float(e[metric]))]
+    return float(np.mean(v)) if v else math.nan
+
+
+def compare(env_episodes: list[dict], ros_episodes: list[dict]) -> dict:
+    """``success_equal`` (every pair of episodes, in order, succeeded or failed alike) and, per metric,
+    the ratio ROS / fast env of the means (``nan`` when the env's mean is 0 or missing)."""
+    if len(env_episodes) != len(ros_episodes) or not env_episodes:
+        raise ValueError(f"compare: need as many env episodes as ROS episodes (>= 1), got "
+                         f"{len(env_episodes)} and {len(ros_episodes)}")
+    out = {"success_equal": all(bool(a["success"]) == bool(b["success"])
+                                for a, b in zip(env_episodes, ros_episodes))}
+    for m in METRICS:
+        e, r = mean_of(env_episodes, m), mean_of(ros_episodes, m)
+        out[m] = r / e if e and math.isfinite(e) and math.isfinite(r) else (1.0 if e == r == 0 else math.nan)
+    return out
+
+
+def failures(ratios: dict, tolerance: float = TOLERANCE) -> list[str]:
+    """What disagrees, in words (empty: parity)."""
+    bad = [] if ratios["success_equal"] else ["success differs"]
+    bad += [f"{m} ratio {ratios[m]:.3f} outside 1 +- {tolerance:g}" for m in METRICS
+            if not (abs(ratios[m] - 1.0) <= tolerance)]
+    return bad
