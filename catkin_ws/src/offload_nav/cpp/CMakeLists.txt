@@ -54,7 +54,8 @@ endforeach()
 message(STATUS "offload_nav._slam_core: MRPT ${mrpt-slam_VERSION}, pybind11 ${pybind11_VERSION}, "
                "Python ${PYTHON_EXECUTABLE}")
 
-pybind11_add_module(_slam_core MODULE slam_core.cpp graph_slam.cpp pl_icp.cpp correlative.cpp)
+pybind11_add_module(_slam_core MODULE bindings.cpp slam_core.cpp corridor_match.cpp grid_export.cpp graph_slam.cpp
+                    pl_icp.cpp correlative.cpp)
 target_link_libraries(_slam_core PRIVATE ${_slam_mrpt_targets})
 # -O2 on purpose (after the build type's flags, so it wins): MRPT itself is built -O2 by Debian and -O3
 # buys nothing measurable here; warnings on for our file only.

@@ -55,7 +55,7 @@ def test_dqn_round_trip(policy_file, dqn_agent):
 
 def test_the_file_is_plain_tensors_and_json_metadata(policy_file):
     obj = torch.load(policy_file, weights_only=True)
-    assert obj["format"] == "offload_nav.core.policy" and obj["version"] == 1
+    assert obj["format"] == "offload_nav.policy" and obj["version"] == 1
     meta = obj["metadata"]
     assert json.loads(json.dumps(meta)) == meta
     assert {"algorithm", "obs_size", "n_actions", "hidden", "observation_names", "config"} <= set(meta)
@@ -164,7 +164,7 @@ def test_a_pickle_that_would_run_code_is_refused_without_running_it(tmp_path):
     assert marker.exists()
     marker.unlink()
     # a torch.save zip whose pickle calls open(): refused by the weights-only unpickler
-    torch.save({"format": "offload_nav.core.policy", "version": 1, "state_dict": {"0.weight": Payload(marker)}},
+    torch.save({"format": "offload_nav.policy", "version": 1, "state_dict": {"0.weight": Payload(marker)}},
                tmp_path / "evil.pt")
     check_error(tmp_path / "evil.pt", "refused", "nothing was executed")
     assert not marker.exists()
@@ -220,3 +220,16 @@ def test_simple_policies_share_the_interface():
     assert set(quit_returns.tolist()) <= set(env.quit_rewards.tolist())
     r = RandomPolicy(2, seed=1)
     assert {r.act(None) for _ in range(50)} == {0, 1}
+
+
+@pytest.mark.parametrize("name", ["offload_ddqn.pt", "offload_dqn.pt", "offload_ppo.pt"])
+def test_the_shipped_policy_files_load_and_act(name):
+    """The files in models/ stay readable by this code (their format tag and metadata)."""
+    from offload_nav.core.paths import package_dir
+    from offload_nav.offload import mdp
+    from offload_nav.offload.baselines import make_policy
+    policy = make_policy(str(package_dir() / "models" / name))
+    state = np.full(mdp.STATE_SIZE, 0.5, dtype=np.float32)
+    assert policy.act(state) in (mdp.ROBOT, mdp.CLOUD)
+    scores, reason = policy.explain(state)
+    assert len(scores) == 2 and reason

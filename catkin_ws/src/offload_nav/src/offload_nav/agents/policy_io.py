@@ -2,7 +2,7 @@
 
 Policy file (``save_policy``; suffix ``.pt`` by convention), written atomically by ``torch.save``::
 
-    {"format": "offload_nav.core.policy", "version": 1,
+    {"format": "offload_nav.policy", "version": 1,
      "metadata": {"algorithm": "dqn" | "ddqn" | "ppo", "output": "q_values" | "logits",
                   "obs_size": int, "n_actions": int, "hidden": [int, ...], "activation": "relu",
                   "observation_names": [str, ...] | None, "trained_steps": int, "config": {...},
@@ -39,7 +39,7 @@ from offload_nav.agents.networks import mlp
 from offload_nav.agents.policies import Policy
 from offload_nav.core.file_io import atomic_write
 
-POLICY_FORMAT = "offload_nav.core.policy"
+POLICY_FORMAT = "offload_nav.policy"
 POLICY_VERSION = 1
 ALGORITHMS = ("dqn", "ddqn", "ppo")
 OUTPUTS = ("q_values", "logits")
