@@ -36,33 +36,31 @@ def ros_episodes(master: str, world: str, seeds: int, queue) -> None:
     import os
     os.environ["ROS_MASTER_URI"] = master
     import rospy
-    from offload_nav.core.episode import run_episode
     from offload_nav.core.paths import resolve
     from offload_nav.nodes.ros_env import NavigationEnvROS
-    from offload_nav.offload.baselines import make_policy
     from offload_nav.world import load_world
     rospy.init_node("parity_bench", anonymous=True)
     env = NavigationEnvROS(load_world(resolve(world, "worlds")), max_episode_time=150.0, service_timeout=60.0)
+    queue.put(play(env, "ros", seeds))
+
+
+def play(env, side: str, seeds: int) -> dict:
+    """{policy label: [episode summary per seed]} of every policy on ``env``."""
+    from offload_nav.core.episode import run_episode
+    from offload_nav.offload.baselines import make_policy
     out = {}
     for label, name in POLICIES.items():
         for seed in range(seeds):
             ep = run_episode(env, make_policy(name), seed).summary
-            print(f"  ros  {label} seed {seed}: " + ", ".join(f"{k} {ep.get(k)}" for k in FIELDS), flush=True)
+            print(f"  {side:4s} {label} seed {seed}: " + ", ".join(f"{k} {ep.get(k)}" for k in FIELDS), flush=True)
             out.setdefault(label, []).append(ep)
-    queue.put(out)
+    return out
 
 
 def env_episodes(world: str, seeds: int) -> dict:
-    from offload_nav.core.episode import run_episode
-    from offload_nav.offload.baselines import make_policy
     from offload_nav.offload.env import EnvConfig, OffloadNavEnv
     env = OffloadNavEnv(EnvConfig(worlds=[world]))
-    out = {}
-    for label, name in POLICIES.items():
-        for seed in range(seeds):
-            ep = run_episode(env, make_policy(name), seed).summary
-            print(f"  env  {label} seed {seed}: " + ", ".join(f"{k} {ep.get(k)}" for k in FIELDS), flush=True)
-            out.setdefault(label, []).append(ep)
+    out = play(env, "env", seeds)
     env.close()
     return out
 

@@ -9,6 +9,7 @@ import rostest
 from nav_msgs.msg import OccupancyGrid, Odometry
 
 from offload_nav.core.episode import run_episode
+from offload_nav.core.geometry import quat_to_yaw, wrap_angle
 from offload_nav.core.paths import package_dir, resolve
 from offload_nav.nodes.ros_env import NavigationEnvROS
 from offload_nav.offload.baselines import AllCloud, make_policy
@@ -52,7 +53,10 @@ class SystemGraph(unittest.TestCase):
         truth = []
         rospy.Subscriber("ground_truth/odom", Odometry,
                          lambda m: truth.append((rospy.Time.now().to_sec(), m.pose.pose.position.x,
-                                                 m.pose.pose.position.y)), queue_size=50)
+                                                 m.pose.pose.position.y, quat_to_yaw(
+                                                     m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                                                     m.pose.pose.orientation.z, m.pose.pose.orientation.w))),
+                         queue_size=50)
         state = {"killed_at": None, "respawned": False}
 
         def on_step(env, info):
@@ -63,12 +67,14 @@ class SystemGraph(unittest.TestCase):
         ep = run(self.env, AllCloud(), on_step)
         self.assertIsNotNone(state["killed_at"], "the episode ended before cloud_slam was killed")
         k = state["killed_at"]
-        # distance driven (not displacement: the kill may come as the robot turns a corner) over 6 s;
-        # a robot that stopped when cloud_slam died drives ~0 (max_vel_x 0.5: up to 3 m)
-        moved = [(x, y) for (t, x, y) in truth if k <= t <= k + 6.0]
+        # motion over 6 s: distance driven plus turning (the kill may come as the robot turns in place at
+        # a corner); a robot that stopped when cloud_slam died does neither (max_vel_x 0.5: up to 3 m)
+        moved = [(x, y, yaw) for (t, x, y, yaw) in truth if k <= t <= k + 6.0]
         self.assertGreater(len(moved), 10)
-        driven = sum(math.dist(a, b) for a, b in zip(moved, moved[1:]))
-        self.assertGreater(driven, 0.3, f"the robot stopped navigating when cloud_slam died ({driven:.2f} m in 6 s)")
+        driven = sum(math.dist(a[:2], b[:2]) for a, b in zip(moved, moved[1:]))
+        turned = sum(abs(wrap_angle(b[2] - a[2])) for a, b in zip(moved, moved[1:]))
+        self.assertTrue(driven > 0.3 or turned > 0.5, f"the robot stopped navigating when cloud_slam died "
+                        f"({driven:.2f} m driven, {turned:.2f} rad turned in 6 s)")
         self.assertTrue(any(t > k + 2.5 for t in maps), "cloud maps did not resume after cloud_slam respawned")
         self.assertTrue(ep["success"], f"the run with cloud_slam killed did not reach the goal: {ep}")
 

@@ -22,13 +22,13 @@ from actionlib_msgs.msg import GoalStatus, GoalStatusArray
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rospy.numpy_msg import numpy_msg
-from sensor_msgs.msg import LaserScan
 
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.paths import resolve
-from offload_nav.msg import Collision, LinkState, OffloadDecision
+from offload_nav.msg import LinkState, OffloadDecision
+from offload_nav.nodes.graph_counters import GraphCounters, scans_computation
 from offload_nav.nodes.grid_convert import grid_from_msg
-from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy, scan_computation
+from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy
 from offload_nav.offload.mission_report import MissionReport, save_report
 from offload_nav.world import load_world
 
@@ -60,29 +60,22 @@ class Mission:
                              f"({self.server_timeout}) and ~restart_wait ({self.restart_wait}) > 0")
         self.last_server_status = None   # sim time of the last move_base/status
         self.lock = threading.Lock()
-        self.truth = None
-        self.path_length = 0.0
+        self.counters = GraphCounters()
+        self.counters.start(-math.inf)     # everything since the node started
         self.trajectory = []           # map frame (x, y, action)
         self.action = 0
-        self.counts = {"collisions": 0, "robot_scans": 0, "cloud_scans": 0, "decisions": 0, "queries": 0}
+        self.counts = {"decisions": 0, "queries": 0}
         self.energy = 0.0
         self.link = None
         self.map = None
         self.costs = CostConfig()
         self.last_decision_t = None
         rospy.Subscriber("ground_truth/odom", Odometry, self.on_truth, queue_size=20)
-        rospy.Subscriber("collision", Collision, lambda m: self.bump("collisions"), queue_size=20)
-        rospy.Subscriber("scan_local", LaserScan, lambda m: self.bump("robot_scans"), queue_size=20)
-        rospy.Subscriber("cloud/scan", LaserScan, lambda m: self.bump("cloud_scans"), queue_size=20)
         rospy.Subscriber("offload_agent/decision", OffloadDecision, self.on_decision, queue_size=20)
         rospy.Subscriber("link_state", LinkState, lambda m: setattr(self, "link", m), queue_size=5)
         rospy.Subscriber("map", numpy_msg(OccupancyGrid), lambda m: setattr(self, "map", m), queue_size=1)
         rospy.Subscriber("move_base/status", GoalStatusArray,
                          lambda m: setattr(self, "last_server_status", rospy.Time.now().to_sec()), queue_size=1)
-
-    def bump(self, key: str) -> None:
-        with self.lock:
-            self.counts[key] += 1
 
     def to_map(self, x, y):
         """World -> map frame (jackal_sim puts map at the start pose)."""
@@ -91,9 +84,6 @@ class Mission:
     def on_truth(self, msg: Odometry) -> None:
         x, y = msg.pose.pose.position.x, msg.pose.pose.position.y
         with self.lock:
-            if self.truth is not None:
-                self.path_length += math.hypot(x - self.truth[0], y - self.truth[1])
-            self.truth = (x, y)
             mx, my = self.to_map(x, y)
             if not self.trajectory or math.hypot(mx - self.trajectory[-1][0], my - self.trajectory[-1][1]) > 0.05:
                 self.trajectory.append((mx, my, self.action))
@@ -129,8 +119,9 @@ class Mission:
         elapsed = (rospy.Time.now() - t0).to_sec()
         if not finished:
             client.cancel_goal()
+        seen = self.counters.snapshot()
         with self.lock:
-            truth = self.truth or self.world.start[:2]
+            truth = seen["truth"] or self.world.start[:2]
             final_d = math.hypot(truth[0] - self.world.goal[0], truth[1] - self.world.goal[1])
             reached = state == GoalStatus.SUCCEEDED and final_d <= self.success_radius
             link = self.link
@@ -140,11 +131,11 @@ class Mission:
             report = MissionReport(
                 world=self.world.name, policy=self.policy, reached=reached,
                 navigator_result=STATUS.get(state, str(state)) + ("" if finished else " (timeout)"),
-                time_to_goal=elapsed if reached else math.nan, elapsed=elapsed, path_length=self.path_length,
-                final_goal_distance=final_d, collisions=c["collisions"], cloud_queries=c["queries"],
+                time_to_goal=elapsed if reached else math.nan, elapsed=elapsed, path_length=seen["path_length"],
+                final_goal_distance=final_d, collisions=seen["collisions"], cloud_queries=c["queries"],
                 decisions=c["decisions"], bytes_up=up, bytes_down=down,
-                scan_computation=scan_computation(self.robot_range, self.beams) * c["robot_scans"]
-                + scan_computation(self.cloud_range, self.beams) * c["cloud_scans"], energy_j=energy,
+                scan_computation=scans_computation(seen["robot_scans"], seen["cloud_scans"], self.robot_range,
+                                                   self.cloud_range, self.beams), energy_j=energy,
                 notes=notes)
             trajectory = list(self.trajectory)
             grid = grid_from_msg(self.map) if self.map is not None else None

@@ -19,19 +19,17 @@ import numpy as np
 import rospy
 from actionlib_msgs.msg import GoalStatus
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
-from nav_msgs.msg import OccupancyGrid, Odometry
-from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.paths import resolve
-from offload_nav.msg import Collision
 from offload_nav.net.link_model import LinkConfig, effective_channel
+from offload_nav.nodes.graph_counters import TOPICS, GraphCounters, scans_computation
 from offload_nav.nodes.live_state import LiveState
 from offload_nav.offload import mdp
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
-from offload_nav.offload.costs import CostConfig, EpisodeCosts, scan_computation
+from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.env import EnvConfig
 from offload_nav.srv import ResetSim, ResetSimRequest
 from offload_nav.world import load_world
@@ -62,14 +60,7 @@ class NavigationEnvROS(gym.Env):
         self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
                                             c.max_episode_time, c.goal_tolerance, c.success_radius, world.name)
         self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
-        self.counts = {"robot_scans": 0, "cloud_scans": 0, "cloud_maps": 0, "collisions": 0}
-        self.truth = None                # true position, from ground_truth/odom stamped since truth_from
-        self.truth_from, self.path_length = math.inf, 0.0   # m driven (true) since the goal was sent
-        rospy.Subscriber("scan_local", LaserScan, self._count, callback_args="robot_scans", queue_size=20)
-        rospy.Subscriber("cloud/scan", LaserScan, self._count, callback_args="cloud_scans", queue_size=20)
-        rospy.Subscriber("cloud_map", OccupancyGrid, self._count, callback_args="cloud_maps", queue_size=5)
-        rospy.Subscriber("collision", Collision, self._count, callback_args="collisions", queue_size=20)
-        rospy.Subscriber("ground_truth/odom", Odometry, self._on_truth, queue_size=1)
+        self.counters = GraphCounters()
         self.resets = {}
         for name in ("robot_slam/reset", "cloud_slam/reset", "cloud_link/reset", "map_fusion/reset"):
             rospy.wait_for_service(name, timeout=service_timeout)
@@ -79,17 +70,6 @@ class NavigationEnvROS(gym.Env):
         self.move_base = actionlib.SimpleActionClient("move_base", MoveBaseAction)
         if not self.move_base.wait_for_server(rospy.Duration(service_timeout)):
             raise RuntimeError("NavigationEnvROS: no move_base action server (is the navigator running?)")
-
-    def _count(self, _msg, key: str) -> None:
-        self.counts[key] += 1
-
-    def _on_truth(self, msg) -> None:
-        if msg.header.stamp.to_sec() < self.truth_from:
-            return      # from before the episode's reset (the sim teleported the robot since)
-        p = (msg.pose.pose.position.x, msg.pose.pose.position.y)
-        if self.truth is not None:
-            self.path_length += math.hypot(p[0] - self.truth[0], p[1] - self.truth[1])
-        self.truth = p
 
     def _goal_map(self):
         """The world's goal in the map frame (jackal_sim puts map at the start pose)."""
@@ -117,14 +97,14 @@ class NavigationEnvROS(gym.Env):
                 raise RuntimeError(f"NavigationEnvROS: still waiting for {', '.join(self.live.missing())}")
             rospy.sleep(0.1)
         self.t0 = rospy.Time.now().to_sec()
-        self.truth, self.path_length, self.truth_from = None, 0.0, self.t0
+        self.counters.start(self.t0)     # after the sim's reset: its teleport is not driven
         self.move_base.send_goal(goal)
         self.live.on_goal(goal.target_pose)
         self.accounting.start()
         self.cloud_scan_pose = None
         # the first decision comes with the first robot scan after the goal, as in the fast env
-        scans = self.counts["robot_scans"]
-        while self.counts["robot_scans"] == scans and rospy.Time.now().to_sec() - self.t0 < self.decision_period:
+        while self.counters.snapshot()["robot_scans"] == 0 and \
+                rospy.Time.now().to_sec() - self.t0 < self.decision_period:
             rospy.sleep(0.02)
         obs, info = self.live.take_state(mdp.ROBOT, rospy.Time.now().to_sec())
         self.last_pose = info["pose"]
@@ -134,7 +114,7 @@ class NavigationEnvROS(gym.Env):
         action = int(action)
         if action not in (0, 1):
             raise ValueError(f"action must be 0 (robot) or 1 (cloud), got {action!r}")
-        before = dict(self.counts)
+        before = self.counters.snapshot()
         pose0 = self.live.robot_pose() or self.last_pose
         d_before = math.hypot(self.live.goal[0] - pose0[0], self.live.goal[1] - pose0[1])
         link = self.live.link
@@ -145,19 +125,20 @@ class NavigationEnvROS(gym.Env):
         obs, info = self.live.take_state(action, now)
         inputs = info["inputs"]
         pose = self.last_pose = info["pose"]
-        d = {k: self.counts[k] - before[k] for k in self.counts}
+        after = self.counters.snapshot()
+        d = {k: after[k] - before[k] for k in TOPICS}
         if d["cloud_maps"]:
             self.cloud_scan_pose = pose
         from_cloud = math.inf if self.cloud_scan_pose is None else \
             math.hypot(pose[0] - self.cloud_scan_pose[0], pose[1] - self.cloud_scan_pose[1])
         state = self.move_base.get_state()
-        truth = self.truth
+        truth = after["truth"]
         link_now = self.live.link
         m = StepMeasures(
             action=action, dt=self.decision_period, link_up=link.up, collisions=d["collisions"],
             goal_distance_before=d_before, goal_distance_after=inputs.goal_distance,
-            scan_computation=scan_computation(self.robot_range, self.beams) * d["robot_scans"]
-            + scan_computation(self.cloud_range, self.beams) * d["cloud_scans"],
+            scan_computation=scans_computation(d["robot_scans"], d["cloud_scans"], self.robot_range,
+                                               self.cloud_range, self.beams),
             cloud_result_gain_m2=inputs.information_gain_m2 if d["cloud_maps"] else 0.0,
             capacity_ratio=link.capacity_bps / self.capacity_at_ap, temperature=inputs.temperature,
             optimal_temperature=inputs.optimal_temperature, cloud_staleness=inputs.cloud_staleness,
@@ -165,7 +146,7 @@ class NavigationEnvROS(gym.Env):
             nav_failed=state in (GoalStatus.ABORTED, GoalStatus.REJECTED), sim_time=now - self.t0,
             true_goal_distance=math.inf if truth is None else
             math.hypot(truth[0] - self.world.goal[0], truth[1] - self.world.goal[1]),
-            path_length=self.path_length, cloud_maps=d["cloud_maps"],
+            path_length=after["path_length"], cloud_maps=d["cloud_maps"],
             bytes_up=int(link_now.bytes_up), bytes_down=int(link_now.bytes_down))
         r = self.accounting.step(m)
         info.update(reward_terms=r.terms, link_up=link.up, arrived=r.arrived, nav_failed=m.nav_failed,
