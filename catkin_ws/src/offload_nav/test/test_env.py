@@ -141,14 +141,14 @@ def test_late_cloud_results_are_discarded_by_their_stamps():
     for _ in range(13):
         obs, r, term, trunc, info = e.step(mdp.CLOUD)
     assert e.costs.cloud_maps_received >= 2      # they arrived ...
-    assert e.cloud_stamp is None                 # ... and none was merged
+    assert e.graph.cloud_stamp is None           # ... and none was merged
     assert obs[mdp.STATE_NAMES.index("cloud_staleness")] == 1.0
     assert info["reward_terms"]["offload_benefit"] == 0.0
     fresh = make_env("OffloadNav-DeadEnd-v0", max_cloud_age=30.0, max_episode_time=15.0, link=LinkConfig(base_rtt=5.0))
     fresh.reset(seed=4)
     for _ in range(13):
         obs, *_ = fresh.step(mdp.CLOUD)
-    assert fresh.cloud_stamp is not None         # the same maps within the limit are merged
+    assert fresh.graph.cloud_stamp is not None   # the same maps within the limit are merged
     e.close()
     fresh.close()
     record("latency_spike_in_env", faults=1, runs=2)

@@ -1,16 +1,12 @@
 """``OffloadNavEnv``: the offloading MDP on the real components, in-process, without ROS.
 
-Per episode: a world (from a list), the pybullet Jackal and its lidar (:class:`JackalSim`), robot SLAM
-on 1.2 m scans and cloud SLAM on 12 m scans (the same MRPT core as the ``grid_slam`` node), the
-wireless link (:class:`CloudLink`, the very object the ``cloud_link`` node wraps: size / capacity
-delays, loss, in-order delivery, the throttle and its forwarding rules; the cloud SLAM publishes maps
-on the ``grid_slam`` node's :class:`MapSchedule`), the fused map (:func:`fuse`, as ``map_fusion``), the global planner and DWA
-(:class:`Navigator`, as the ``navigator`` node) driving the robot, the state of
-:func:`offload_nav.offload.mdp.build_state` and the reward of :func:`offload_nav.offload.mdp.compute_reward`.
+Per episode: a world (from a list) and its task (:func:`offload_nav.offload.task.sample_task`), the
+launch file's nodes in one process (:class:`offload_nav.offload.graph.InProcessGraph`: simulator,
+clippers, both SLAMs, the cloud link, fusion, navigator), the state of
+:func:`offload_nav.offload.mdp.build_state` and the bookkeeping of
+:class:`offload_nav.offload.accounting.EpisodeAccounting` (costs, eq. 2.6's reward, the episode's end).
 
-One step is one offloading decision, held for ``decision_period`` sim seconds. Frames follow the
-ROS graph: the map frame is the odom frame at the episode's start (the SLAM instances' origin), the
-robot's map pose is the robot SLAM's map -> odom correction composed with odometry.
+One step is one offloading decision, held for ``decision_period`` sim seconds.
 """
 from __future__ import annotations
 
@@ -21,27 +17,20 @@ from typing import Optional
 import gymnasium as gym
 import numpy as np
 
-from offload_nav.core.geometry import compose, inverse
-from offload_nav.core.grid import Grid
 from offload_nav.core.params import ConfigError, param, validate
 from offload_nav.core.paths import resolve
-from offload_nav.core.scan import clip_ranges, front_clearance
-from offload_nav.nav.fusion import fuse
-from offload_nav.nav.navigator import Navigator, NavigatorConfig, NavStatus
-from offload_nav.net.cloud_link import CloudLink
+from offload_nav.core.scan import front_clearance
+from offload_nav.nav.navigator import NavigatorConfig, NavStatus
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.offload import mdp
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
-from offload_nav.offload.costs import CostConfig, EpisodeCosts, scan_computation, throttle_factor
+from offload_nav.offload.costs import CostConfig, EpisodeCosts
+from offload_nav.offload.graph import InProcessGraph
 from offload_nav.offload.map_features import known_fraction_near
 from offload_nav.offload.task import sample_task
 from offload_nav.sim.jackal_sim import JackalSim, SimConfig
-from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
+from offload_nav.slam.grid_slam import GridSlam, SlamConfig
 from offload_nav.world import load_world
-
-LASER_SCAN_OVERHEAD = 70       # bytes of a serialized LaserScan besides ranges/intensities (header, angles)
-OCCUPANCY_GRID_OVERHEAD = 100  # bytes of a serialized OccupancyGrid besides its data
-
 
 @dataclass
 class EnvConfig:
@@ -84,12 +73,6 @@ class EnvConfig:
             raise ConfigError("EnvConfig: parameter 'worlds': give at least one world file")
 
 
-def slam_grid(slam: GridSlam) -> Grid:
-    g = slam.grid()
-    data = to_ros_occupancy(g, "probabilistic").reshape(g.height, g.width)
-    return Grid(data=data, resolution=g.resolution, origin_x=g.origin_x, origin_y=g.origin_y)
-
-
 class OffloadNavEnv(gym.Env):
     """The offloading MDP (see the module docstring and :mod:`offload_nav.offload.mdp`)."""
     metadata = {"render_modes": []}
@@ -116,11 +99,11 @@ class OffloadNavEnv(gym.Env):
         # the laser's mount from the URDF, as the grid_slam node reads it from tf
         lx, ly, lz, lyaw = self._sim_for(0).laser_offset
         base_slam = replace(slam or SlamConfig(), laser_x=lx, laser_y=ly, laser_z=lz, laser_yaw=lyaw)
-        self.robot_slam = GridSlam(replace(base_slam, method=c.slam_method))
-        self.cloud_slam = GridSlam(replace(base_slam, method=c.cloud_slam_method))
         self.observation_space = gym.spaces.Box(mdp.STATE_LOW, mdp.STATE_HIGH, dtype=np.float32)
         self.action_space = gym.spaces.Discrete(2)
-        self.navigator: Optional[Navigator] = None
+        self.graph = InProcessGraph(c, GridSlam(replace(base_slam, method=c.slam_method)),
+                                    GridSlam(replace(base_slam, method=c.cloud_slam_method)), self.link_config,
+                                    self.navigator_config, self.cost_config, self.front_half_angle)
         self._episode_seed = c.seed
         self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
                                             c.max_episode_time, c.goal_tolerance, c.success_radius,
@@ -147,7 +130,7 @@ class OffloadNavEnv(gym.Env):
         c = self.config
         options = options or {}
         index = int(options.get("world_index", rng.integers(len(self.worlds))))
-        sim = self.sim = self._sim_for(index)
+        sim = self._sim_for(index)
         task = sample_task(sim, c, rng)
         self.start, self.goal_world, self.network, self.temperature = task.start, task.goal, task.network, \
             task.temperature
@@ -156,35 +139,12 @@ class OffloadNavEnv(gym.Env):
         if "goal" in options:
             self.goal_world = tuple(float(v) for v in options["goal"][:2])
         episode_seed = int(rng.integers(2 ** 31))
-        sim.reset(self.start, seed=episode_seed)
-        self.robot_slam.reset()
-        self.cloud_slam.reset()
-        self.link = CloudLink(self.link_config, self.network, rng=np.random.default_rng(episode_seed + 1),
-                              source=sim.world.source)
-        self.capacity_at_ap = max(self.link.model.channel.capacity(0.0), 1e-9)
-        self.navigator = Navigator(self.navigator_config)
-        gx, gy, _ = compose(inverse(self.start), (self.goal_world[0], self.goal_world[1], 0.0))
-        self.goal_map = (gx, gy)
-        self.sim_steps = 0       # sim time runs on across resets; the episode's starts at 0
-        self.t = 0.0
-        self.map_to_odom = (0.0, 0.0, 0.0)
-        self.robot_grid: Optional[Grid] = None
-        self.cloud_grid: Optional[Grid] = None
-        self.cloud_stamp: Optional[float] = None
-        self.cloud_scan_pose: Optional[tuple] = None   # map-frame pose of the newest scan in the cloud map
-        self.fused: Optional[Grid] = None
-        self.robot_maps = MapSchedule(self.config.map_interval)
-        self.cloud_maps = MapSchedule(self.config.cloud_map_interval)
-        self.next_control_t = 0.0
-        self.slam_credit = 1.0
+        g = self.graph
+        g.start(sim, self.start, self.goal_world, self.network, self.temperature, episode_seed)
+        self.capacity_at_ap = max(g.link.model.channel.capacity(0.0), 1e-9)
         self.accounting.start(sim.world.name)
-        self.measured = {"collisions": 0, "scan_computation": 0.0, "cloud_maps": 0}
-        self.last_scan = None
-        self.last_full_front = math.inf
-        self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
-        self.trajectory = [(self.start[0], self.start[1], mdp.ROBOT)]
         # the first snapshot: the robot's first scan, so the planner starts with a map
-        self._advance(mdp.ROBOT, until=self.sim.dt * 2.01 * max(1, self.sim._steps_per_scan))
+        self._advance(mdp.ROBOT, until=sim.dt * 2.01 * max(1, sim._steps_per_scan))
         obs = self._observation(mdp.ROBOT, gain_m2=0.0)
         return obs, self._info(mdp.ROBOT, {})
 
@@ -194,182 +154,88 @@ class OffloadNavEnv(gym.Env):
             raise ValueError(f"action must be 0 (robot) or 1 (cloud), got {action!r}")
         action = int(action)
         c = self.config
-        d_before = self._goal_distance()
-        known_before = self._known_cells()
-        link_state = self.link.state_at(*self._true_xy())
+        g = self.graph
+        d_before = g.goal_distance()
+        known_before = g.known_cells()
+        link_state = g.link.state_at(*g.true_xy())
         self.accounting.decide(action, link_state.up)
-        self.link.set_offloading(action == mdp.CLOUD, self.t, *self._true_xy())
-        self.measured = {"collisions": 0, "scan_computation": 0.0, "cloud_maps": 0}
-        cloud_gain = self._advance(action, until=self.t + c.decision_period)
-        d_after = self._goal_distance()
-        gain_cells = max(0, self._known_cells() - known_before)
-        res = self.fused.resolution if self.fused is not None else 0.05
+        g.set_offloading(action == mdp.CLOUD)
+        cloud_gain = self._advance(action, until=g.t + c.decision_period)
+        gain_cells = max(0, g.known_cells() - known_before)
+        res = g.fused.resolution if g.fused is not None else 0.05
         obs = self._observation(action, gain_m2=gain_cells * res * res)
-        x, y = self._true_xy()
+        x, y = g.true_xy()
         from_cloud_scan = math.inf
-        if self.cloud_scan_pose is not None:
-            p = self._map_pose()
-            from_cloud_scan = math.hypot(p[0] - self.cloud_scan_pose[0], p[1] - self.cloud_scan_pose[1])
-        carried = self.link.model.bytes_carried
+        if g.cloud_scan_pose is not None:
+            p = g.map_pose()
+            from_cloud_scan = math.hypot(p[0] - g.cloud_scan_pose[0], p[1] - g.cloud_scan_pose[1])
+        carried, measured = g.link.model.bytes_carried, self.measured
         m = StepMeasures(
-            action=action, dt=c.decision_period, link_up=link_state.up, collisions=self.measured["collisions"],
-            goal_distance_before=d_before, goal_distance_after=d_after,
-            scan_computation=self.measured["scan_computation"], cloud_result_gain_m2=cloud_gain,
+            action=action, dt=c.decision_period, link_up=link_state.up, collisions=measured["collisions"],
+            goal_distance_before=d_before, goal_distance_after=g.goal_distance(),
+            scan_computation=measured["scan_computation"], cloud_result_gain_m2=cloud_gain,
             capacity_ratio=link_state.capacity_bps / self.capacity_at_ap, temperature=self.temperature.at(x, y),
             optimal_temperature=self.temperature.optimal,
-            cloud_staleness=math.inf if self.cloud_stamp is None else self.t - self.cloud_stamp,
+            cloud_staleness=math.inf if g.cloud_stamp is None else g.t - g.cloud_stamp,
             distance_from_cloud_scan=from_cloud_scan,
-            nav_succeeded=self.nav_status == NavStatus.SUCCEEDED,
-            nav_failed=self.nav_status in (NavStatus.FAILED, NavStatus.NO_PATH), sim_time=self.t,
-            true_goal_distance=math.hypot(self.sim.x - self.goal_world[0], self.sim.y - self.goal_world[1]),
-            path_length=self.sim.distance_travelled, cloud_maps=self.measured["cloud_maps"],
+            nav_succeeded=g.nav_status == NavStatus.SUCCEEDED,
+            nav_failed=g.nav_status in (NavStatus.FAILED, NavStatus.NO_PATH), sim_time=g.t,
+            true_goal_distance=math.hypot(g.sim.x - self.goal_world[0], g.sim.y - self.goal_world[1]),
+            path_length=g.sim.distance_travelled, cloud_maps=measured["cloud_maps"],
             bytes_up=carried["up"], bytes_down=carried["down"])
-        r = self.accounting.step(m, self.nav_reason)
+        r = self.accounting.step(m, g.nav_reason)
         info = self._info(action, r.terms)
         info.update(arrived=r.arrived, success=r.success, true_goal_distance=m.true_goal_distance,
-                    nav_failed=m.nav_failed, nav_reason=self.nav_reason, link_up=link_state.up)
+                    nav_failed=m.nav_failed, nav_reason=g.nav_reason, link_up=link_state.up)
         if r.episode is not None:
             info["episode"] = r.episode
         return obs, r.reward, r.terminated, r.truncated, info
 
+    # --- observation and info ------------------------------------------------------------------
     def _advance(self, action: int, until: float) -> float:
-        """Runs the sim, SLAMs, link, fusion and navigator up to sim time ``until``; returns the m^2
-        the fused map gained from cloud maps merged meanwhile."""
-        c, sim = self.config, self.sim
-        cloud_gain = 0.0
-        offloading = action == mdp.CLOUD
-        while self.t < until - 1e-9:
-            if self.t >= self.next_control_t - 1e-9:
-                self._control()
-                self.next_control_t += self.navigator.dwa.period   # the navigator node's controller_frequency
-            res = sim.step()
-            self.sim_steps += 1
-            self.t = self.sim_steps * sim.dt     # exact, so equal seeds give equal episodes bit for bit
-            if res.new_collision:
-                self.measured["collisions"] += 1
-            if res.scan is not None:
-                self._on_scan(res.scan, offloading)
-            cloud_gain += self._deliver()
-        p = sim.pose
-        self.trajectory.append((p[0], p[1], action))
-        return cloud_gain
-
-    def _odom(self):
-        o = self.sim.odometry
-        return (o.x, o.y, o.yaw)
-
-    def _map_pose(self):
-        return compose(self.map_to_odom, self._odom())
-
-    def _true_xy(self):
-        return self.sim.x, self.sim.y
-
-    def _goal_distance(self) -> float:
-        # the MDP's distance to goal is the robot's own estimate (map frame), as on the real robot
-        p = self._map_pose()
-        return math.hypot(self.goal_map[0] - p[0], self.goal_map[1] - p[1])
-
-    def _on_scan(self, ranges: np.ndarray, offloading: bool) -> None:
-        c, sim = self.config, self.sim
-        angles = sim.lidar.angles
-        self.last_full_front = front_clearance(ranges, angles, self.front_half_angle)
-        angle_min, inc = float(angles[0]), float(angles[1] - angles[0])
-        odom = self._odom()
-        x, y = self._true_xy()
-        temp = self.temperature.at(x, y)
-        self.slam_credit = min(1.0, self.slam_credit + throttle_factor(temp, self.temperature.optimal,
-                                                                     self.cost_config))
-        local = clip_ranges(ranges, c.robot_range)
-        self.last_scan = (local, c.robot_range)
-        if self.slam_credit >= 1.0 - 1e-9:     # temperature throttling skips robot SLAM updates
-            self.slam_credit -= 1.0
-            self.robot_slam.process(local, angle_min, inc, sim.lidar.range_min, c.robot_range, odom, self.t)
-            self.costs.robot_slam_cpu_s += self.robot_slam.last_update_ms * 1e-3
-            self.measured["scan_computation"] += scan_computation(c.robot_range, c.beams)
-            pose = self.robot_slam.pose
-            self.map_to_odom = compose(pose, inverse(odom))
-            if self.robot_maps.due(self.t):      # robot_slam publishes its map; map_fusion fuses it
-                self.robot_grid = slam_grid(self.robot_slam)
-                self._fuse()
-        if offloading:    # the clipper's 12 m scan; cloud_link sends it up while offloading
-            cloud = clip_ranges(ranges, c.cloud_range)
-            self.last_scan = (cloud, c.cloud_range)
-            self.link.send_scan((cloud, odom, self._map_pose(), angle_min, inc),
-                                4 * len(cloud) + LASER_SCAN_OVERHEAD, self.t, self.t, x, y)
-
-    def _deliver(self) -> float:
-        """The link's arrivals by now: scans into the cloud SLAM (which publishes its map when due,
-        as grid_slam does), maps into the fusion; returns the m^2 the fused map gained."""
-        c = self.config
-        scans, maps = self.link.deliver(self.t + 1e-9)
-        for m in scans:
-            cloud, odom, pose, angle_min, inc = m.item
-            self.cloud_slam.process(cloud, angle_min, inc, self.sim.lidar.range_min, c.cloud_range, odom, m.stamp)
-            self.costs.cloud_slam_cpu_s += self.cloud_slam.last_update_ms * 1e-3
-            self.measured["scan_computation"] += scan_computation(c.cloud_range, c.beams)
-            if self.cloud_maps.due(m.stamp):
-                grid = slam_grid(self.cloud_slam)
-                self.link.map_from_cloud((grid, pose), grid.size + OCCUPANCY_GRID_OVERHEAD, m.stamp, self.t,
-                                         *self._true_xy())
-        gain = 0.0
-        for m in maps:
-            grid, pose = m.item
-            self.measured["cloud_maps"] += 1
-            if self.t - m.stamp > c.max_cloud_age:
-                continue      # too late: discarded by its stamp
-            before = self._known_cells()
-            self.cloud_grid, self.cloud_stamp, self.cloud_scan_pose = grid, m.stamp, pose
-            self._fuse()
-            gain += max(0, self._known_cells() - before) * grid.resolution ** 2
+        """Runs the graph with ``action`` held until sim time ``until``; its SLAM CPU goes to the costs."""
+        gain, self.measured = self.graph.advance(action, until)
+        self.costs.robot_slam_cpu_s += self.measured["robot_slam_cpu_s"]
+        self.costs.cloud_slam_cpu_s += self.measured["cloud_slam_cpu_s"]
         return gain
 
-    def _fuse(self) -> None:
-        if self.robot_grid is None:
-            self.robot_grid = slam_grid(self.robot_slam)
-        cloud = self.cloud_grid
-        if cloud is not None and self.cloud_stamp is not None and self.t - self.cloud_stamp > self.config.max_cloud_age:
-            cloud = None
-        self.fused = fuse(self.robot_grid, cloud)
-        self._known = int(np.count_nonzero(self.fused.data >= 0))
-
-    def _known_cells(self) -> int:
-        return self._known if self.fused is not None else 0
-
-    def _control(self) -> None:
-        if self.fused is None:
-            self.sim.command(0.0, 0.0)
-            return
-        v, w = self.sim.velocity
-        out = self.navigator.step(self.fused, self._map_pose(), (v, w), goal=self.goal_map, t=self.t)
-        self.nav_status, self.nav_reason = out.status, out.reason
-        self.sim.command(out.vx, out.wz)
-
-    # --- observation and info ------------------------------------------------------------------
     def _observation(self, action: int, gain_m2: float) -> np.ndarray:
-        x, y = self._true_xy()
-        p = self._map_pose()
-        gx, gy = self.goal_map
-        ranges, scan_range = self.last_scan if self.last_scan is not None else (None, self.config.robot_range)
-        front = front_clearance(ranges, self.sim.lidar.angles, self.front_half_angle) if ranges is not None \
+        g = self.graph
+        x, y = g.true_xy()
+        p = g.map_pose()
+        gx, gy = g.goal_map
+        ranges, scan_range = g.last_scan if g.last_scan is not None else (None, self.config.robot_range)
+        front = front_clearance(ranges, g.sim.lidar.angles, self.front_half_angle) if ranges is not None \
             else math.inf
         inputs = mdp.StateInputs(
-            front_range=front, scan_range=scan_range, speed=self.sim.velocity[0],
+            front_range=front, scan_range=scan_range, speed=g.sim.velocity[0],
             temperature=self.temperature.at(x, y), optimal_temperature=self.temperature.optimal,
             goal_distance=math.hypot(gx - p[0], gy - p[1]),
             goal_angle=math.atan2(gy - p[1], gx - p[0]) - p[2],
             distance_to_edge=self.network.distance_to_edge(x, y), network_range=self.network.range,
-            known_fraction_near=known_fraction_near(self.fused, p[0], p[1], self.state_config.feature_radius)
-            if self.fused is not None else 0.0,
+            known_fraction_near=known_fraction_near(g.fused, p[0], p[1], self.state_config.feature_radius)
+            if g.fused is not None else 0.0,
             information_gain_m2=gain_m2,
-            cloud_staleness=math.inf if self.cloud_stamp is None else self.t - self.cloud_stamp)
+            cloud_staleness=math.inf if g.cloud_stamp is None else g.t - g.cloud_stamp)
         self.last_state = mdp.build_state(inputs, self.state_config)
         return self.last_state
 
     def _info(self, action: int, terms: dict) -> dict:
-        return {"t": self.t, "action": action, "true_front_range": self.last_full_front,
-                "reward_terms": terms, "pose": self.sim.pose, "map_pose": self._map_pose(),
-                "nav_status": self.nav_status.name if hasattr(self.nav_status, "name") else str(self.nav_status),
-                "world": self.sim.world.name}
+        g = self.graph
+        return {"t": g.t, "action": action, "true_front_range": g.last_full_front,
+                "reward_terms": terms, "pose": g.sim.pose, "map_pose": g.map_pose(),
+                "nav_status": g.nav_status.name if hasattr(g.nav_status, "name") else str(g.nav_status),
+                "world": g.sim.world.name}
+
+    # the graph's state, for callers of the env (evaluate's trajectories, tests)
+    t = property(lambda self: self.graph.t, doc="Sim seconds since the episode's start.")
+    sim = property(lambda self: self.graph.sim, doc="The episode's simulator.")
+    link = property(lambda self: self.graph.link, doc="The episode's cloud link.")
+    fused = property(lambda self: self.graph.fused, doc="The fused map the planner uses.")
+    trajectory = property(lambda self: self.graph.trajectory, doc="(x, y, action) per decision, world frame.")
+
+    def _known_cells(self) -> int:
+        return self.graph.known_cells()
 
     @property
     def costs(self) -> EpisodeCosts:

@@ -1,0 +1,210 @@
+"""The launch file's nodes in one process, scheduled on sim time: the twin of launch/offload_nav.launch.
+
+``jackal_sim`` (:class:`JackalSim`), both ``scan_clipper``s (:func:`clip_ranges`), ``robot_slam`` on
+1.2 m scans and ``cloud_slam`` on 12 m scans (:class:`GridSlam`, the ``grid_slam`` node's core, maps
+published on its :class:`MapSchedule`), ``cloud_link`` (:class:`CloudLink`, the very object the node
+wraps), ``map_fusion`` (:func:`fuse` on each arriving map) and the ``navigator`` (:class:`Navigator`,
+at its ``controller_frequency``). :class:`offload_nav.offload.env.OffloadNavEnv` puts the MDP on top.
+
+Frames follow the ROS graph: the map frame is the odom frame at the episode's start (the SLAM
+instances' origin); the robot's map pose is the robot SLAM's map -> odom correction composed with
+odometry.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from offload_nav.core.geometry import compose, inverse
+from offload_nav.core.grid import Grid
+from offload_nav.core.scan import clip_ranges, front_clearance
+from offload_nav.nav.fusion import fuse
+from offload_nav.nav.navigator import Navigator, NavigatorConfig, NavStatus
+from offload_nav.net.cloud_link import CloudLink
+from offload_nav.net.link_model import LinkConfig
+from offload_nav.offload import mdp
+from offload_nav.offload.costs import CostConfig, scan_computation, throttle_factor
+from offload_nav.sim.jackal_sim import JackalSim
+from offload_nav.slam.grid_slam import GridSlam, MapSchedule, to_ros_occupancy
+from offload_nav.world.model import NetworkSpec, TemperatureSpec
+
+LASER_SCAN_OVERHEAD = 70       # bytes of a serialized LaserScan besides ranges/intensities (header, angles)
+OCCUPANCY_GRID_OVERHEAD = 100  # bytes of a serialized OccupancyGrid besides its data
+
+
+def slam_grid(slam: GridSlam) -> Grid:
+    g = slam.grid()
+    data = to_ros_occupancy(g, "probabilistic").reshape(g.height, g.width)
+    return Grid(data=data, resolution=g.resolution, origin_x=g.origin_x, origin_y=g.origin_y)
+
+
+class InProcessGraph:
+    """See the module docstring. ``config`` is the env's (ranges, beams, intervals, max_cloud_age)."""
+
+    def __init__(self, config, robot_slam: GridSlam, cloud_slam: GridSlam, link_config: LinkConfig,
+                 navigator_config: NavigatorConfig, cost_config: CostConfig, front_half_angle: float):
+        self.config, self.robot_slam, self.cloud_slam = config, robot_slam, cloud_slam
+        self.link_config, self.navigator_config, self.cost_config = link_config, navigator_config, cost_config
+        self.front_half_angle = front_half_angle
+
+    def start(self, sim: JackalSim, start: tuple, goal_world: tuple, network: NetworkSpec,
+              temperature: TemperatureSpec, episode_seed: int) -> None:
+        """A new episode: the robot at ``start`` (world frame), every node reset."""
+        self.sim, self.goal_world = sim, goal_world
+        self.network, self.temperature = network, temperature
+        sim.reset(start, seed=episode_seed)
+        self.robot_slam.reset()
+        self.cloud_slam.reset()
+        self.link = CloudLink(self.link_config, network, rng=np.random.default_rng(episode_seed + 1),
+                              source=sim.world.source)
+        self.navigator = Navigator(self.navigator_config)
+        gx, gy, _ = compose(inverse(start), (goal_world[0], goal_world[1], 0.0))
+        self.goal_map = (gx, gy)
+        self.sim_steps = 0       # sim time runs on across resets; the episode's starts at 0
+        self.t = 0.0
+        self.map_to_odom = (0.0, 0.0, 0.0)
+        self.robot_grid: Optional[Grid] = None
+        self.cloud_grid: Optional[Grid] = None
+        self.cloud_stamp: Optional[float] = None
+        self.cloud_scan_pose: Optional[tuple] = None   # map-frame pose of the newest scan in the cloud map
+        self.fused: Optional[Grid] = None
+        self.robot_maps = MapSchedule(self.config.map_interval)
+        self.cloud_maps = MapSchedule(self.config.cloud_map_interval)
+        self.next_control_t = 0.0
+        self.slam_credit = 1.0
+        self.measured = self._zero_measures()
+        self.last_scan = None
+        self.last_full_front = math.inf
+        self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
+        self.trajectory = [(start[0], start[1], mdp.ROBOT)]
+
+    @staticmethod
+    def _zero_measures() -> dict:
+        return {"collisions": 0, "scan_computation": 0.0, "cloud_maps": 0, "robot_slam_cpu_s": 0.0,
+                "cloud_slam_cpu_s": 0.0}
+
+    def set_offloading(self, on: bool) -> None:
+        """The offload agent's request to cloud_link."""
+        self.link.set_offloading(on, self.t, *self.true_xy())
+
+    def advance(self, action: int, until: float) -> tuple[float, dict]:
+        """Runs every node up to sim time ``until`` with ``action`` held; returns the m^2 the fused map
+        gained from cloud maps merged meanwhile, and what was measured meanwhile (collisions, scan
+        computation, cloud maps received, SLAM CPU seconds)."""
+        self.measured = self._zero_measures()
+        gain = self._advance(action, until)
+        return gain, self.measured
+
+    def _advance(self, action: int, until: float) -> float:
+        """Runs the sim, SLAMs, link, fusion and navigator up to sim time ``until``; returns the m^2
+        the fused map gained from cloud maps merged meanwhile."""
+        c, sim = self.config, self.sim
+        cloud_gain = 0.0
+        offloading = action == mdp.CLOUD
+        while self.t < until - 1e-9:
+            if self.t >= self.next_control_t - 1e-9:
+                self._control()
+                self.next_control_t += self.navigator.dwa.period   # the navigator node's controller_frequency
+            res = sim.step()
+            self.sim_steps += 1
+            self.t = self.sim_steps * sim.dt     # exact, so equal seeds give equal episodes bit for bit
+            if res.new_collision:
+                self.measured["collisions"] += 1
+            if res.scan is not None:
+                self._on_scan(res.scan, offloading)
+            cloud_gain += self._deliver()
+        p = sim.pose
+        self.trajectory.append((p[0], p[1], action))
+        return cloud_gain
+
+    def _odom(self):
+        o = self.sim.odometry
+        return (o.x, o.y, o.yaw)
+
+    def map_pose(self):
+        return compose(self.map_to_odom, self._odom())
+
+    def true_xy(self):
+        return self.sim.x, self.sim.y
+
+    def goal_distance(self) -> float:
+        # the MDP's distance to goal is the robot's own estimate (map frame), as on the real robot
+        p = self.map_pose()
+        return math.hypot(self.goal_map[0] - p[0], self.goal_map[1] - p[1])
+
+    def _on_scan(self, ranges: np.ndarray, offloading: bool) -> None:
+        c, sim = self.config, self.sim
+        angles = sim.lidar.angles
+        self.last_full_front = front_clearance(ranges, angles, self.front_half_angle)
+        angle_min, inc = float(angles[0]), float(angles[1] - angles[0])
+        odom = self._odom()
+        x, y = self.true_xy()
+        temp = self.temperature.at(x, y)
+        self.slam_credit = min(1.0, self.slam_credit + throttle_factor(temp, self.temperature.optimal,
+                                                                     self.cost_config))
+        local = clip_ranges(ranges, c.robot_range)
+        self.last_scan = (local, c.robot_range)
+        if self.slam_credit >= 1.0 - 1e-9:     # temperature throttling skips robot SLAM updates
+            self.slam_credit -= 1.0
+            self.robot_slam.process(local, angle_min, inc, sim.lidar.range_min, c.robot_range, odom, self.t)
+            self.measured["robot_slam_cpu_s"] += self.robot_slam.last_update_ms * 1e-3
+            self.measured["scan_computation"] += scan_computation(c.robot_range, c.beams)
+            pose = self.robot_slam.pose
+            self.map_to_odom = compose(pose, inverse(odom))
+            if self.robot_maps.due(self.t):      # robot_slam publishes its map; map_fusion fuses it
+                self.robot_grid = slam_grid(self.robot_slam)
+                self._fuse()
+        if offloading:    # the clipper's 12 m scan; cloud_link sends it up while offloading
+            cloud = clip_ranges(ranges, c.cloud_range)
+            self.last_scan = (cloud, c.cloud_range)
+            self.link.send_scan((cloud, odom, self.map_pose(), angle_min, inc),
+                                4 * len(cloud) + LASER_SCAN_OVERHEAD, self.t, self.t, x, y)
+
+    def _deliver(self) -> float:
+        """The link's arrivals by now: scans into the cloud SLAM (which publishes its map when due,
+        as grid_slam does), maps into the fusion; returns the m^2 the fused map gained."""
+        c = self.config
+        scans, maps = self.link.deliver(self.t + 1e-9)
+        for m in scans:
+            cloud, odom, pose, angle_min, inc = m.item
+            self.cloud_slam.process(cloud, angle_min, inc, self.sim.lidar.range_min, c.cloud_range, odom, m.stamp)
+            self.measured["cloud_slam_cpu_s"] += self.cloud_slam.last_update_ms * 1e-3
+            self.measured["scan_computation"] += scan_computation(c.cloud_range, c.beams)
+            if self.cloud_maps.due(m.stamp):
+                grid = slam_grid(self.cloud_slam)
+                self.link.map_from_cloud((grid, pose), grid.size + OCCUPANCY_GRID_OVERHEAD, m.stamp, self.t,
+                                         *self.true_xy())
+        gain = 0.0
+        for m in maps:
+            grid, pose = m.item
+            self.measured["cloud_maps"] += 1
+            if self.t - m.stamp > c.max_cloud_age:
+                continue      # too late: discarded by its stamp
+            before = self.known_cells()
+            self.cloud_grid, self.cloud_stamp, self.cloud_scan_pose = grid, m.stamp, pose
+            self._fuse()
+            gain += max(0, self.known_cells() - before) * grid.resolution ** 2
+        return gain
+
+    def _fuse(self) -> None:
+        if self.robot_grid is None:
+            self.robot_grid = slam_grid(self.robot_slam)
+        cloud = self.cloud_grid
+        if cloud is not None and self.cloud_stamp is not None and self.t - self.cloud_stamp > self.config.max_cloud_age:
+            cloud = None
+        self.fused = fuse(self.robot_grid, cloud)
+        self._known = int(np.count_nonzero(self.fused.data >= 0))
+
+    def known_cells(self) -> int:
+        return self._known if self.fused is not None else 0
+
+    def _control(self) -> None:
+        if self.fused is None:
+            self.sim.command(0.0, 0.0)
+            return
+        v, w = self.sim.velocity
+        out = self.navigator.step(self.fused, self.map_pose(), (v, w), goal=self.goal_map, t=self.t)
+        self.nav_status, self.nav_reason = out.status, out.reason
+        self.sim.command(out.vx, out.wz)
