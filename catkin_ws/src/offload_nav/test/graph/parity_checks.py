@@ -19,18 +19,30 @@ WORLD = "dead_end.yaml"
 
 
 class Parity(unittest.TestCase):
-    def test_one_episode_agrees(self):
+    @classmethod
+    def setUpClass(cls):
         rospy.init_node("parity_checks")
-        ros_env = NavigationEnvROS(load_world(resolve(WORLD, "worlds")), service_timeout=60.0)
-        ros = run_episode(ros_env, make_policy(SHIPPED), seed=0).summary
-        fast_env = OffloadNavEnv(EnvConfig(worlds=[WORLD]))
-        fast = run_episode(fast_env, make_policy(SHIPPED), seed=0).summary
-        fast_env.close()
+        cls.ros_env = NavigationEnvROS(load_world(resolve(WORLD, "worlds")), service_timeout=60.0)
+        cls.fast_env = OffloadNavEnv(EnvConfig(worlds=[WORLD]))
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.fast_env.close()
+
+    def agree(self, policy: str):
+        ros = run_episode(self.ros_env, make_policy(policy), seed=0).summary
+        fast = run_episode(self.fast_env, make_policy(policy), seed=0).summary
         ratios = compare([fast], [ros])
-        print("parity (ROS / fast env): " + ", ".join(f"{m} {ros[m]} / {fast[m]} = {ratios[m]:.3f}" for m in METRICS),
-              flush=True)
-        self.assertTrue(fast["success"], f"the shipped policy failed in the fast env: {fast}")
+        print(f"parity of {policy} (ROS / fast env): " +
+              ", ".join(f"{m} {ros[m]} / {fast[m]} = {ratios[m]:.3f}" for m in METRICS), flush=True)
+        self.assertTrue(fast["success"], f"{policy} failed in the fast env: {fast}")
         self.assertEqual(failures(ratios), [], f"ROS {ros}\nfast env {fast}")
+
+    def test_1_the_shipped_policy_agrees(self):
+        self.agree(SHIPPED)
+
+    def test_2_the_heuristic_agrees_after_a_reset(self):
+        self.agree("heuristic")
 
 
 if __name__ == "__main__":

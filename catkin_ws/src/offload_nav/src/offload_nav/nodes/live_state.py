@@ -121,8 +121,15 @@ class LiveState:
             self.known_fraction_near = msg.known_fraction_near
             if math.isfinite(msg.information_gain):
                 self.gain_m2 += max(0.0, msg.information_gain)
-            if math.isfinite(msg.cloud_map_age):
-                self.cloud_stamp = msg.header.stamp.to_sec() - msg.cloud_map_age
+            # inf: map_fusion holds no cloud map (none since its reset): nothing is stale, nothing known
+            self.cloud_stamp = msg.header.stamp.to_sec() - msg.cloud_map_age \
+                if math.isfinite(msg.cloud_map_age) else None
+
+    def new_episode(self) -> None:
+        """Forgets the previous episode's goal, cloud map and gains (the graph was reset)."""
+        with self.lock:
+            self.goal, self.cloud_stamp = None, None
+            self.gain_m2, self.known_fraction_near = 0.0, 0.0
 
     # --- the state ---------------------------------------------------------------------------
     def robot_pose(self) -> Optional[tuple[float, float, float]]:

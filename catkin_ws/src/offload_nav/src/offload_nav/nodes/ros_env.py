@@ -90,7 +90,7 @@ class NavigationEnvROS(gym.Env):
         goal.target_pose.header.stamp = rospy.Time.now()
         goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = self._goal_map()
         goal.target_pose.pose.orientation.w = 1.0
-        self.live.goal = None
+        self.live.new_episode()       # else the last episode's cloud map would look fresh
         deadline = rospy.Time.now() + rospy.Duration(20.0)
         while self.live.robot_pose() is None or self.live.link is None:
             if rospy.Time.now() > deadline:
