@@ -41,6 +41,7 @@ def ros_episodes(master: str, world: str, seeds: int, queue) -> None:
     from offload_nav.world import load_world
     rospy.init_node("parity_bench", anonymous=True)
     env = NavigationEnvROS(load_world(resolve(world, "worlds")), max_episode_time=150.0, service_timeout=60.0)
+    env.warm_up()
     queue.put(play(env, "ros", seeds))
 
 

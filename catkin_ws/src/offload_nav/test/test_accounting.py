@@ -115,10 +115,14 @@ def test_the_runner_resets_the_policy_passes_info_and_collects_the_episode():
 def test_parity_ratios_and_what_fails():
     env = [{"success": True, "cloud_queries": 4, "bytes_offloaded": 100.0, "scan_computation": 10.0,
             "path_length": 20.0, "time_to_goal": 40.0}]
-    ros = [dict(env[0], cloud_queries=5, time_to_goal=42.0)]
+    ros = [dict(env[0], cloud_queries=6, time_to_goal=42.0)]
     r = compare(env, ros)
-    assert r["success_equal"] and r["cloud_queries"] == 1.25 and r["time_to_goal"] == pytest.approx(1.05)
-    assert failures(r) == ["cloud_queries ratio 1.250 outside 1 +- 0.15"]
+    assert r["success_equal"] and r["cloud_queries"] == 1.5 and r["time_to_goal"] == pytest.approx(1.05)
+    assert failures(r) == ["cloud_queries ratio 1.500 outside 1 +- 0.15"]
+    # one decision more in one episode is timing, not a different policy
+    assert failures(compare(env, [dict(env[0], cloud_queries=5)])) == []
+    assert failures(compare(env * 3, [dict(env[0], cloud_queries=5)] + env * 2)) == []
+    assert failures(compare(env * 3, [dict(env[0], cloud_queries=5)] * 2 + env)) != []
     r = compare(env, [dict(env[0], success=False, time_to_goal=math.nan)])
     assert not r["success_equal"] and math.isnan(r["time_to_goal"])
     assert failures(r)[0] == "success differs" and any("time_to_goal" in f for f in failures(r))

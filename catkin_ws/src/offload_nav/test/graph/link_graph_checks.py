@@ -49,7 +49,13 @@ class LinkGraph(unittest.TestCase):
                                                 or cls.map_pub.get_num_connections() < 3):
             time.sleep(0.05)
         assert cls.scan_pub.get_num_connections() >= 3, "the three cloud_link nodes did not subscribe"
-        time.sleep(0.5)   # a few odometry messages reach the links
+        # the robot's position has reached the links: link_state reports its distance to the AP
+        expected = math.hypot(*ROBOT)
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline:
+            state = rospy.wait_for_message("/link_state", LinkState, timeout=10)
+            if abs(state.distance - expected) < 1e-6:
+                break
 
     @classmethod
     def tearDownClass(cls):
@@ -61,8 +67,12 @@ class LinkGraph(unittest.TestCase):
 
 
     def collect(self, topic, kind):
+        """A subscriber recording (arrival, message), returned once it is connected to a publisher."""
         got = []
         sub = rospy.Subscriber(topic, kind, lambda m: got.append((self.now(), m)), queue_size=50)
+        deadline = time.monotonic() + 10.0
+        while sub.get_num_connections() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
         return got, sub
 
     @staticmethod
@@ -95,7 +105,6 @@ class LinkGraph(unittest.TestCase):
         on, s1 = self.collect("/cloud/scan", LaserScan)
         off, s2 = self.collect("/off/cloud/scan", LaserScan)
         auto, s3 = self.collect("/auto/cloud/scan", LaserScan)
-        time.sleep(0.5)
         sent = self.send_scans([720, 20000, 720, 20000, 720, 20000])
         for s in (s1, s2, s3):
             s.unregister()
@@ -113,7 +122,6 @@ class LinkGraph(unittest.TestCase):
 
     def test_map_goes_down_with_model_latency(self):
         got, sub = self.collect("/cloud_map", OccupancyGrid)
-        time.sleep(0.3)
         grid = OccupancyGrid()
         grid.header.frame_id = "map"
         grid.header.stamp = rospy.Time.from_sec(self.now() - 0.2)

@@ -10,6 +10,7 @@ each processed scan is the newest one (no queue builds up), and the skip counts 
 the gaps seen here.
 """
 import sys
+import time
 import unittest
 from pathlib import Path
 
@@ -62,7 +63,9 @@ def collect(window: float):
     cmd = rospy.Publisher("cmd_vel", Twist, queue_size=1)
     twist = Twist()
     twist.linear.x, twist.angular.z = 0.4, 0.3     # a 1.3 m circle left of the dead end's start: no wall
-    rospy.sleep(2.0)
+    deadline = time.monotonic() + 30.0              # jackal_sim listens before the drive starts
+    while cmd.get_num_connections() == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
     t0 = rospy.Time.now().to_sec()
     while rospy.Time.now().to_sec() - t0 < window and not rospy.is_shutdown():
         cmd.publish(twist)

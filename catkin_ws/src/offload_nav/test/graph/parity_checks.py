@@ -23,6 +23,7 @@ class Parity(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("parity_checks")
         cls.ros_env = NavigationEnvROS(load_world(resolve(WORLD, "worlds")), service_timeout=60.0)
+        cls.ros_env.warm_up()
         cls.fast_env = OffloadNavEnv(EnvConfig(worlds=[WORLD]))
 
     @classmethod

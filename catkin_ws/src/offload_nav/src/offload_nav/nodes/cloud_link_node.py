@@ -65,6 +65,7 @@ class CloudLinkNode:
         # cloud availability: the server's connection to cloud/scan and its answers
         self.cloud_server = rospy.resolve_name(c.cloud_server) if c.cloud_server else ""
         self.was_available = None
+        self.reset_stamp = -math.inf    # scans and maps stamped before the last ~reset are dropped
         self.faults = (self.model.extra_loss, self.model.forced_down)
 
         self.cloud_scan_pub = rospy.Publisher("cloud/scan", LaserScan, queue_size=10)
@@ -112,11 +113,15 @@ class CloudLinkNode:
     def on_scan(self, msg: LaserScan) -> None:
         now, size = rospy.Time.now().to_sec(), serialized_size(msg)
         with self.lock:
+            if msg.header.stamp.to_sec() < self.reset_stamp <= now:
+                return      # taken before the last ~reset: the old episode's
             self.link.send_scan(msg, size, msg.header.stamp.to_sec(), now, *self.position)
 
     def on_map(self, msg: OccupancyGrid) -> None:
         now, size = rospy.Time.now().to_sec(), serialized_size(msg)
         with self.lock:
+            if msg.header.stamp.to_sec() < self.reset_stamp <= now:
+                return      # the old episode's map
             self.link.map_from_cloud(msg, size, msg.header.stamp.to_sec(), now, *self.position)
 
     def poll_faults(self, _event=None) -> None:
@@ -222,11 +227,15 @@ class CloudLinkNode:
 
     def restart(self) -> None:
         self.empty_link(forget_map=False)
+        with self.lock:
+            self.reset_stamp = -math.inf
         rospy.logwarn("%s: sim time moved backwards: link emptied and counters reset", rospy.get_name())
 
     def on_reset(self, _req) -> TriggerResponse:
         """New episode: messages in flight are dropped, counters zeroed, the held map forgotten."""
         self.empty_link(forget_map=True)
+        with self.lock:
+            self.reset_stamp = rospy.Time.now().to_sec()
         rospy.loginfo("%s: reset", rospy.get_name())
         return TriggerResponse(True, "link emptied, counters zeroed")
 

@@ -135,6 +135,7 @@ class SlamClient:
         self.lock = threading.Lock()
         self.map_to_odom = (0.0, 0.0, 0.0)
         self.schedule = MapSchedule(node.config.map_update_interval)
+        self.reset_stamp = None     # scans stamped before the last ~reset belong to the old map: dropped
         self.last_map_msg = None
         self.processed = self.dropped = self.skipped = 0
         self.seq = SeqTracker()
@@ -180,6 +181,10 @@ class SlamClient:
         t0 = time.perf_counter()
         c = self.node.config
         self.count_skipped(msg)
+        if self.reset_stamp is not None:
+            if msg.header.stamp < self.reset_stamp and rospy.Time.now() >= self.reset_stamp:
+                return  # taken before the last reset (queued or in flight): not this map's
+            self.reset_stamp = None     # the first newer scan (or time went back): all new from here
         try:
             check_scan(len(msg.ranges), len(msg.intensities), msg.angle_min, msg.angle_max,
                        msg.angle_increment, msg.range_min, msg.range_max)
@@ -280,6 +285,7 @@ class SlamClient:
                 self.slam.reset()
             self.map_to_odom = (0.0, 0.0, 0.0)
             self.schedule.reset()
+            self.reset_stamp = rospy.Time.now()
         rospy.loginfo("%s: map and pose reset", self.name)
         return TriggerResponse(True, "reset")
 

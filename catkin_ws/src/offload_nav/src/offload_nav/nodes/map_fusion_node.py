@@ -35,6 +35,7 @@ class MapFusionNode:
         self.robot: Optional[tuple[Grid, rospy.Time]] = None
         self.cloud: Optional[tuple[Grid, rospy.Time]] = None
         self.cloud_stamp: Optional[rospy.Time] = None   # newest cloud map received, merged or not
+        self.reset_stamp: Optional[rospy.Time] = None   # maps stamped before the last ~reset are the old episode's
         self.dirty = False
         self.dropped = {"robot_map": 0, "cloud_map": 0}
 
@@ -68,6 +69,11 @@ class MapFusionNode:
 
     def hold(self, grid: Grid, stamp: rospy.Time, topic: str) -> None:
         """Keeps an input map for the next fusion (call with self.lock held)."""
+        if self.reset_stamp is not None:
+            if stamp < self.reset_stamp and rospy.Time.now() >= self.reset_stamp:
+                return      # published before the last reset: the old episode's map
+            if topic == "robot_map":
+                self.reset_stamp = None     # robot maps come in order: the rest are new
         if topic == "robot_map":
             self.robot = (grid, stamp)
             self.dirty = True
@@ -92,6 +98,7 @@ class MapFusionNode:
         with self.lock:
             self.robot = self.cloud = self.cloud_stamp = None
             self.dirty = False
+            self.reset_stamp = rospy.Time.now()
             self.tracker.reset()
         rospy.loginfo("%s: reset", rospy.get_name())
         return TriggerResponse(True, "maps forgotten")

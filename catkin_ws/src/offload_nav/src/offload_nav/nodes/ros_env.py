@@ -157,6 +157,14 @@ class NavigationEnvROS(gym.Env):
             self.move_base.cancel_all_goals()     # arrived by its own estimate: stop there, as the env does
         return obs, r.reward, r.terminated, r.truncated, info
 
+    def warm_up(self, steps: int = 3) -> None:
+        """A short throwaway episode offloading every step, for a freshly launched graph: cloud_slam
+        builds its SLAM at its first scan (tf lookup, MRPT set-up), which would delay the first real
+        episode's first cloud map (a shipped-policy episode then drove into the dead end: 54 s, not 44)."""
+        self.reset()
+        for _ in range(steps):
+            self.step(mdp.CLOUD)
+
     @property
     def costs(self) -> EpisodeCosts:
         """The episode's running totals (:class:`EpisodeAccounting` keeps them)."""
@@ -168,4 +176,6 @@ def make_ros_env(world_file: str, node_name: str = "offload_env", **overrides) -
     this process as ROS node ``node_name`` (anonymous) if it is not one yet; ``overrides``: EnvConfig fields."""
     if not rospy.core.is_initialized():
         rospy.init_node(node_name, anonymous=True)
-    return NavigationEnvROS(load_world(resolve(world_file, "worlds")), **overrides)
+    env = NavigationEnvROS(load_world(resolve(world_file, "worlds")), **overrides)
+    env.warm_up()
+    return env
