@@ -71,9 +71,9 @@ def test_same_seed_same_episode(env):
 def test_cloud_step_knows_more_than_robot_step(env):
     """The offloading effect at the start of the dead end: one 12 m scan maps far more than 1.2 m ones."""
     obs_r, _, info_r = rollout(env, 3, [0, 0, 0])
-    known_robot = env._known_cells()
+    known_robot = env.graph.known_cells()
     obs_c, _, info_c = rollout(env, 3, [1, 1, 1])
-    known_cloud = env._known_cells()
+    known_cloud = env.graph.known_cells()
     assert known_cloud > 5 * known_robot
     stale = mdp.STATE_NAMES.index("cloud_staleness")
     assert obs_r[-1][stale] == 1.0 and obs_c[-1][stale] < 0.2   # a cloud map arrived and is fresh

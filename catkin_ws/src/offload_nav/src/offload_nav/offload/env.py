@@ -234,9 +234,6 @@ class OffloadNavEnv(gym.Env):
     fused = property(lambda self: self.graph.fused, doc="The fused map the planner uses.")
     trajectory = property(lambda self: self.graph.trajectory, doc="(x, y, action) per decision, world frame.")
 
-    def _known_cells(self) -> int:
-        return self.graph.known_cells()
-
     @property
     def costs(self) -> EpisodeCosts:
         """The episode's running totals (:class:`EpisodeAccounting` keeps them)."""

@@ -52,8 +52,7 @@ class InProcessGraph:
     def start(self, sim: JackalSim, start: tuple, goal_world: tuple, network: NetworkSpec,
               temperature: TemperatureSpec, episode_seed: int) -> None:
         """A new episode: the robot at ``start`` (world frame), every node reset."""
-        self.sim, self.goal_world = sim, goal_world
-        self.network, self.temperature = network, temperature
+        self.sim, self.temperature = sim, temperature
         sim.reset(start, seed=episode_seed)
         self.robot_slam.reset()
         self.cloud_slam.reset()
