@@ -5,6 +5,7 @@ rostest's exit code and --text summary are not reliable, so the JUnit XML it wri
 import os
 import shutil
 import subprocess
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -47,13 +48,28 @@ def failures(results_dir: Path) -> tuple[int, list[str]]:
 @pytest.mark.parametrize("launch_file", TESTS)
 def test_rostest(launch_file, tmp_path):
     log = tmp_path / "rostest.log"
+    started = time.time()
     with open(log, "w") as out:
         proc = subprocess.run(["rostest", "--results-base-dir", str(tmp_path / "results"), "offload_nav",
                                launch_file], stdout=out, stderr=subprocess.STDOUT, timeout=TIMEOUT_S)
     text = log.read_text(errors="replace")
     count, problems = failures(tmp_path / "results")
     assert count > 0, f"{launch_file}: no test results written (exit {proc.returncode}):\n{text[-4000:]}"
-    assert not problems, f"{launch_file}:\n" + "\n".join(problems) + "\n--- log tail ---\n" + text[-4000:]
+    assert not problems, (f"{launch_file}:\n" + "\n".join(problems) + "\n--- log tail ---\n" + text[-4000:]
+                          + test_node_output(tmp_path / "results", started))
+
+
+def test_node_output(results_dir: Path, since: float) -> str:
+    """The checks' own stdout (where unittest prints a setUpClass traceback, which the XML leaves out):
+    roslaunch writes it to <log dir>/<run id>/<test name>-N-stdout.log."""
+    log_dir = Path(os.environ.get("ROS_LOG_DIR") or Path.home() / ".ros" / "log")
+    out = []
+    for xml in results_dir.rglob("rosunit-*.xml"):
+        name = xml.stem[len("rosunit-"):]
+        for f in log_dir.glob(f"*/{name}-*-stdout.log"):
+            if f.stat().st_mtime >= since:
+                out.append(f"\n--- {f} ---\n" + f.read_text(errors="replace")[-3000:])
+    return "".join(out)
 
 
 def test_failures_counts_an_error_outside_the_test_cases(tmp_path):

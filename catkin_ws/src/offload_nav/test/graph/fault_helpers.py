@@ -79,10 +79,17 @@ class NodeProcesses:
     when the process it had is gone (or it came back with another PID: respawned). A node that is slow
     to answer one ping under load, or a graph being torn down after the checks, is no crash."""
 
-    def __init__(self, names=FULL_SYSTEM):
+    def __init__(self, names=FULL_SYSTEM, startup_timeout: float = 30.0):
+        # a node launched beside the others may register seconds after the topics the test waited on
+        # are up (the agent loads its policy first): wait for it, do not call it missing at once
+        deadline = time.monotonic() + startup_timeout
         self.pids = {n: self.pid(n) for n in names}
+        while any(p is None for p in self.pids.values()) and time.monotonic() < deadline \
+                and not rospy.is_shutdown():
+            self.pids.update({n: self.pid(n, attempts=1) for n, p in self.pids.items() if p is None})
+            time.sleep(0.5)
         missing = [n for n, p in self.pids.items() if p is None]
-        assert not missing, f"nodes not running at the start: {missing}"
+        assert not missing, f"nodes not running {startup_timeout:.0f} s after the start: {missing}"
 
     @staticmethod
     def pid(name, attempts: int = 3):
