@@ -8,6 +8,7 @@
   <arg name="slam_method" default="icp" doc="icp (MRPT ICP-SLAM) or rbpf (gmapping-like RBPF)"/>
   <arg name="cloud_slam_method" default="$(arg slam_method)"/>
   <arg name="rviz" default="false"/>
+  <arg name="rviz_config" default="$(find offload_nav)/rviz/offload_nav.rviz" doc="rviz display config with rviz:=true"/>
   <arg name="cloud_slam" default="true" doc="run cloud_slam here; false when it runs on another host"/>
 
   <include file="$(find offload_nav)/launch/sim.launch">
@@ -15,6 +16,7 @@
     <arg name="start" value="$(arg start)"/>
     <arg name="real_time_factor" value="$(arg real_time_factor)"/>
     <arg name="rviz" value="$(arg rviz)"/>
+    <arg name="rviz_config" value="$(arg rviz_config)"/>
     <arg name="rviz_frame" value="map"/>
   </include>
 

@@ -10,6 +10,7 @@
   <arg name="slam_method" default="icp"/>
   <arg name="max_vel_x" default="0.5" doc="navigator speed limit, m/s (Jackal: 0.5 .. 2.0)"/>
   <arg name="rviz" default="false"/>
+  <arg name="rviz_config" default="$(find offload_nav)/rviz/offload_nav.rviz" doc="rviz display config with rviz:=true"/>
 
   <include file="$(find offload_nav)/launch/mapping.launch">
     <arg name="world" value="$(arg world)"/>
@@ -18,6 +19,7 @@
     <arg name="link" value="$(arg link)"/>
     <arg name="slam_method" value="$(arg slam_method)"/>
     <arg name="rviz" value="$(arg rviz)"/>
+    <arg name="rviz_config" value="$(arg rviz_config)"/>
     <arg name="cloud_slam" value="$(arg cloud_slam)"/>
   </include>
 

@@ -9,6 +9,7 @@
   <arg name="policy" default="offload_ddqn.pt" doc="all-robot, all-cloud, oracle, heuristic or a policy file (models/)"/>
   <arg name="goal" default="[]" doc="mission goal [x, y] in the world frame; [] = the world's goal"/>
   <arg name="rviz" default="false"/>
+  <arg name="rviz_config" default="$(find offload_nav)/rviz/offload_nav.rviz" doc="rviz display config with rviz:=true"/>
   <arg name="real_time_factor" default="1.0"/>
   <arg name="agent" default="true" doc="run the offload agent"/>
   <arg name="mission" default="false" doc="send the goal, wait for the result, print and write the report, then stop"/>
@@ -22,6 +23,7 @@
       <arg name="real_time_factor" value="$(arg real_time_factor)"/>
       <arg name="link" value="auto"/>
       <arg name="rviz" value="$(arg rviz)"/>
+      <arg name="rviz_config" value="$(arg rviz_config)"/>
       <arg name="cloud_slam" value="$(arg cloud_slam)"/>
     </include>
 

@@ -8,6 +8,7 @@
   <arg name="local_range" default="1.2" doc="range of the robot's own scan (scan_local), m"/>
   <arg name="cloud_range" default="12.0" doc="range of the scan sent to the cloud (scan_cloud), m"/>
   <arg name="rviz" default="false" doc="start rviz with rviz/offload_nav.rviz"/>
+  <arg name="rviz_config" default="$(find offload_nav)/rviz/offload_nav.rviz" doc="rviz display config with rviz:=true"/>
   <arg name="rviz_frame" default="odom" doc="rviz fixed frame (map once a SLAM node publishes map -> odom)"/>
 
   <param name="/use_sim_time" value="true"/>
@@ -32,5 +33,5 @@
     <remap from="scan_out" to="scan_cloud"/>
   </node>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find offload_nav)/rviz/offload_nav.rviz -f $(arg rviz_frame)"/>
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config) -f $(arg rviz_frame)"/>
 </launch>

@@ -16,6 +16,7 @@
   <arg name="cloud_slam_method" default="$(arg slam_method)"/>
   <arg name="beams" default="720"/>
   <arg name="rviz" default="false"/>
+  <arg name="rviz_config" default="$(find offload_nav)/rviz/two_robots.rviz" doc="rviz display config with rviz:=true"/>
 
   <group ns="robot1">
     <include file="$(find offload_nav)/launch/mapping.launch">
@@ -65,5 +66,5 @@
   </node>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
-        args="-d $(find offload_nav)/rviz/two_robots.rviz -f world"/>
+        args="-d $(arg rviz_config) -f world"/>
 </launch>
