@@ -14,8 +14,10 @@ APT_PACKAGES=(
   python3-std-srvs python3-visualization-msgs python3-tf2-msgs python3-rosgraph-msgs
   ros-nav-msgs ros-sensor-msgs ros-visualization-msgs ros-std-srvs ros-move-base-msgs
   libmrpt-slam-dev libmrpt-graphslam-dev pybind11-dev python3-dev python3-venv cmake g++ make
+  ccache catkin-lint xvfb
 )
-# rviz is for people looking at the robot; headless runs and CI do not need it.
+# rviz is for people looking at the robot, and the tests check it opens usable (headless, under xvfb);
+# OFFLOAD_NAV_NO_RVIZ=1 leaves it out on a machine that only runs missions (those tests are then skipped).
 [ "${OFFLOAD_NAV_NO_RVIZ:-0}" = 1 ] || APT_PACKAGES+=(rviz)
 
 if [ ! -r /etc/debian_version ]; then
@@ -58,7 +60,10 @@ export PATH="$VENV/bin:$PATH"
 say "building catkin workspace $WS"
 cd "$WS"
 mkdir -p "$WS/logs"
-if ! catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCMAKE_BUILD_TYPE=Release > "$WS/logs/build.log" 2>&1; then
+# ccache: the install-space test builds the package again in a fresh build directory; cached, that
+# takes seconds instead of minutes
+if ! catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCMAKE_BUILD_TYPE=Release \
+    -DCMAKE_CXX_COMPILER_LAUNCHER=ccache > "$WS/logs/build.log" 2>&1; then
   tail -n 60 "$WS/logs/build.log" >&2
   echo "[setup] error: catkin_make failed; full log in $WS/logs/build.log" >&2
   exit 1

@@ -2,25 +2,39 @@ cmake_minimum_required(VERSION 3.10)
 project(offload_nav)
 
 find_package(catkin REQUIRED COMPONENTS
-  message_generation std_msgs geometry_msgs sensor_msgs nav_msgs)
+  geometry_msgs message_generation nav_msgs sensor_msgs std_msgs)
 
 catkin_python_setup()
 
 add_message_files(FILES Collision.msg LinkState.msg MapFeatures.msg OffloadDecision.msg)
 add_service_files(FILES ResetSim.srv)
-generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs nav_msgs)
+generate_messages(DEPENDENCIES geometry_msgs nav_msgs sensor_msgs std_msgs)
 
-catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs sensor_msgs nav_msgs)
+catkin_package(CATKIN_DEPENDS geometry_msgs message_runtime nav_msgs sensor_msgs std_msgs)
 
-# C++ parts: the MRPT SLAM core exposed to Python with pybind11 (offload_nav._slam_core).
-add_subdirectory(cpp)
+# C++ parts: the MRPT SLAM core and the planner's Dijkstra, exposed to Python with pybind11
+# (offload_nav._slam_core, offload_nav._planner_core).
+include_directories(${catkin_INCLUDE_DIRS})
+include(cpp/python_modules.cmake)
 
-# Nodes and command-line tools: thin executables over the ROS-free core in src/offload_nav.
-file(GLOB OFFLOAD_NAV_SCRIPTS RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} scripts/*)
-catkin_install_python(PROGRAMS ${OFFLOAD_NAV_SCRIPTS}
+# Nodes and command-line tools: thin executables over the ROS-free core in src/offload_nav. Listed, not
+# globbed, so catkin_lint sees them (test_package_files checks the list against scripts/).
+catkin_install_python(PROGRAMS
+  scripts/cloud_link
+  scripts/demo_drive
+  scripts/evaluate
+  scripts/grid_slam
+  scripts/jackal_sim
+  scripts/log2bag
+  scripts/map_fusion
+  scripts/mission
+  scripts/navigator
+  scripts/offload_agent
+  scripts/scan_clipper
+  scripts/train
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
-install(DIRECTORY launch config worlds urdf rviz
+install(DIRECTORY config launch models rviz urdf worlds
   DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)

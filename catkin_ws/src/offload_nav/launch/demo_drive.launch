@@ -1,6 +1,6 @@
 <!-- The foundation demo: the simulator headless with a scripted drive; ends with a report. -->
 <launch>
-  <arg name="world" default="dead_end.yaml"/>
+  <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
   <arg name="duration" default="30.0" doc="simulated seconds to drive"/>
   <arg name="real_time_factor" default="4.0"/>
   <arg name="rviz" default="false"/>

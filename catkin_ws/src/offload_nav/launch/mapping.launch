@@ -6,7 +6,7 @@
   <arg name="real_time_factor" default="1.0"/>
   <arg name="link" default="auto" doc="cloud link: auto (follow offload_request), on, off"/>
   <arg name="slam_method" default="icp" doc="icp (MRPT ICP-SLAM) or rbpf (gmapping-like RBPF)"/>
-  <arg name="cloud_slam_method" default="$(arg slam_method)"/>
+  <arg name="cloud_slam_method" default="$(arg slam_method)" doc="cloud_slam's back-end (icp, rbpf, graph); default: slam_method"/>
   <arg name="rviz" default="false"/>
   <arg name="rviz_config" default="$(find offload_nav)/rviz/offload_nav.rviz" doc="rviz display config with rviz:=true"/>
   <arg name="cloud_slam" default="true" doc="run cloud_slam here; false when it runs on another host"/>

@@ -2,7 +2,8 @@
      the navigator (move_base drop-in) and the offload agent running a policy. Headless by default.
        roslaunch offload_nav offload_nav.launch world:=dead_end.yaml policy:=offload_ddqn.pt rviz:=true
      then give a goal with rviz's 2D Nav Goal, or mission:=true to send the world's goal and report.
-     agent:=false leaves offload_request to someone else (NavigationEnvROS, evaluate with the ros option). -->
+     agent:=false leaves offload_request to someone else (NavigationEnvROS, evaluate with the ros option).
+     record:=true records the mission to out_dir/mission.bag; roslaunch offload_nav replay.launch plays it. -->
 <launch>
   <arg name="cloud_slam" default="true" doc="run cloud_slam here; false when it runs on a server"/>
   <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
@@ -16,6 +17,9 @@
   <arg name="mission_timeout" default="240.0" doc="sim seconds"/>
   <arg name="out_dir" default="$(env PWD)/results/demo" doc="where the mission writes its report and map"/>
   <arg name="ns" default="/" doc="namespace of this robot's graph (topics are relative)"/>
+  <arg name="record" default="false" doc="record the mission's topics to out_dir/mission.bag (replay.launch plays it)"/>
+  <arg name="record_topics" doc="what record:=true records (names relative to ns)"
+       default="scan scan_local scan_cloud cloud/scan odom ground_truth/odom /tf /tf_static map robot_slam/map cloud_map map_features navigator/global_plan navigator/local_plan navigator/status navigator/current_goal move_base/goal move_base/result move_base_simple/goal cmd_vel offload_request offload_agent/decision offload_agent/markers link_state jackal_sim/world_markers collision"/>
 
   <group ns="$(arg ns)">
     <include file="$(find offload_nav)/launch/navigation.launch">
@@ -43,5 +47,11 @@
       <param name="timeout" value="$(arg mission_timeout)"/>
       <param name="out_dir" value="$(arg out_dir)"/>
     </node>
+
+    <!-- rosbag writes mission.bag.active and renames it to mission.bag when it is stopped (the mission's
+         end stops the launch); it does not make the folder, the prefix does -->
+    <node if="$(arg record)" pkg="rosbag" type="record" name="recorder" output="screen"
+          launch-prefix="bash -c 'mkdir -p &quot;$1&quot; &amp;&amp; shift &amp;&amp; exec &quot;$@&quot;' record $(arg out_dir)"
+          args="--lz4 -O $(arg out_dir)/mission.bag $(arg record_topics)"/>
   </group>
 </launch>

@@ -13,7 +13,7 @@
   <arg name="real_time_factor" default="1.0" doc="set on robot1's simulator (robot2 follows its /clock)"/>
   <arg name="link" default="auto" doc="both cloud links: auto (follow each robot's offload_request), on, off"/>
   <arg name="slam_method" default="icp"/>
-  <arg name="cloud_slam_method" default="$(arg slam_method)"/>
+  <arg name="cloud_slam_method" default="$(arg slam_method)" doc="cloud_slam's back-end (icp, rbpf, graph); default: slam_method"/>
   <arg name="beams" default="720"/>
   <arg name="rviz" default="false"/>
   <arg name="rviz_config" default="$(find offload_nav)/rviz/two_robots.rviz" doc="rviz display config with rviz:=true"/>

@@ -13,7 +13,7 @@ import pytest
 
 GRAPH_DIR = Path(__file__).resolve().parent / "graph"
 # graph tests of the reliability suite (`make reliability`): malformed messages, killed nodes, faults, load
-RELIABILITY = {"bad_input.test", "sim.test", "system.test", "faults.test", "link_faults.test", "restart_faults.test",
+RELIABILITY = {"bad_input.test", "sim.test", "faults.test", "link_faults.test", "restart_faults.test",
                "two_robots.test", "load.test"}
 TESTS = [pytest.param(name, marks=pytest.mark.reliability) if name in RELIABILITY else name
          for name in sorted(p.name for p in GRAPH_DIR.glob("*.test"))]

@@ -17,7 +17,6 @@ the last action from ``link_state.offloading``, and the rest of the state from t
 from __future__ import annotations
 
 import math
-import os
 import time
 
 import rospy
@@ -27,7 +26,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from offload_nav.agents.policy_io import PolicyFileError
 from offload_nav.core.params import from_mapping
-from offload_nav.core.paths import package_dir, resolve
+from offload_nav.core.paths import resolve
 from offload_nav.msg import OffloadDecision
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
@@ -40,21 +39,12 @@ from offload_nav.world import load_world
 COLORS = {mdp.ROBOT: ColorRGBA(0.2, 0.5, 1.0, 1.0), mdp.CLOUD: ColorRGBA(1.0, 0.55, 0.0, 1.0)}
 
 
-def resolve_policy(name: str) -> str:
-    """Baseline names stay; a relative policy file is looked up in models/ (then the cwd)."""
-    if not (name.endswith(".pt") or os.sep in name):
-        return name
-    if os.path.isabs(name) or os.path.exists(name):
-        return name
-    return str(package_dir() / "models" / name)
-
-
 class OffloadAgentNode:
     def __init__(self):
         name = rospy.get_name()
         self.config = c = from_mapping(OffloadAgentConfig, convert.private_params(), f"{name} ~params")
         self.world = load_world(resolve(c.world, "worlds"))
-        self.policy = make_policy(resolve_policy(c.policy), robot_range=c.robot_range)
+        self.policy = make_policy(c.policy, robot_range=c.robot_range)
         self.state = LiveState(mdp.StateConfig(), optimal_temperature=self.world.temperature.optimal,
                                map_frame=c.map_frame, base_frame=c.base_frame, warn_period=c.warn_period)
         self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)

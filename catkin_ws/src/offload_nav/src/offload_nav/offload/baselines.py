@@ -129,7 +129,8 @@ class LearnedPolicy(Policy):
 
 
 def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[HeuristicConfig] = None) -> Policy:
-    """A baseline by name, or a learned policy from a file path."""
+    """A baseline by name, or a learned policy from a file path: absolute, relative to the cwd, or a file
+    shipped in the package's models/ (``offload_ddqn.pt``)."""
     if name == "all-robot":
         return AllRobot()
     if name == "all-cloud":
@@ -139,5 +140,6 @@ def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[Heurist
     if name == "heuristic":
         return Heuristic(heuristic or HeuristicConfig())
     if name.endswith(".pt") or os.sep in name or os.path.exists(name):
-        return LearnedPolicy(name)
+        from offload_nav.core.paths import resolve
+        return LearnedPolicy(str(resolve(name, "models")))
     raise ValueError(f"unknown policy {name!r}: expected one of {', '.join(BASELINES)} or a policy file (.pt)")
