@@ -9,6 +9,7 @@
   <arg name="start" default="0.0" doc="start this many seconds into the bag"/>
   <arg name="loop" default="false" doc="play the bag again and again"/>
   <arg name="rviz" default="true"/>
+  <arg name="delay" default="3.0" doc="wall seconds before playing, so rviz is up and subscribed when the first (latched) messages come"/>
   <arg name="rviz_config" default="$(find offload_nav)/rviz/offload_nav.rviz" doc="rviz display config"/>
 
   <arg name="loop_flag" value="$(eval '--loop' if str(arg('loop')).lower() in ('true', '1') else '')"/>
@@ -18,6 +19,7 @@
   <param name="robot_description" textfile="$(find offload_nav)/urdf/jackal.urdf"/>
 
   <node pkg="rosbag" type="play" name="player" output="screen"
+        launch-prefix="bash -c 'sleep &quot;$0&quot; &amp;&amp; exec &quot;$@&quot;' $(arg delay)"
         args="--clock -r $(arg rate) -s $(arg start) $(arg loop_flag) $(arg bag)"/>
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config) -f map"/>
 </launch>

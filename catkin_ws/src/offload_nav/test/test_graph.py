@@ -56,10 +56,10 @@ def test_rostest(launch_file, tmp_path):
     count, problems = failures(tmp_path / "results")
     assert count > 0, f"{launch_file}: no test results written (exit {proc.returncode}):\n{text[-4000:]}"
     assert not problems, (f"{launch_file}:\n" + "\n".join(problems) + "\n--- log tail ---\n" + text[-4000:]
-                          + test_node_output(tmp_path / "results", started))
+                          + checks_output(tmp_path / "results", started))
 
 
-def test_node_output(results_dir: Path, since: float) -> str:
+def checks_output(results_dir: Path, since: float) -> str:
     """The checks' own stdout (where unittest prints a setUpClass traceback, which the XML leaves out):
     roslaunch writes it to <log dir>/<run id>/<test name>-N-stdout.log."""
     log_dir = Path(os.environ.get("ROS_LOG_DIR") or Path.home() / ".ros" / "log")

@@ -204,6 +204,9 @@ def test_replay_launch_plays_the_bag_into_rviz(installed, recorded_mission):
                 img = screen.screenshot()
                 view = rviz_view(img, **scene_colours(config))
                 if is_main_window(view, size) and view.content_fraction >= MIN_CONTENT_FRACTION:
+                    time.sleep(4.0)           # judged once settled (markers wait for their first tf)
+                    img = screen.screenshot()
+                    view = rviz_view(img, **scene_colours(config))
                     break
         finally:
             stop(replay)
@@ -216,10 +219,10 @@ def test_replay_launch_plays_the_bag_into_rviz(installed, recorded_mission):
 
 
 def test_evaluate_ros_end_to_end(installed):
-    """evaluate --ros against a graph launched with agent:=false: the shipped policy and all-robot, each an
-    episode through ROS, measured like the fast env's (success, queries, path length, computation) and written
-    to its tables. The shipped policy reaches the goal using the cloud; all-robot, on its 1.2 m scans, fails
-    or takes far longer (the dead end). (This was system.test; its cloud_slam kill is faults.test's.)"""
+    """evaluate --ros against a graph launched with agent:=false: the shipped policy's episode through ROS,
+    measured like the fast env's (success, queries, path length, computation) and written to its tables; it
+    reaches the goal using the cloud. (This replaces system.test: how ROS episodes compare with the fast
+    env's is parity.test's, the policies' ranking the fast evaluation's, cloud_slam killed faults.test's.)"""
     port = free_port()
     graph_log, eval_log, out = installed.tmp / "eval_graph.log", installed.tmp / "evaluate.log", installed.tmp / "eval"
     graph = installed.start(f"roslaunch -p {port} offload_nav offload_nav.launch agent:=false world:=dead_end.yaml "
@@ -227,22 +230,19 @@ def test_evaluate_ros_end_to_end(installed):
     try:
         wait_for_master(port, graph)
         t0 = time.monotonic()
-        proc = installed.run(f"rosrun offload_nav evaluate --ros --policies offload_ddqn.pt all-robot "
+        proc = installed.run(f"rosrun offload_nav evaluate --ros --policies offload_ddqn.pt "
                              f"--worlds dead_end.yaml --seeds 1 --max-episode-time 120 --out {out}", port,
                              timeout=600, log=eval_log)
-        print(f"evaluate --ros, two episodes: {time.monotonic() - t0:.0f} s", flush=True)
+        print(f"evaluate --ros, one episode: {time.monotonic() - t0:.0f} s", flush=True)
     finally:
         stop(graph)
     assert proc.returncode == 0, f"evaluate --ros failed (exit {proc.returncode}):\n{tail(eval_log)}\n{tail(graph_log)}"
-    rows = {r["policy"]: r for r in csv.DictReader(open(out / "episodes.csv"))}
-    assert set(rows) == {"offload_ddqn", "all-robot"} and all(r["world"] == "dead_end.yaml" for r in rows.values()), rows
-    learned, robot = rows["offload_ddqn"], rows["all-robot"]
-    print(f"through ROS: shipped {learned}\n  all-robot {robot}", flush=True)
-    ok = lambda r: r["success"] in ("1", "True", "true")  # noqa: E731
-    assert ok(learned), f"the shipped policy did not reach the goal through ROS: {learned}"
-    assert int(learned["cloud_queries"]) > 0 and float(learned["path_length"]) > 5.0, learned
-    assert float(learned["scan_computation"]) > 0 and float(learned["bytes_offloaded"]) > 0, learned
-    assert int(robot["cloud_queries"]) == 0 and float(robot["bytes_offloaded"]) == 0, robot
-    assert not ok(robot) or float(robot["time_to_goal"]) > 1.3 * float(learned["time_to_goal"]), (robot, learned)
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert len(rows) == 1 and rows[0]["policy"] == "offload_ddqn" and rows[0]["world"] == "dead_end.yaml", rows
+    ep = rows[0]
+    print(f"through ROS: {ep}", flush=True)
+    assert ep["success"] in ("1", "True", "true"), f"the shipped policy did not reach the goal through ROS: {ep}"
+    assert int(ep["cloud_queries"]) > 0 and float(ep["path_length"]) > 5.0, ep
+    assert float(ep["scan_computation"]) > 0 and float(ep["bytes_offloaded"]) > 0, ep
     summary = (out / "summary.md").read_text()
-    assert "offload_ddqn" in summary and "all-robot" in summary, summary
+    assert "offload_ddqn" in summary, summary

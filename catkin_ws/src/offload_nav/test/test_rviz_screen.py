@@ -1,9 +1,11 @@
 """The shipped rviz configs open usable: a real rviz on a headless X screen (Xvfb) beside the running graph,
 judged from the pixels of a screenshot.
 
-For each config (offload_nav.rviz with offload_nav.launch, two_robots.rviz with two_robots.launch):
-  * as shipped, on a 1280x800 screen (the window must fit it);
-  * the same layout in a window filling a 1920x1080 screen (what a user who maximises rviz sees).
+Both shipped configs, each beside its graph:
+  * offload_nav.rviz with offload_nav.launch, its layout in a window filling a 1920x1080 screen (what a
+    user who maximises rviz sees); as shipped on a 1280x800 screen it is test_install_space's replay check
+    (the recorded mission played into rviz from the install space);
+  * two_robots.rviz with two_robots.launch, as shipped on a 1280x800 screen (the window must fit it).
 Each time the 3D view must take most of the window and show the map, not a blank view. The screenshots
 go to results/rviz/ (the README shows one)."""
 import os
@@ -24,8 +26,8 @@ from xvfb_screen import Xvfb, rviz_view, write_png  # noqa: E402
 PKG = Path(__file__).resolve().parents[1]
 REPO = PKG.parents[2]
 OUT = Path(os.environ.get("OFFLOAD_NAV_RESULTS", REPO / "results")) / "rviz"
-CASES = [("offload_nav.rviz", ["offload_nav.launch", "policy:=all-cloud"]),
-         ("two_robots.rviz", ["two_robots.launch", "link:=on"])]
+CASES = [("offload_nav.rviz", ["offload_nav.launch", "policy:=all-cloud"], (1920, 1080)),
+         ("two_robots.rviz", ["two_robots.launch", "link:=on"], (1280, 800))]
 MIN_RENDER_FRACTION = 0.5     # of the window
 MIN_CONTENT_FRACTION = 0.3    # of the 3D view: map cells, walls, scans, the robot (an empty scene: ~0.07)
 
@@ -95,37 +97,38 @@ def watch(screen, rviz, seconds, colours, size):
 
 @needs_rviz
 @pytest.mark.timeout(240)
-@pytest.mark.parametrize("config,launch", CASES, ids=[c for c, _ in CASES])
-def test_rviz_opens_usable_beside_the_graph(config, launch, tmp_path):
+@pytest.mark.parametrize("config,launch,screen_size", CASES, ids=[c for c, _, _ in CASES])
+def test_rviz_opens_usable_beside_the_graph(config, launch, screen_size, tmp_path):
     port = free_port()
     env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_LOG_DIR=str(tmp_path / "ros"))
-    maximised = tmp_path / config
-    shutil.copy(PKG / "rviz" / config, maximised)
-    write_into(str(maximised), 1920, 1080)
+    cfg = PKG / "rviz" / config
+    if screen_size != (1280, 800):                      # maximised: the shipped layout, the screen's size
+        cfg = tmp_path / config
+        shutil.copy(PKG / "rviz" / config, cfg)
+        write_into(str(cfg), *screen_size)
+    name = f"{screen_size[0]}x{screen_size[1]}"
     graph_log = open(tmp_path / "graph.log", "w")
     graph = start(["roslaunch", "-p", str(port), "offload_nav", *launch, "real_time_factor:=2.0"], env, graph_log)
     try:
-        for (width, height), cfg, name in [((1280, 800), PKG / "rviz" / config, "1280x800"),
-                                           ((1920, 1080), maximised, "1920x1080")]:
-            with Xvfb(width, height) as screen, open(tmp_path / f"rviz_{name}.log", "w") as rviz_log:
-                frame = "world" if config == "two_robots.rviz" else "map"
-                rviz = start(["rviz", "-d", str(cfg), "-f", frame], dict(env, **{"DISPLAY": screen.env["DISPLAY"]}),
-                             rviz_log)
-                try:
-                    size = window_size(cfg, screen)
-                    img, view = watch(screen, rviz, 60, scene_colours(cfg), size)
-                finally:
-                    stop(rviz)
-                assert img is not None, f"rviz exited at once: {(tmp_path / f'rviz_{name}.log').read_text()[-2000:]}"
-                shot = OUT / f"{Path(config).stem}_{name}.png"
-                write_png(shot, img)
-                print(f"{config} at {name}: {view} -> {shot}")
-                assert graph.poll() is None, f"the graph stopped: {(tmp_path / 'graph.log').read_text()[-3000:]}"
-                assert is_main_window(view, size), f"{config} at {name}: no {size} rviz window: {view} (see {shot})"
-                assert view.render_fraction >= MIN_RENDER_FRACTION, \
-                    f"{config} at {name}: the 3D view is not most of the window: {view} (see {shot})"
-                assert view.content_fraction >= MIN_CONTENT_FRACTION, \
-                    f"{config} at {name}: the 3D view shows no map: {view} (see {shot})"
+        with Xvfb(*screen_size) as screen, open(tmp_path / f"rviz_{name}.log", "w") as rviz_log:
+            frame = "world" if config == "two_robots.rviz" else "map"
+            rviz = start(["rviz", "-d", str(cfg), "-f", frame], dict(env, **{"DISPLAY": screen.env["DISPLAY"]}),
+                         rviz_log)
+            try:
+                size = window_size(cfg, screen)
+                img, view = watch(screen, rviz, 60, scene_colours(cfg), size)
+            finally:
+                stop(rviz)
+            assert img is not None, f"rviz exited at once: {(tmp_path / f'rviz_{name}.log').read_text()[-2000:]}"
+            shot = OUT / f"{Path(config).stem}_{name}.png"
+            write_png(shot, img)
+            print(f"{config} at {name}: {view} -> {shot}")
+            assert graph.poll() is None, f"the graph stopped: {(tmp_path / 'graph.log').read_text()[-3000:]}"
+            assert is_main_window(view, size), f"{config} at {name}: no {size} rviz window: {view} (see {shot})"
+            assert view.render_fraction >= MIN_RENDER_FRACTION, \
+                f"{config} at {name}: the 3D view is not most of the window: {view} (see {shot})"
+            assert view.content_fraction >= MIN_CONTENT_FRACTION, \
+                f"{config} at {name}: the 3D view shows no map: {view} (see {shot})"
     finally:
         stop(graph)
         graph_log.close()
