@@ -14,7 +14,6 @@ import csv
 import json
 import os
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_rviz_screen import free_port, stop  # noqa: E402
 
 PKG = Path(__file__).resolve().parents[1]
 WS = PKG.parents[1]
@@ -47,12 +47,6 @@ def clean_env(extra_path=()) -> dict:
     env["PATH"] = ":".join([*extra_path, str(VENV_BIN), *path])
     env["PYTHONDONTWRITEBYTECODE"] = "1"
     return env
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Installed:
@@ -87,16 +81,6 @@ def wait_for_master(port: int, proc, timeout: float = 60.0) -> None:
                 return
         time.sleep(0.2)
     raise AssertionError(f"no ROS master on port {port} (launch exit {proc.poll()})")
-
-
-def stop(proc, timeout=30):
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
 
 
 def tail(path: Path, n: int = 3000) -> str:
