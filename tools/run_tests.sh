@@ -14,8 +14,21 @@ export ROS_LOG_DIR="$ROOT/catkin_ws/logs/ros"
 mkdir -p "$ROOT/catkin_ws/logs"
 export OFFLOAD_NAV_RELIABILITY_LOG="$ROOT/catkin_ws/logs/reliability.jsonl"
 rm -f "$OFFLOAD_NAV_RELIABILITY_LOG"
-python -m pytest -p no:cacheprovider -q --durations=15 test "$@"
-rc=$?
+PYTEST=(python -m pytest -p no:cacheprovider -q --durations=25)
+if [ $# -gt 0 ]; then
+  "${PYTEST[@]}" test "$@"          # a selection (make reliability): as given, one at a time
+  rc=$?
+else
+  # the units two at a time (2 cores), then the tests that start ROS graphs or rviz alone: their nodes
+  # keep sim time against the wall clock and must not share the cores (conftest.py marks them serial)
+  echo "[test] units (parallel)"
+  "${PYTEST[@]}" -n 2 -m "not serial" test
+  rc=$?
+  echo "[test] ROS graphs, install space, rviz (one at a time)"
+  "${PYTEST[@]}" -m serial test
+  rc2=$?
+  if [ $rc -eq 0 ]; then rc=$rc2; elif [ $rc2 -eq 5 ]; then rc=5; fi
+fi
 if [ $rc -eq 5 ]; then echo "[test] error: no tests were collected" >&2; exit 1; fi
 echo "[test] reliability figures (also in catkin_ws/logs/reliability.txt):"
 python "$ROOT/tools/reliability_summary.py" "$OFFLOAD_NAV_RELIABILITY_LOG" "$ROOT/catkin_ws/logs/reliability.txt"
