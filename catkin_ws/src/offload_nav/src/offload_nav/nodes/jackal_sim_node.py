@@ -32,6 +32,8 @@ from offload_nav.world import load_world
 
 LAG_RESYNC_S = 1.0  # wall seconds behind schedule after which pacing restarts instead of racing
 
+WORLD_MARKER_PERIOD = 2.0   # sim s between copies of the (latched) world markers
+
 
 class JackalSimNode:
     def __init__(self):
@@ -58,6 +60,7 @@ class JackalSimNode:
         self.collision_pub = rospy.Publisher("collision", Collision, queue_size=10)
         self.temperature_pub = rospy.Publisher("temperature", Temperature, queue_size=2)
         self.next_temperature_t = 0.0
+        self.next_markers_t = WORLD_MARKER_PERIOD
         self.marker_pub = rospy.Publisher("~world_markers", MarkerArray, queue_size=1, latch=True)
         self.tf = tf2_ros.TransformBroadcaster()
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
@@ -65,7 +68,8 @@ class JackalSimNode:
         rospy.Subscriber("cmd_vel", Twist, self.on_cmd_vel, queue_size=1)
         rospy.Service("~reset", ResetSim, self.on_reset)
         self.publish_static()
-        self.marker_pub.publish(world_markers(self.world, self.world_frame))
+        self.world_marker_msg = world_markers(self.world, self.world_frame)
+        self.marker_pub.publish(self.world_marker_msg)
         self.scan_rate = self.sim.effective_scan_rate
         if abs(self.scan_rate - c.scan_rate) > 1e-6 * c.scan_rate:
             rospy.logwarn("jackal_sim: scan_rate %g Hz is not update_rate %g Hz divided by a whole number: scans "
@@ -148,6 +152,11 @@ class JackalSimNode:
             t.header.stamp, t.header.frame_id = stamp, self.frames["base_link"]
             t.temperature = self.world.temperature.at(truth[0], truth[1])
             self.temperature_pub.publish(t)
+        if res.time >= self.next_markers_t:
+            # latched, and again every few seconds: a bag of the run then holds them throughout, so a
+            # replay's rviz, or one whose first copy came before any tf, still draws the world
+            self.next_markers_t = res.time + WORLD_MARKER_PERIOD
+            self.marker_pub.publish(self.world_marker_msg)
         if res.new_collision:
             msg = Collision()
             msg.header.stamp = stamp
