@@ -17,6 +17,10 @@ TOLERANCE = 0.15
 COUNTED = ("cloud_queries",)
 """Whole decisions: they also agree when the means differ by at most one decision over the episodes
 compared (with 4-5 queries an episode, one query flipped by timing is 20-25 %)."""
+MAP_QUANTUM = ("bytes_offloaded",)
+"""Bytes follow the cloud maps delivered (about 1 Hz while offloading), and whether a map lands just before
+or after a query ends is timing: they also agree when, with one cloud map per episode taken off the
+difference, they are within the tolerance (a 240 kB map is 14 % of a 7-map episode's bytes)."""
 
 
 def mean_of(episodes: list[dict], metric: str) -> float:
@@ -36,6 +40,11 @@ def compare(env_episodes: list[dict], ros_episodes: list[dict]) -> dict:
         e, r = mean_of(env_episodes, m), mean_of(ros_episodes, m)
         out[m] = r / e if e and math.isfinite(e) and math.isfinite(r) else (1.0 if e == r == 0 else math.nan)
         out[m + "_diff"] = r - e
+    sizes = [float(e["bytes_down"]) / float(e["cloud_maps_received"]) for e in env_episodes
+             if e.get("bytes_down") is not None and float(e.get("cloud_maps_received") or 0) > 0]
+    out["cloud_map_bytes"] = float(np.mean(sizes)) if sizes else 0.0
+    for m in METRICS:
+        out[m + "_env"] = mean_of(env_episodes, m)
     return out
 
 
@@ -46,6 +55,10 @@ def failures(ratios: dict, tolerance: float = TOLERANCE) -> list[str]:
         if abs(ratios[m] - 1.0) <= tolerance:
             continue
         if m in COUNTED and abs(ratios.get(m + "_diff", math.inf)) <= 1.0 / ratios.get("episodes", 1) + 1e-9:
+            continue
+        if m in MAP_QUANTUM and ratios.get("cloud_map_bytes", 0.0) > 0 and (
+                abs(ratios.get(m + "_diff", math.inf)) - ratios["cloud_map_bytes"] / ratios.get("episodes", 1)
+                <= tolerance * ratios.get(m + "_env", 0.0)):
             continue
         bad.append(f"{m} ratio {ratios[m]:.3f} outside 1 +- {tolerance:g}")
     return bad
