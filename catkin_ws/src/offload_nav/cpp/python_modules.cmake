@@ -50,12 +50,10 @@ target_compile_options(_planner_core PRIVATE -O2 -Wall -Wextra)
 
 # what pybind11_add_module does, spelled out so linters see the targets: the extension's name
 # (no lib prefix, the interpreter's suffix) and hidden symbols
+# and where the module goes: the devel space (then install) under catkin, the build folder standalone
 foreach(_module _slam_core _planner_core)
   pybind11_extension(${_module})
   set_target_properties(${_module} PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
-endforeach()
-
-foreach(_module _slam_core _planner_core)
   if(DEFINED CATKIN_DEVEL_PREFIX AND DEFINED CATKIN_PACKAGE_PYTHON_DESTINATION)
     set_target_properties(${_module} PROPERTIES
       LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_PYTHON_DESTINATION})

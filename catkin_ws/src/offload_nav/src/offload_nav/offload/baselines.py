@@ -22,6 +22,7 @@ from typing import Optional
 import numpy as np
 
 from offload_nav.core.params import param, validate
+from offload_nav.core.paths import resolve
 from offload_nav.core.policy import Policy
 from offload_nav.offload.mdp import CLOUD, ROBOT, STATE_NAMES
 
@@ -140,6 +141,5 @@ def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[Heurist
     if name == "heuristic":
         return Heuristic(heuristic or HeuristicConfig())
     if name.endswith(".pt") or os.sep in name or os.path.exists(name):
-        from offload_nav.core.paths import resolve
         return LearnedPolicy(str(resolve(name, "models")))
     raise ValueError(f"unknown policy {name!r}: expected one of {', '.join(BASELINES)} or a policy file (.pt)")
