@@ -15,6 +15,8 @@ success_radius: 1.0
 robot_range: 1.2
 # Range of the offloaded scans, m [>= 0.2; <= 100.0]
 cloud_range: 12.0
+# Scan ranges the policy chooses among, m, increasing (one action each): those within robot_range are mapped on board, longer ones are cloud queries at that range; [] = the thesis' two actions, [robot_range, cloud_range]
+ranges: []
 # Lidar beams per revolution [>= 8; <= 100000]
 beams: 720
 # Simulation rate, Hz (the lidar runs at 10 Hz) [>= 10.0; <= 1000.0]

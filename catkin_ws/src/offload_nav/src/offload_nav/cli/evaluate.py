@@ -1,14 +1,17 @@
 """``rosrun offload_nav evaluate``: every offloading policy over worlds and seeds, the thesis' comparison.
 
-    evaluate --policies all-robot all-cloud oracle heuristic models/offload_ddqn.pt --worlds dead_end.yaml \\
+    evaluate --policies all-robot all-cloud oracle oracle-range heuristic models/offload_ddqn.pt --worlds dead_end.yaml \\
              office.yaml --seeds 5 --out results/eval
 
-Runs each (policy, world, seed) episode in the fast env (``--ros``: through the running ROS graph,
+Runs each (policy, world, seed) episode in the fast env (with the scan ranges the policy was trained
+on: a three-range policy gets a three-action env) (``--ros``: through the running ROS graph,
 see :class:`offload_nav.nodes.ros_env.NavigationEnvROS`), appends it to ``episodes.csv`` and its
 trajectory to ``trajectories.jsonl`` as soon as it ends (an interrupted run started again skips the
 episodes already there), then writes ``summary.csv`` and ``summary.md`` (per policy and split: mean
 and standard error of success rate, time to goal, path length, collisions, cloud queries, bytes,
-scan computation, energy; the headline ratios of the learned policy against all-cloud and oracle),
+scan computation, energy; the headline ratios of each learned policy against all-cloud and both
+oracles: ``oracle-range``, the thesis' (it scans just beyond the obstacle ahead), and the binary
+``oracle``),
 ``comparison.png`` (the bars of the thesis' figure 3.6) and ``trajectories_<world>.png`` (figure 3.7).
 ``--held-out`` adds the held-out split: worlds and network conditions not used in training.
 """
@@ -35,7 +38,10 @@ METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_q
 EPISODE_FIELDS = ("split", "policy", "world", "seed", "success", "time_to_goal", "path_length", "collisions",
                   "cloud_queries", "bytes_offloaded", "scan_computation", "energy_j", "robot_slam_cpu_s",
                   "steps", "sim_time", "final_goal_distance", "nav_reason", "wall_s")
-DEFAULT_POLICIES = ("all-robot", "all-cloud", "oracle", "heuristic")
+DEFAULT_POLICIES = ("all-robot", "all-cloud", "oracle", "oracle-range", "heuristic")
+# the thesis' figures: learned computation / all-cloud about 1/3, / its oracle (ours: oracle-range) about 1/2
+THESIS_RATIOS = (("all-cloud", "about 1/3"), ("oracle-range", "about 1/2, the thesis' comparison"),
+                 ("oracle", "binary oracle, not the thesis'"))
 LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt")
 # held-out: a world never trained on, and the training worlds with a shrunken network range
 HELD_OUT = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 8.0))
@@ -109,12 +115,13 @@ def summarise(rows: list[dict]) -> list[dict]:
 
 
 def headline(summary: list[dict], split: str = "train") -> list[str]:
-    """The thesis' ratios: learned policy computation / all-cloud (about 1/3) and / oracle (about 1/2)."""
+    """The thesis' ratios: learned policy computation / all-cloud (about 1/3) and / the oracle (about
+    1/2; the thesis' oracle is our oracle-range), and / the binary oracle."""
     by = {s["policy"]: s for s in summary if s["split"] == split}
     lines = []
     learned = [p for p in by if p not in DEFAULT_POLICIES]
     for p in learned:
-        for ref, thesis in (("all-cloud", "about 1/3"), ("oracle", "about 1/2")):
+        for ref, thesis in THESIS_RATIOS:
             if ref in by and by[ref]["scan_computation"] > 0:
                 lines.append(f"{p}: scan computation / {ref} = {by[p]['scan_computation'] / by[ref]['scan_computation']:.2f}"
                              f" (thesis: {thesis}); time to goal / {ref} = "
@@ -240,10 +247,11 @@ def run_jobs(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
     for count, (split, world, net_range, label, policy, seed) in enumerate(jobs, 1):
         if (split, label, world, str(seed)) in done:
             continue
-        if (world, net_range) not in envs:
-            envs[(world, net_range)] = make_eval_env(args, world, net_range)
+        key = (world, net_range, policy.ranges)
+        if key not in envs:
+            envs[key] = make_eval_env(args, world, net_range, policy.ranges)
         t0 = time.monotonic()
-        result = run_episode(envs[(world, net_range)], policy, seed)
+        result = run_episode(envs[key], policy, seed)
         ep = result.summary
         row = {k: ep.get(k) for k in EPISODE_FIELDS}
         row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2))
@@ -285,13 +293,15 @@ def main(argv=None) -> int:
     return 0
 
 
-def make_eval_env(args, world: str, net_range: float):
+def make_eval_env(args, world: str, net_range: float, ranges=None):
+    """The env of one (world, network range) for a policy acting on ``ranges`` (None: the thesis' two)."""
+    extra = {"ranges": list(ranges)} if ranges else {}
     if args.ros:
         from offload_nav.nodes.ros_env import make_ros_env
-        return make_ros_env(world, "evaluate", **({"max_episode_time": args.max_episode_time}
-                                                  if args.max_episode_time else {}))
+        return make_ros_env(world, "evaluate", **extra, **({"max_episode_time": args.max_episode_time}
+                                                           if args.max_episode_time else {}))
     from offload_nav.offload.env import EnvConfig, OffloadNavEnv
-    kw = {"worlds": [world], "network_range": net_range}
+    kw = {"worlds": [world], "network_range": net_range, **extra}
     if args.max_episode_time:
         kw["max_episode_time"] = args.max_episode_time
     return OffloadNavEnv(EnvConfig(**kw))

@@ -186,24 +186,30 @@ def run_trainer(args, env, out: Path, on_episode, resume: bool):
     from offload_nav.agents import dqn, ppo
     from offload_nav.core.params import load_yaml
     from offload_nav.core.paths import package_dir
-    from offload_nav.offload.baselines import Heuristic
+    from offload_nav.offload.baselines import Heuristic, HeuristicConfig
     config_dir = package_dir() / "config"
     interval = {"checkpoint_interval": args.checkpoint_interval} if args.checkpoint_interval else {}
     if args.algo in ("dqn", "ddqn"):
         cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
         cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed, **interval,
                       **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
+        # several ranges: the heuristic queries the cloud at the longest
+        heuristic = Heuristic(HeuristicConfig(cloud_action=int(env.action_space.n) - 1))
         return dqn.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out,
-                         warm_start_policy=Heuristic(), resume=resume)
+                         warm_start_policy=heuristic, resume=resume)
     cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed, **interval)
     return ppo.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out, resume=resume)
 
 
-def save_results(args, agent, out: Path, minutes: float, command: str) -> None:
-    """policy.pt (weights-only, with the run's metadata), policy.ts (TorchScript), reward_curve.png."""
+def save_results(args, agent, env, out: Path, minutes: float, command: str) -> None:
+    """policy.pt (weights-only, with the run's metadata: the env's scan ranges when it has more than the
+    thesis' two actions), policy.ts (TorchScript), reward_curve.png."""
     from offload_nav.agents.policy_io import export_torchscript, save_policy
     meta = {"algo": args.algo, "priority": args.priority, "env": args.env, "steps": args.steps,
             "seed": args.seed, "train_minutes": round(minutes, 2), "command": command}
+    actions = env.unwrapped.actions
+    if not actions.is_default:
+        meta["ranges"] = list(actions.ranges)
     save_policy(out / "policy.pt", agent, observation_names=mdp.STATE_NAMES, extra=meta)
     export_torchscript(out / "policy.ts", agent, observation_names=mdp.STATE_NAMES)
     plot_reward_curve(out / "episodes.csv", out / "reward_curve.png", f"{args.algo} ({args.priority})")
@@ -236,7 +242,7 @@ def main(argv=None) -> int:
     agent = run_trainer(args, env, out, on_episode, resume)
     progress.close()
     minutes = (time.monotonic() - t0) / 60.0
-    save_results(args, agent, out, minutes, command)
+    save_results(args, agent, env, out, minutes, command)
     if writer is not None:
         writer.close()
     env.close()

@@ -3,7 +3,9 @@
 Everything that decides is a :class:`Policy`: the baselines and the heuristic
 (:mod:`offload_nav.offload.baselines`), the trained agents while they learn (DQNAgent, PPOAgent), a loaded
 policy file (:class:`offload_nav.agents.policy_io.TorchPolicy`). The env's ``info`` is passed to every
-policy; only privileged baselines (the oracle) read it. Actions are ints in ``range(n_actions)``; a
+policy; only privileged baselines (the oracles) read it. Actions are ints in ``range(n_actions)``
+(the scan ranges of :class:`offload_nav.offload.actions.ActionSet`, the thesis' two by default), or an
+:class:`offload_nav.offload.actions.ScanRange` from a privileged baseline that picks any range; a
 trained policy's ``act`` is greedy (deterministic).
 """
 from __future__ import annotations
@@ -14,6 +16,8 @@ from typing import Any, Optional
 class Policy:
     """Base class of every policy (see the module docstring)."""
     name = "policy"
+    ranges: Optional[tuple] = None
+    """The scan ranges (m) its int actions index, as trained (None: the thesis' two, robot and cloud)."""
 
     def act(self, observation: Any, info: Optional[dict] = None) -> int:
         """The action to take in ``observation`` (a 1-D float vector); ``info``: the env's."""

@@ -18,7 +18,7 @@ from offload_nav.offload.costs import CostConfig, EpisodeCosts, compute_energy, 
 @dataclass
 class StepMeasures:
     """What one decision step measured (see :class:`offload_nav.offload.mdp.StepOutcome` for the reward's part)."""
-    action: int
+    action: int                         # where the step's scan was processed: mdp.ROBOT or mdp.CLOUD
     dt: float                           # sim s the decision was held
     link_up: bool                       # at the decision
     collisions: int                     # new collisions during the step

@@ -5,8 +5,16 @@ Baselines of the thesis (section 3.4.7) and its heuristic (section 3.4.6):
 * ``all-robot``: always 0 (map on board with the 1.2 m scan).
 * ``all-cloud``: always 1.
 * ``oracle``: knows the true range to the nearest obstacle ahead (``info["true_front_range"]``, from
-  the full 12 m sensor reading) and scans just beyond it: the robot scan when the obstacle is within
-  the robot's range, otherwise the cloud.
+  the full 12 m sensor reading) and picks one of the two actions: the robot scan when the obstacle is
+  within the robot's range, otherwise the cloud (a binary oracle: it processes the whole 12 m scan
+  whenever the obstacle is beyond 1.2 m).
+* ``oracle-range``: the thesis' oracle (section 3.4.7: it "is aware of the range to the nearest
+  obstacle ahead and only scans a bit beyond this known range"): a scan of range
+  min(d + margin, 12 m) (a :class:`ScanRange`), on the robot when that is within its range, in the
+  cloud otherwise. ``margin`` 0.5 m: the distance the navigator can drive in one decision (0.5 m/s x
+  1 s), so the range scanned still reaches the obstacle's distance at the start of the step when the
+  step ends; it is also about the costmap's inflation radius (0.55 m), so the obstacle's inflated
+  area is mapped.
 * ``heuristic``: offload at the start, then whenever the cloud staleness passes a threshold, and
   never when close to the network edge.
 
@@ -24,12 +32,19 @@ import numpy as np
 from offload_nav.core.params import param, validate
 from offload_nav.core.paths import resolve
 from offload_nav.core.policy import Policy
+from offload_nav.offload.actions import ActionSet, ScanRange
 from offload_nav.offload.mdp import CLOUD, ROBOT, STATE_NAMES
 
 _S6 = STATE_NAMES.index("s6_network_edge")
 _STALE = STATE_NAMES.index("cloud_staleness")
 
-BASELINES = ("all-robot", "all-cloud", "oracle", "heuristic")
+BASELINES = ("all-robot", "all-cloud", "oracle", "oracle-range", "heuristic")
+
+
+def _true_front_range(info) -> float:
+    if info is None or "true_front_range" not in info:
+        raise ValueError("the oracle policies need info['true_front_range'] (the true range ahead)")
+    return float(info["true_front_range"])
 
 
 class AllRobot(Policy):
@@ -60,15 +75,36 @@ class Oracle(Policy):
         self.margin = margin
 
     def act(self, observation, info=None):
-        if info is None or "true_front_range" not in info:
-            raise ValueError("the oracle policy needs info['true_front_range'] (the true range ahead)")
-        r = float(info["true_front_range"])
-        return ROBOT if r + self.margin <= self.robot_range else CLOUD
+        return ROBOT if _true_front_range(info) + self.margin <= self.robot_range else CLOUD
 
     def explain(self, observation, info=None):
         r = float((info or {}).get("true_front_range", math.nan))
         a = self.act(observation, info) if info and "true_front_range" in info else ROBOT
         return [], f"obstacle ahead at {r:.2f} m: {'within' if a == ROBOT else 'beyond'} the robot's range"
+
+
+class OracleRange(Policy):
+    """The thesis' oracle (module docstring): a :class:`ScanRange` of min(d + margin, cloud_range)."""
+    name = "oracle-range"
+
+    def __init__(self, robot_range: float = 1.2, cloud_range: float = 12.0, margin: float = 0.5):
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise ValueError(f"oracle-range: margin must be >= 0 m, got {margin!r}")
+        self.robot_range, self.cloud_range, self.margin = robot_range, cloud_range, margin
+
+    def scan_range(self, info) -> float:
+        d = _true_front_range(info)     # inf: nothing ahead within the sensor's range
+        return min(d + self.margin, self.cloud_range)
+
+    def act(self, observation, info=None):
+        return ScanRange(self.scan_range(info))
+
+    def explain(self, observation, info=None):
+        r = self.scan_range(info)
+        where = "robot" if r <= self.robot_range + 1e-9 else "cloud"
+        d = float(info["true_front_range"])
+        ahead = f"obstacle ahead at {d:.2f} m" if math.isfinite(d) else "nothing ahead"
+        return [], f"{ahead}: {where} scan of {r:.2f} m"
 
 
 @dataclass
@@ -78,6 +114,8 @@ class HeuristicConfig:
                                        lo=0.0, hi=1.0)
     min_edge_fraction: float = param(0.15, "Never offload when s6 (distance to the network edge / range) "
                                      "is below this", lo=-1.0, hi=1.0)
+    cloud_action: int = param(1, "The action it offloads with (1: the cloud; with several ranges, the "
+                              "index of the one it queries)", lo=1, hi=1000)
 
     def __post_init__(self):
         validate(self, "HeuristicConfig")
@@ -92,8 +130,8 @@ class Heuristic(Policy):
     def act(self, observation, info=None):
         s6, stale = float(observation[_S6]), float(observation[_STALE])
         # staleness is 1 before any cloud result: the first rule (offload at start) is the second one
-        return CLOUD if stale >= self.config.staleness_threshold and s6 >= self.config.min_edge_fraction \
-            else ROBOT
+        return self.config.cloud_action if stale >= self.config.staleness_threshold and \
+            s6 >= self.config.min_edge_fraction else ROBOT
 
     def explain(self, observation, info=None):
         s6, stale = float(observation[_S6]), float(observation[_STALE])
@@ -108,10 +146,17 @@ class LearnedPolicy(Policy):
     """A trained policy file (DQN, Double DQN or PPO) loaded weights-only."""
 
     def __init__(self, path: str, expected_state_size: int = len(STATE_NAMES)):
-        from offload_nav.agents.policy_io import load_policy
+        from offload_nav.agents.policy_io import PolicyFileError, load_policy
         self.path = path
         self.model = load_policy(path, expected_obs_size=expected_state_size)
         self.name = os.path.splitext(os.path.basename(path))[0]
+        ranges = (self.model.metadata.get("extra") or {}).get("ranges")
+        if ranges:
+            self.ranges = tuple(float(r) for r in ranges)
+        n = len(self.ranges) if self.ranges else 2
+        if self.model.n_actions != n:
+            raise PolicyFileError(path, f"has {self.model.n_actions} actions but its ranges "
+                                  f"{list(self.ranges) if self.ranges else '(none: robot and cloud)'} give {n}")
 
     def act(self, observation, info=None):
         return int(self.model.act(observation))
@@ -126,10 +171,12 @@ class LearnedPolicy(Policy):
             scores = [float(v) for v in self.model.q_values(observation)]
             kind = "Q"
         a = int(np.argmax(scores))
-        return scores, f"{algo}: {'cloud' if a == CLOUD else 'robot'} ({kind} {scores[a]:.3f})"
+        names = ActionSet(self.ranges or ()).names()
+        return scores, f"{algo}: {names[a]} ({kind} {scores[a]:.3f})"
 
 
-def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[HeuristicConfig] = None) -> Policy:
+def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[HeuristicConfig] = None,
+                cloud_range: float = 12.0, oracle_margin: float = 0.5) -> Policy:
     """A baseline by name, or a learned policy from a file path: absolute, relative to the cwd, or a file
     shipped in the package's models/ (``offload_ddqn.pt``)."""
     if name == "all-robot":
@@ -138,6 +185,8 @@ def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[Heurist
         return AllCloud()
     if name == "oracle":
         return Oracle(robot_range)
+    if name == "oracle-range":
+        return OracleRange(robot_range, cloud_range, oracle_margin)
     if name == "heuristic":
         return Heuristic(heuristic or HeuristicConfig())
     if name.endswith(".pt") or os.sep in name or os.path.exists(name):

@@ -6,7 +6,10 @@ clippers, both SLAMs, the cloud link, fusion, navigator), the state of
 :func:`offload_nav.offload.mdp.build_state` and the bookkeeping of
 :class:`offload_nav.offload.accounting.EpisodeAccounting` (costs, eq. 2.6's reward, the episode's end).
 
-One step is one offloading decision, held for ``decision_period`` sim seconds.
+One step is one offloading decision, held for ``decision_period`` sim seconds. The actions are the
+thesis' two (0: robot, 1: cloud) or, with ``ranges``, one per scan range
+(:class:`offload_nav.offload.actions.ActionSet`); a privileged baseline may also step with a
+:class:`offload_nav.offload.actions.ScanRange`.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ from offload_nav.core.scan import front_clearance
 from offload_nav.nav.navigator import NavigatorConfig, NavStatus
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.offload import mdp
+from offload_nav.offload.actions import ActionSet, ScanRange
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.graph import InProcessGraph
@@ -44,6 +48,9 @@ class EnvConfig:
                                   "is within this when it ends (the robot's estimate can be off)", lo=0.05, hi=10.0)
     robot_range: float = param(1.2, "Range of the robot's own scans, m", lo=0.2, hi=100.0)
     cloud_range: float = param(12.0, "Range of the offloaded scans, m", lo=0.2, hi=100.0)
+    ranges: list = param([], "Scan ranges the policy chooses among, m, increasing (one action each): those "
+                         "within robot_range are mapped on board, longer ones are cloud queries at that range; "
+                         "[] = the thesis' two actions, [robot_range, cloud_range]")
     beams: int = param(720, "Lidar beams per revolution", lo=8, hi=100000)
     sim_rate: float = param(20.0, "Simulation rate, Hz (the lidar runs at 10 Hz)", lo=10.0, hi=1000.0)
     map_interval: float = param(1.0, "Sim seconds between robot-map snapshots fused for the planner (robot_slam's map_update_interval)",
@@ -71,6 +78,10 @@ class EnvConfig:
         validate(self, "EnvConfig")
         if not self.worlds:
             raise ConfigError("EnvConfig: parameter 'worlds': give at least one world file")
+        self.action_set()      # fails here on a bad list
+
+    def action_set(self) -> ActionSet:
+        return ActionSet(self.ranges, self.robot_range, self.cloud_range, source="EnvConfig: parameter 'ranges'")
 
 
 class OffloadNavEnv(gym.Env):
@@ -100,7 +111,8 @@ class OffloadNavEnv(gym.Env):
         lx, ly, lz, lyaw = self._sim_for(0).laser_offset
         base_slam = replace(slam or SlamConfig(), laser_x=lx, laser_y=ly, laser_z=lz, laser_yaw=lyaw)
         self.observation_space = gym.spaces.Box(mdp.STATE_LOW, mdp.STATE_HIGH, dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(2)
+        self.actions = c.action_set()
+        self.action_space = gym.spaces.Discrete(self.actions.n)
         self.graph = InProcessGraph(c, GridSlam(replace(base_slam, method=c.slam_method)),
                                     GridSlam(replace(base_slam, method=c.cloud_slam_method)), self.link_config,
                                     self.navigator_config, self.cost_config, self.front_half_angle)
@@ -144,26 +156,29 @@ class OffloadNavEnv(gym.Env):
         self.capacity_at_ap = max(g.link.model.channel.capacity(0.0), 1e-9)
         self.accounting.start(sim.world.name)
         # the first snapshot: the robot's first scan, so the planner starts with a map
-        self._advance(mdp.ROBOT, until=sim.dt * 2.01 * max(1, sim._steps_per_scan))
+        g.set_plan(self.actions.plan(mdp.ROBOT))
+        self._advance(until=sim.dt * 2.01 * max(1, sim._steps_per_scan))
         obs = self._observation(mdp.ROBOT, gain_m2=0.0)
         return obs, self._info(mdp.ROBOT, {})
 
     # --- the step ------------------------------------------------------------------------------
     def step(self, action):
-        if not self.action_space.contains(int(action)):
-            raise ValueError(f"action must be 0 (robot) or 1 (cloud), got {action!r}")
-        action = int(action)
+        if not isinstance(action, ScanRange):
+            if isinstance(action, np.ndarray):
+                action = action.item()
+            action = int(action) if isinstance(action, (int, np.integer)) else action
+        plan = self.actions.plan(action)       # ValueError naming the valid actions
         c = self.config
         g = self.graph
         d_before = g.goal_distance()
         known_before = g.known_cells()
         link_state = g.link.state_at(*g.true_xy())
-        self.accounting.decide(action, link_state.up)
-        g.set_offloading(action == mdp.CLOUD)
-        cloud_gain = self._advance(action, until=g.t + c.decision_period)
+        self.accounting.decide(plan.kind, link_state.up)
+        g.set_plan(plan)
+        cloud_gain = self._advance(until=g.t + c.decision_period)
         gain_cells = max(0, g.known_cells() - known_before)
         res = g.fused.resolution if g.fused is not None else 0.05
-        obs = self._observation(action, gain_m2=gain_cells * res * res)
+        obs = self._observation(plan.kind, gain_m2=gain_cells * res * res)
         x, y = g.true_xy()
         from_cloud_scan = math.inf
         if g.cloud_scan_pose is not None:
@@ -171,7 +186,7 @@ class OffloadNavEnv(gym.Env):
             from_cloud_scan = math.hypot(p[0] - g.cloud_scan_pose[0], p[1] - g.cloud_scan_pose[1])
         carried, measured = g.link.model.bytes_carried, self.measured
         m = StepMeasures(
-            action=action, dt=c.decision_period, link_up=link_state.up, collisions=measured["collisions"],
+            action=plan.kind, dt=c.decision_period, link_up=link_state.up, collisions=measured["collisions"],
             goal_distance_before=d_before, goal_distance_after=g.goal_distance(),
             scan_computation=measured["scan_computation"], cloud_result_gain_m2=cloud_gain,
             capacity_ratio=link_state.capacity_bps / self.capacity_at_ap, temperature=self.temperature.at(x, y),
@@ -184,17 +199,18 @@ class OffloadNavEnv(gym.Env):
             path_length=g.sim.distance_travelled, cloud_maps=measured["cloud_maps"],
             bytes_up=carried["up"], bytes_down=carried["down"])
         r = self.accounting.step(m, g.nav_reason)
-        info = self._info(action, r.terms)
+        info = self._info(action if isinstance(action, int) else plan.kind, r.terms)
         info.update(arrived=r.arrived, success=r.success, true_goal_distance=m.true_goal_distance,
-                    nav_failed=m.nav_failed, nav_reason=g.nav_reason, link_up=link_state.up)
+                    nav_failed=m.nav_failed, nav_reason=g.nav_reason, link_up=link_state.up,
+                    scan_range=plan.scan_range, offloading=plan.offloading)
         if r.episode is not None:
             info["episode"] = r.episode
         return obs, r.reward, r.terminated, r.truncated, info
 
     # --- observation and info ------------------------------------------------------------------
-    def _advance(self, action: int, until: float) -> float:
-        """Runs the graph with ``action`` held until sim time ``until``; its SLAM CPU goes to the costs."""
-        gain, self.measured = self.graph.advance(action, until)
+    def _advance(self, until: float) -> float:
+        """Runs the graph with its plan held until sim time ``until``; its SLAM CPU goes to the costs."""
+        gain, self.measured = self.graph.advance(until)
         self.costs.robot_slam_cpu_s += self.measured["robot_slam_cpu_s"]
         self.costs.cloud_slam_cpu_s += self.measured["cloud_slam_cpu_s"]
         return gain
@@ -254,6 +270,9 @@ ENV_IDS = {
     "OffloadNav-OutOfRange-v0": dict(worlds=["out_of_range.yaml"]),
     # the training mixture: the thesis trained over a mixture of environments
     "OffloadNav-Mixed-v0": dict(worlds=["dead_end.yaml", "office.yaml", "open_room.yaml", "cylinders.yaml"]),
+    # the scan range as the decision: 1.2 m on board, 4 m or 12 m in the cloud (issue 14)
+    "OffloadNav-Mixed-3Range-v0": dict(worlds=["dead_end.yaml", "office.yaml", "open_room.yaml", "cylinders.yaml"],
+                                       ranges=[1.2, 4.0, 12.0]),
 }
 
 

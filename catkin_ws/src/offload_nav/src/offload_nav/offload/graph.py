@@ -3,7 +3,7 @@
 ``jackal_sim`` (:class:`JackalSim`), both ``scan_clipper``s (:func:`clip_ranges`), ``robot_slam`` on
 1.2 m scans and ``cloud_slam`` on 12 m scans (:class:`GridSlam`, the ``grid_slam`` node's core, maps
 published on its :class:`MapSchedule`), ``cloud_link`` (:class:`CloudLink`, the very object the node
-wraps), ``map_fusion`` (:func:`fuse` on each arriving map) and the ``navigator`` (:class:`Navigator`,
+wraps, carrying scans clipped to the step's range: :mod:`offload_nav.core.scan_codec`), ``map_fusion`` (:func:`fuse` on each arriving map) and the ``navigator`` (:class:`Navigator`,
 at its ``controller_frequency``). :class:`offload_nav.offload.env.OffloadNavEnv` puts the MDP on top.
 
 Frames follow the ROS graph: the map frame is the odom frame at the episode's start (the SLAM
@@ -20,17 +20,18 @@ import numpy as np
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.grid import Grid
 from offload_nav.core.scan import clip_ranges, front_clearance
+from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.nav.fusion import fuse
 from offload_nav.nav.navigator import Navigator, NavigatorConfig, NavStatus
 from offload_nav.net.cloud_link import CloudLink
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.offload import mdp
+from offload_nav.offload.actions import ScanPlan
 from offload_nav.offload.costs import CostConfig, scan_computation, throttle_factor
 from offload_nav.sim.jackal_sim import JackalSim
 from offload_nav.slam.grid_slam import GridSlam, MapSchedule, to_ros_occupancy
 from offload_nav.world.model import NetworkSpec, TemperatureSpec
 
-LASER_SCAN_OVERHEAD = 70       # bytes of a serialized LaserScan besides ranges/intensities (header, angles)
 OCCUPANCY_GRID_OVERHEAD = 100  # bytes of a serialized OccupancyGrid besides its data
 
 
@@ -76,6 +77,7 @@ class InProcessGraph:
         self.measured = self._zero_measures()
         self.last_scan = None
         self.last_full_front = math.inf
+        self.plan = ScanPlan(robot_range=self.config.robot_range)
         self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
         self.trajectory = [(start[0], start[1], mdp.ROBOT)]
 
@@ -84,24 +86,25 @@ class InProcessGraph:
         return {"collisions": 0, "scan_computation": 0.0, "cloud_maps": 0, "robot_slam_cpu_s": 0.0,
                 "cloud_slam_cpu_s": 0.0}
 
-    def set_offloading(self, on: bool) -> None:
-        """The offload agent's request to cloud_link."""
-        self.link.set_offloading(on, self.t, *self.true_xy())
+    def set_plan(self, plan: ScanPlan) -> None:
+        """The offload agent's decision: offload_request to cloud_link, scan_range to the robot's clipper
+        and cloud_link."""
+        self.plan = plan
+        self.link.set_offloading(plan.offloading, self.t, *self.true_xy())
 
-    def advance(self, action: int, until: float) -> tuple[float, dict]:
-        """Runs every node up to sim time ``until`` with ``action`` held; returns the m^2 the fused map
+    def advance(self, until: float) -> tuple[float, dict]:
+        """Runs every node up to sim time ``until`` with the plan held; returns the m^2 the fused map
         gained from cloud maps merged meanwhile, and what was measured meanwhile (collisions, scan
         computation, cloud maps received, SLAM CPU seconds)."""
         self.measured = self._zero_measures()
-        gain = self._advance(action, until)
+        gain = self._advance(until)
         return gain, self.measured
 
-    def _advance(self, action: int, until: float) -> float:
+    def _advance(self, until: float) -> float:
         """Runs the sim, SLAMs, link, fusion and navigator up to sim time ``until``; returns the m^2
         the fused map gained from cloud maps merged meanwhile."""
         c, sim = self.config, self.sim
         cloud_gain = 0.0
-        offloading = action == mdp.CLOUD
         while self.t < until - 1e-9:
             if self.t >= self.next_control_t - 1e-9:
                 self._control()
@@ -112,10 +115,10 @@ class InProcessGraph:
             if res.new_collision:
                 self.measured["collisions"] += 1
             if res.scan is not None:
-                self._on_scan(res.scan, offloading)
+                self._on_scan(res.scan, self.plan)
             cloud_gain += self._deliver()
         p = sim.pose
-        self.trajectory.append((p[0], p[1], action))
+        self.trajectory.append((p[0], p[1], self.plan.kind))
         return cloud_gain
 
     def _odom(self):
@@ -133,7 +136,7 @@ class InProcessGraph:
         p = self.map_pose()
         return math.hypot(self.goal_map[0] - p[0], self.goal_map[1] - p[1])
 
-    def _on_scan(self, ranges: np.ndarray, offloading: bool) -> None:
+    def _on_scan(self, ranges: np.ndarray, plan: ScanPlan) -> None:
         c, sim = self.config, self.sim
         angles = sim.lidar.angles
         self.last_full_front = front_clearance(ranges, angles, self.front_half_angle)
@@ -143,23 +146,24 @@ class InProcessGraph:
         temp = self.temperature.at(x, y)
         self.slam_credit = min(1.0, self.slam_credit + throttle_factor(temp, self.temperature.optimal,
                                                                      self.cost_config))
-        local = clip_ranges(ranges, c.robot_range)
-        self.last_scan = (local, c.robot_range)
+        local = clip_ranges(ranges, plan.robot_range)    # the robot's clipper follows scan_range
+        self.last_scan = (local, plan.robot_range)
         if self.slam_credit >= 1.0 - 1e-9:     # temperature throttling skips robot SLAM updates
             self.slam_credit -= 1.0
-            self.robot_slam.process(local, angle_min, inc, sim.lidar.range_min, c.robot_range, odom, self.t)
+            self.robot_slam.process(local, angle_min, inc, sim.lidar.range_min, plan.robot_range, odom, self.t)
             self.measured["robot_slam_cpu_s"] += self.robot_slam.last_update_ms * 1e-3
-            self.measured["scan_computation"] += scan_computation(c.robot_range, c.beams)
+            self.measured["scan_computation"] += scan_computation(plan.robot_range, c.beams)
             pose = self.robot_slam.pose
             self.map_to_odom = compose(pose, inverse(odom))
             if self.robot_maps.due(self.t):      # robot_slam publishes its map; map_fusion fuses it
                 self.robot_grid = slam_grid(self.robot_slam)
                 self._fuse()
-        if offloading:    # the clipper's 12 m scan; cloud_link sends it up while offloading
-            cloud = clip_ranges(ranges, c.cloud_range)
-            self.last_scan = (cloud, c.cloud_range)
-            self.link.send_scan((cloud, odom, self.map_pose(), angle_min, inc),
-                                4 * len(cloud) + LASER_SCAN_OVERHEAD, self.t, self.t, x, y)
+        if plan.offloading:    # cloud_link clips the 12 m scan to the step's range and sends it up
+            r = plan.cloud_range
+            cloud = clip_ranges(ranges, r)
+            self.last_scan = (cloud, r)
+            self.link.send_scan((cloud, r, odom, self.map_pose(), angle_min, inc),
+                                scan_message_bytes(cloud, r), self.t, self.t, x, y)
 
     def _deliver(self) -> float:
         """The link's arrivals by now: scans into the cloud SLAM (which publishes its map when due,
@@ -167,10 +171,10 @@ class InProcessGraph:
         c = self.config
         scans, maps = self.link.deliver(self.t + 1e-9)
         for m in scans:
-            cloud, odom, pose, angle_min, inc = m.item
-            self.cloud_slam.process(cloud, angle_min, inc, self.sim.lidar.range_min, c.cloud_range, odom, m.stamp)
+            cloud, r, odom, pose, angle_min, inc = m.item
+            self.cloud_slam.process(cloud, angle_min, inc, self.sim.lidar.range_min, r, odom, m.stamp)
             self.measured["cloud_slam_cpu_s"] += self.cloud_slam.last_update_ms * 1e-3
-            self.measured["scan_computation"] += scan_computation(c.cloud_range, c.beams)
+            self.measured["scan_computation"] += scan_computation(r, c.beams)
             if self.cloud_maps.due(m.stamp):
                 grid = slam_grid(self.cloud_slam)
                 self.link.map_from_cloud((grid, pose), grid.size + OCCUPANCY_GRID_OVERHEAD, m.stamp, self.t,
