@@ -1,7 +1,7 @@
 # offload_agent node ~params
 # Defaults of offload_nav.offload.agent_config.OffloadAgentConfig; a test checks that this file and the dataclass agree.
 
-# all-robot, all-cloud, oracle, heuristic, or a policy file (.pt; relative paths are looked up in the package's models/)
+# all-robot, all-cloud, oracle, oracle-range, heuristic, or a policy file (.pt; relative paths are looked up in the package's models/)
 policy: heuristic
 # Decisions per sim second (the training env's decision_period is 1 / this) [>= 0.01; <= 100.0]
 decision_rate: 1.0
@@ -9,6 +9,12 @@ decision_rate: 1.0
 world: dead_end.yaml
 # Range of the robot's own scans, m (the oracle's threshold) [>= 0.1; <= 100.0]
 robot_range: 1.2
+# Range of the full scan, m: the longest range a step can choose [>= 0.1; <= 100.0]
+cloud_range: 12.0
+# Scan ranges the policy's actions index, m, increasing (ranges within robot_range run on board, longer ones are cloud queries at that range); [] = the ranges a policy file was trained on, else the thesis' two [robot_range, cloud_range]
+ranges: []
+# oracle-range scans min(d + this, cloud_range), d the true range ahead, m [>= 0.0; <= 100.0]
+oracle_margin: 0.5
 # Frame of the robot pose, the goal and the markers
 map_frame: map
 # Robot base frame

@@ -19,7 +19,7 @@
   <arg name="ns" default="/" doc="namespace of this robot's graph (topics are relative)"/>
   <arg name="record" default="false" doc="record the mission's topics to out_dir/mission.bag (replay.launch plays it)"/>
   <arg name="record_topics" doc="what record:=true records (names relative to ns)"
-       default="scan scan_local scan_cloud cloud/scan odom ground_truth/odom /tf /tf_static map robot_slam/map cloud_map map_features navigator/global_plan navigator/local_plan navigator/status navigator/current_goal move_base/goal move_base/result move_base_simple/goal cmd_vel offload_request offload_agent/decision offload_agent/markers link_state jackal_sim/world_markers collision"/>
+       default="scan scan_local scan_cloud cloud/scan odom ground_truth/odom /tf /tf_static map robot_slam/map cloud_map map_features navigator/global_plan navigator/local_plan navigator/status navigator/current_goal move_base/goal move_base/result move_base_simple/goal cmd_vel offload_request scan_range offload_agent/decision offload_agent/markers link_state jackal_sim/world_markers collision"/>
 
   <group ns="$(arg ns)">
     <include file="$(find offload_nav)/launch/navigation.launch">

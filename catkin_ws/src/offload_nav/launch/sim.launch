@@ -24,6 +24,8 @@
 
   <node pkg="offload_nav" type="scan_clipper" name="scan_clipper_local" output="screen" respawn="true" respawn_delay="1">
     <param name="max_range" value="$(arg local_range)"/>
+    <!-- the robot's scan follows the range the offload agent chooses each step (when shorter) -->
+    <param name="follow_scan_range" value="true"/>
     <remap from="scan_in" to="scan"/>
     <remap from="scan_out" to="scan_local"/>
   </node>

@@ -3,7 +3,10 @@
 
 While offloading, each scan on ``scan_cloud`` (robot side) is sent up and published on ``cloud/scan``
 (cloud side) when it arrives, and each map on ``cloud_slam/map`` (cloud side) is sent down and
-published on ``cloud_map`` (robot side, latched). Arrival times are sim time; header stamps are left
+published on ``cloud_map`` (robot side, latched). A scan is clipped to the offload agent's latest
+``scan_range`` (std_msgs/Float32) when that is shorter than its own range, and its size on the link is
+that of the clipped scan's wire format (:func:`offload_nav.core.scan_codec.scan_message_bytes`, as in
+the training env); maps count their serialized size. Arrival times are sim time; header stamps are left
 unchanged, so consumers compute staleness from them. The link's physics uses the robot's true
 position (``ground_truth/odom``, world frame).
 
@@ -26,11 +29,13 @@ import threading
 import rospy
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
+from offload_nav.core.scan import clip_ranges
+from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
 from offload_nav.net.cloud_link import CloudLink
 from offload_nav.net.link_model import LinkConfig
@@ -67,11 +72,13 @@ class CloudLinkNode:
         self.was_available = None
         self.reset_stamp = -math.inf    # scans and maps stamped before the last ~reset are dropped
         self.faults = (self.model.extra_loss, self.model.forced_down)
+        self.scan_range = math.inf      # the offload agent's latest choice
 
         self.cloud_scan_pub = rospy.Publisher("cloud/scan", LaserScan, queue_size=10)
         self.cloud_map_pub = rospy.Publisher("cloud_map", OccupancyGrid, queue_size=1, latch=True)
         self.state_pub = rospy.Publisher("link_state", LinkState, queue_size=10)
         rospy.Subscriber("ground_truth/odom", Odometry, self.on_odom, queue_size=10)
+        rospy.Subscriber("scan_range", Float32, self.on_scan_range, queue_size=1)
         rospy.Subscriber("scan_cloud", LaserScan, self.on_scan, queue_size=10)
         rospy.Subscriber("cloud_slam/map", OccupancyGrid, self.on_map, queue_size=2)
         if c.force == "auto":
@@ -110,8 +117,20 @@ class CloudLinkNode:
     def offloading(self) -> bool:
         return self.link.offloading
 
+    def on_scan_range(self, msg: Float32) -> None:
+        r = float(msg.data)
+        if not (math.isfinite(r) and r > 0.0):
+            rospy.logwarn_throttle(self.config.warn_period, "%s: ignored scan_range %r on %s (a positive range, m)"
+                                   % (rospy.get_name(), msg.data, rospy.resolve_name("scan_range")))
+            return
+        self.scan_range = r
+
     def on_scan(self, msg: LaserScan) -> None:
-        now, size = rospy.Time.now().to_sec(), serialized_size(msg)
+        now = rospy.Time.now().to_sec()
+        if self.scan_range < msg.range_max:       # the step's range: what the link carries
+            msg.ranges = clip_ranges(msg.ranges, self.scan_range).tolist()
+            msg.range_max = self.scan_range
+        size = scan_message_bytes(msg.ranges, msg.range_max)
         with self.lock:
             if msg.header.stamp.to_sec() < self.reset_stamp <= now:
                 return      # taken before the last ~reset: the old episode's

@@ -1,5 +1,6 @@
-"""What the running graph did, counted from its topics: scans processed on the robot and in the cloud,
-cloud maps received, collisions, and the true path length. Shared by :class:`NavigationEnvROS` and the
+"""What the running graph did, counted from its topics: scans processed on the robot and in the cloud
+(and their computation, range_max x beams of each, whatever range the step chose), cloud maps received,
+collisions, and the true path length. Shared by :class:`NavigationEnvROS` and the
 mission node, which both account an episode from the outside of the graph."""
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ class GraphCounters:
     def __init__(self):
         self.lock = threading.Lock()
         self.counts = dict.fromkeys(TOPICS, 0)
+        self.computation = 0.0
         self.truth: Optional[tuple[float, float]] = None
         self.path_length = 0.0
         self.since = math.inf
@@ -36,11 +38,14 @@ class GraphCounters:
         """Zeroes the counts and the path; ground truth stamped before ``t0`` is ignored from now on."""
         with self.lock:
             self.counts = dict.fromkeys(TOPICS, 0)
+            self.computation = 0.0
             self.truth, self.path_length, self.since = None, 0.0, t0
 
-    def _count(self, _msg, key: str) -> None:
+    def _count(self, msg, key: str) -> None:
         with self.lock:
             self.counts[key] += 1
+            if isinstance(msg, LaserScan) and math.isfinite(msg.range_max):
+                self.computation += scan_computation(msg.range_max, len(msg.ranges))
 
     def _on_truth(self, msg: Odometry) -> None:
         if msg.header.stamp.to_sec() < self.since:
@@ -52,12 +57,7 @@ class GraphCounters:
             self.truth = p
 
     def snapshot(self) -> dict:
-        """The counts, ``truth`` and ``path_length`` now."""
+        """The counts, ``scan_computation`` (of the robot and cloud scans), ``truth`` and ``path_length`` now."""
         with self.lock:
-            return {**self.counts, "truth": self.truth, "path_length": self.path_length}
-
-
-def scans_computation(robot_scans: int, cloud_scans: int, robot_range: float, cloud_range: float,
-                      beams: int) -> float:
-    """Scan computation (range x beams) of that many robot and cloud scans."""
-    return scan_computation(robot_range, beams) * robot_scans + scan_computation(cloud_range, beams) * cloud_scans
+            return {**self.counts, "scan_computation": self.computation, "truth": self.truth,
+                    "path_length": self.path_length}

@@ -5,7 +5,7 @@ them to the same :func:`offload_nav.offload.mdp.build_state` the training env us
 
 | input | source |
 |---|---|
-| front range, scan range | ``scan_local`` (robot step) or ``scan_cloud`` (cloud step): the scan processed |
+| front range, scan range | ``scan_local`` (robot step) or ``scan_cloud`` (cloud step), within the step's range: the scan processed |
 | speed | ``odom`` twist |
 | temperature | ``temperature`` (sensor_msgs/Temperature); the optimum is ``optimal_temperature`` |
 | goal distance, angle | the goal of ``navigator/current_goal`` (latched), ``move_base/goal`` or ``move_base_simple/goal``; robot pose from tf |
@@ -33,6 +33,7 @@ from offload_nav.core.scan import front_clearance
 from offload_nav.msg import LinkState, MapFeatures
 from offload_nav.nodes import convert
 from offload_nav.offload import mdp
+from offload_nav.offload.actions import ScanPlan
 
 
 class LiveState:
@@ -169,13 +170,14 @@ class LiveState:
             out.append(f"tf {self.map_frame} -> {self.base_frame}")
         return out
 
-    def take_state(self, last_action: int, now: float) -> tuple[np.ndarray, dict]:
-        """The state for the decision at ``now`` after ``last_action``; resets the gain accumulator."""
+    def take_state(self, last_plan: ScanPlan, now: float) -> tuple[np.ndarray, dict]:
+        """The state for the decision at ``now`` after the step of ``last_plan`` (its scan range: the
+        clippers' output may be longer, as cloud_link clips what it sends); resets the gain accumulator."""
         pose = self.robot_pose()
-        which = "cloud" if last_action == mdp.CLOUD else "robot"
+        which = "cloud" if last_plan.offloading else "robot"
         with self.lock:
             gain, self.gain_m2 = self.gain_m2, 0.0
-            front, scan_range = self.front[which], self.scan_range[which]
+            front, scan_range = self.front[which], min(self.scan_range[which], last_plan.scan_range)
             known, stamp, true_front = self.known_fraction_near, self.cloud_stamp, self.true_front_range
         link = self.link
         network_range = link.distance + link.distance_to_edge

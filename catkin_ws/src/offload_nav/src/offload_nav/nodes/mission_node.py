@@ -26,7 +26,7 @@ from rospy.numpy_msg import numpy_msg
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, OffloadDecision
-from offload_nav.nodes.graph_counters import GraphCounters, scans_computation
+from offload_nav.nodes.graph_counters import GraphCounters
 from offload_nav.nodes.grid_convert import grid_from_msg
 from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy
 from offload_nav.offload.mission_report import MissionReport, save_report
@@ -49,9 +49,6 @@ class Mission:
         self.out_dir = Path(os.path.expanduser(rospy.get_param("~out_dir", "results/demo")))
         self.success_radius = float(rospy.get_param("~success_radius", 1.0))
         self.policy = rospy.get_param("~policy", "?")
-        self.beams = int(rospy.get_param("~beams", 720))
-        self.robot_range = float(rospy.get_param("~robot_range", 1.2))
-        self.cloud_range = float(rospy.get_param("~cloud_range", 12.0))
         self.max_resends = int(rospy.get_param("~max_resends", 3))
         self.server_timeout = float(rospy.get_param("~server_timeout", 3.0))
         self.restart_wait = float(rospy.get_param("~restart_wait", 60.0))
@@ -134,8 +131,7 @@ class Mission:
                 time_to_goal=elapsed if reached else math.nan, elapsed=elapsed, path_length=seen["path_length"],
                 final_goal_distance=final_d, collisions=seen["collisions"], cloud_queries=c["queries"],
                 decisions=c["decisions"], bytes_up=up, bytes_down=down,
-                scan_computation=scans_computation(seen["robot_scans"], seen["cloud_scans"], self.robot_range,
-                                                   self.cloud_range, self.beams), energy_j=energy,
+                scan_computation=seen["scan_computation"], energy_j=energy,
                 notes=notes)
             trajectory = list(self.trajectory)
             grid = grid_from_msg(self.map) if self.map is not None else None

@@ -1,11 +1,14 @@
 """The offload agent: runs any offloading policy on the live state and drives the cloud link.
 
 At ``~decision_rate`` (sim time) it builds the state with :class:`LiveState` (the training env's own
-:func:`offload_nav.offload.mdp.build_state`), asks the policy, publishes ``offload_request`` (std_msgs/Bool, for
-cloud_link), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, reason) and
+:func:`offload_nav.offload.mdp.build_state`), asks the policy, publishes ``scan_range`` (std_msgs/Float32,
+latched: the range of the scan this step processes, which the robot's clipper and cloud_link follow),
+``offload_request`` (std_msgs/Bool, for cloud_link), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, reason) and
 ``~markers`` (visualization_msgs/MarkerArray: the trajectory coloured by action, the access point and
 its range, a text panel with the state and scores). A policy file that is missing, corrupt or made for
-another state size stops the node at start with a message saying which.
+another state size or another number of actions than ``~ranges`` stops the node at start with a
+message saying which. The actions are the thesis' two, or one per range of ``~ranges`` (or of the
+policy file); ``oracle-range`` picks a range of its own each step.
 
 Faults: while the link is down, ``link_state`` is older than ``~link_timeout`` or cloud_link reports the
 cloud unavailable (``cloud_available`` false: no live cloud SLAM server), the policy is still asked but
@@ -21,17 +24,18 @@ import time
 
 import rospy
 from geometry_msgs.msg import Point
-from std_msgs.msg import Bool, ColorRGBA
+from std_msgs.msg import Bool, ColorRGBA, Float32
 from visualization_msgs.msg import Marker, MarkerArray
 
 from offload_nav.agents.policy_io import PolicyFileError
-from offload_nav.core.params import from_mapping
+from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
 from offload_nav.msg import OffloadDecision
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.offload import mdp
+from offload_nav.offload.actions import ActionSet, ScanPlan, ScanRange
 from offload_nav.offload.agent_config import OffloadAgentConfig
 from offload_nav.offload.baselines import make_policy
 from offload_nav.world import load_world
@@ -44,19 +48,39 @@ class OffloadAgentNode:
         name = rospy.get_name()
         self.config = c = from_mapping(OffloadAgentConfig, convert.private_params(), f"{name} ~params")
         self.world = load_world(resolve(c.world, "worlds"))
-        self.policy = make_policy(c.policy, robot_range=c.robot_range)
+        self.policy = make_policy(c.policy, robot_range=c.robot_range, cloud_range=c.cloud_range,
+                                  oracle_margin=c.oracle_margin)
+        self.actions = self.action_set(c)
         self.state = LiveState(mdp.StateConfig(), optimal_temperature=self.world.temperature.optimal,
                                map_frame=c.map_frame, base_frame=c.base_frame, warn_period=c.warn_period)
+        self.range_pub = rospy.Publisher("scan_range", Float32, queue_size=1, latch=True)
         self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
         self.decision_pub = rospy.Publisher("~decision", OffloadDecision, queue_size=10)
         self.marker_pub = rospy.Publisher("~markers", MarkerArray, queue_size=1)
-        self.last_action = mdp.ROBOT
+        self.last_plan = self.actions.plan(mdp.ROBOT)
         self.trajectory: list[tuple[float, float, int]] = []
         self.decisions = {mdp.ROBOT: 0, mdp.CLOUD: 0}
         self.adopted = False        # the last action taken over from link_state.offloading (a restart)
         self.blocked = ""           # why the cloud cannot be queried, at the last decision
         rospy.Timer(rospy.Duration(1.0 / c.decision_rate), shutdown_safe(self.decide))
-        rospy.loginfo("%s: policy %s at %.2f Hz", name, self.policy.name, c.decision_rate)
+        rospy.loginfo("%s: policy %s at %.2f Hz; actions %s", name, self.policy.name, c.decision_rate,
+                      ", ".join(self.actions.names()))
+
+    def action_set(self, c: OffloadAgentConfig) -> ActionSet:
+        """~ranges, else the policy file's, else the thesis' two; a policy trained on other ranges is refused."""
+        source = f"{rospy.get_name()} ~ranges"
+        actions = ActionSet(c.ranges or self.policy.ranges or (), c.robot_range, c.cloud_range, source=source)
+        trained = self.policy.ranges
+        if trained is not None and tuple(trained) != actions.ranges or \
+                trained is None and hasattr(self.policy, "model") and actions.n != 2:
+            raise ConfigError(f"{source} = {list(actions.ranges)}: policy {self.policy.path} was trained on "
+                              f"{list(trained) if trained else 'the two actions robot and cloud'}")
+        return actions
+
+    def publish_plan(self, plan: ScanPlan) -> None:
+        """scan_range first, so the clippers and cloud_link clip to it by the time offloading starts."""
+        self.range_pub.publish(Float32(plan.scan_range))
+        self.request_pub.publish(Bool(plan.offloading))
 
     def adopt_link_state(self) -> None:
         """Once link_state is known: the last action is what cloud_link is doing (a restarted agent keeps
@@ -65,8 +89,8 @@ class OffloadAgentNode:
         if self.adopted or link is None:
             return
         self.adopted = True
-        self.last_action = mdp.CLOUD if link.offloading else mdp.ROBOT
-        self.request_pub.publish(Bool(bool(link.offloading)))
+        self.last_plan = self.actions.plan(self.actions.n - 1 if link.offloading else mdp.ROBOT)
+        self.publish_plan(self.last_plan)
         if link.offloading:
             rospy.loginfo("%s: cloud_link is offloading: continuing from the cloud action", rospy.get_name())
 
@@ -78,42 +102,52 @@ class OffloadAgentNode:
                                                                                    ", ".join(missing)))
             return
         now = rospy.Time.now()
-        state, info = self.state.take_state(self.last_action, now.to_sec())
+        state, info = self.state.take_state(self.last_plan, now.to_sec())
         t0 = time.perf_counter()
         try:
-            action = int(self.policy.act(state, info))
+            choice = self.policy.act(state, info)
+            if not isinstance(choice, ScanRange):
+                choice = int(choice)
+            plan = self.actions.plan(choice)        # ValueError: not one of the actions
             scores, reason = self.policy.explain(state, info)
         except Exception as exc:  # a policy must never take the node down: fall back to the robot
             rospy.logerr_throttle(self.config.warn_period, f"{rospy.get_name()}: policy failed ({exc}); "
                                   "using robot computation")
-            action, scores, reason = mdp.ROBOT, [], f"policy error: {exc}"
+            choice, plan, scores, reason = mdp.ROBOT, self.actions.plan(mdp.ROBOT), [], f"policy error: {exc}"
         ms = (time.perf_counter() - t0) * 1e3
+        name = self.actions.name(choice)
         blocked = self.state.cloud_blocked(now.to_sec(), self.config.link_timeout)
         if blocked:
-            if action == mdp.CLOUD:
-                reason = f"{blocked}; robot computation (the policy chose the cloud: {reason})"
+            if plan.offloading:
+                reason = f"{blocked}; robot computation (the policy chose {name}: {reason})"
+                plan = ScanPlan(robot_range=self.actions.robot_range)
+                choice = self.actions.index_of(plan.robot_range)
+                choice = ScanRange(plan.robot_range) if choice is None else choice
+                name = self.actions.name(choice)
             else:
                 reason = f"{blocked}; robot computation ({reason})"
-            action = mdp.ROBOT
             rospy.logwarn_throttle(self.config.warn_period, f"{rospy.get_name()}: {blocked}: robot computation "
                                    "until the cloud is back")
         elif self.blocked:
             rospy.loginfo("%s: cloud reachable again (was: %s): the policy decides", rospy.get_name(), self.blocked)
         self.blocked = blocked
-        self.last_action = action
+        self.last_plan = plan
+        action = plan.kind
         self.decisions[action] += 1
-        self.request_pub.publish(Bool(action == mdp.CLOUD))
+        self.publish_plan(plan)
         msg = OffloadDecision()
         msg.header.stamp, msg.header.frame_id = now, self.config.map_frame
         msg.action, msg.policy, msg.reason, msg.inference_ms = action, self.policy.name, reason, ms
+        msg.scan_range, msg.choice_name = plan.scan_range, name
+        msg.choice = -1 if isinstance(choice, ScanRange) else int(choice)
         msg.state_names, msg.state, msg.scores = list(mdp.STATE_NAMES), [float(v) for v in state], scores
         self.decision_pub.publish(msg)
         pose = info["pose"]
         self.trajectory.append((pose[0], pose[1], action))
         del self.trajectory[:-self.config.trajectory_points]
-        self.marker_pub.publish(self.markers(now, pose, state, scores, reason, action))
+        self.marker_pub.publish(self.markers(now, pose, state, scores, reason, action, name))
 
-    def markers(self, stamp, pose, state, scores, reason, action) -> MarkerArray:
+    def markers(self, stamp, pose, state, scores, reason, action, name) -> MarkerArray:
         frame = self.config.map_frame
         out = MarkerArray()
         traj = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, ns="trajectory", id=0)
@@ -141,9 +175,9 @@ class OffloadAgentNode:
         text.pose.position.x, text.pose.position.y, text.pose.position.z = pose[0], pose[1], 1.5
         text.pose.orientation.w, text.scale.z = 1.0, 0.25
         text.color = COLORS[action]
-        lines = [f"{self.policy.name}: {mdp.ACTION_NAMES[action].upper()}  ({reason})"]
+        lines = [f"{self.policy.name}: {name.upper()}  ({reason})"]
         if scores:
-            lines.append("scores: " + "  ".join(f"{n}={s:.3f}" for n, s in zip(mdp.ACTION_NAMES, scores)))
+            lines.append("scores: " + "  ".join(f"{n}={s:.3f}" for n, s in zip(self.actions.names(), scores)))
         lines += [f"{n} = {v:+.2f}" for n, v in zip(mdp.STATE_NAMES, state)]
         lines.append(f"decisions: robot {self.decisions[mdp.ROBOT]}, cloud {self.decisions[mdp.CLOUD]}")
         text.text = "\n".join(lines)

@@ -4,7 +4,9 @@ The same observation (:class:`LiveState`, i.e. :func:`offload_nav.offload.mdp.bu
 (:func:`offload_nav.offload.mdp.compute_reward`) as :class:`offload_nav.offload.env.OffloadNavEnv`, but every quantity
 comes from topics of the live graph (``launch/offload_nav.launch`` with ``agent:=false``): reset calls
 the simulator's, both SLAMs', the link's and the fusion's ``~reset`` services and sends the goal to
-``move_base``; a step publishes ``offload_request`` and waits ``decision_period`` seconds of sim time.
+``move_base``; a step publishes ``scan_range`` and ``offload_request`` (as the offload agent does) and
+waits ``decision_period`` seconds of sim time. The actions are the fast env's (``ranges``; a
+:class:`ScanRange` too).
 Use it to check that a policy trained in the fast env behaves the same through ROS.
 """
 from __future__ import annotations
@@ -19,15 +21,16 @@ import numpy as np
 import rospy
 from actionlib_msgs.msg import GoalStatus
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.paths import resolve
 from offload_nav.net.link_model import LinkConfig, effective_channel
-from offload_nav.nodes.graph_counters import TOPICS, GraphCounters, scans_computation
+from offload_nav.nodes.graph_counters import TOPICS, GraphCounters
 from offload_nav.nodes.live_state import LiveState
 from offload_nav.offload import mdp
+from offload_nav.offload.actions import ScanPlan, ScanRange
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.env import EnvConfig
@@ -44,7 +47,7 @@ class NavigationEnvROS(gym.Env):
                  costs: Optional[CostConfig] = None, link: Optional[LinkConfig] = None,
                  service_timeout: float = 30.0, **overrides):
         """``config`` (or EnvConfig fields as keywords): the fast env's options that apply to the graph:
-        decision_period, max_episode_time, beams, robot_range, cloud_range, goal_tolerance and
+        decision_period, max_episode_time, beams, robot_range, cloud_range, ranges, goal_tolerance and
         success_radius (the rest is the launch file's)."""
         self.world = world
         c = self.config = replace(config or EnvConfig(), **overrides) if overrides else (config or EnvConfig())
@@ -52,13 +55,14 @@ class NavigationEnvROS(gym.Env):
         self.reward_config = (reward or mdp.RewardConfig()).resolved()
         self.state_config = state or mdp.StateConfig(max_laser_range=c.cloud_range)
         self.cost_config = costs or CostConfig()
-        self.beams, self.robot_range, self.cloud_range = c.beams, c.robot_range, c.cloud_range
+        self.actions = c.action_set()
         self.capacity_at_ap = max(effective_channel(link or LinkConfig(), world.network).capacity(0.0), 1e-9)
         self.observation_space = gym.spaces.Box(mdp.STATE_LOW, mdp.STATE_HIGH, dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(2)
+        self.action_space = gym.spaces.Discrete(self.actions.n)
         self.live = LiveState(self.state_config, optimal_temperature=world.temperature.optimal)
         self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
                                             c.max_episode_time, c.goal_tolerance, c.success_radius, world.name)
+        self.range_pub = rospy.Publisher("scan_range", Float32, queue_size=1, latch=True)
         self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
         self.counters = GraphCounters()
         self.resets = {}
@@ -77,7 +81,7 @@ class NavigationEnvROS(gym.Env):
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
-        self.request_pub.publish(Bool(False))
+        self.publish_plan(self.actions.plan(mdp.ROBOT))
         self.move_base.cancel_all_goals()
         res = self.sim_reset(ResetSimRequest())
         if not res.success:
@@ -106,27 +110,31 @@ class NavigationEnvROS(gym.Env):
         while self.counters.snapshot()["robot_scans"] == 0 and \
                 rospy.Time.now().to_sec() - self.t0 < self.decision_period:
             rospy.sleep(0.02)
-        obs, info = self.live.take_state(mdp.ROBOT, rospy.Time.now().to_sec())
+        obs, info = self.live.take_state(self.actions.plan(mdp.ROBOT), rospy.Time.now().to_sec())
         self.last_pose = info["pose"]
         return obs, info
 
+    def publish_plan(self, plan: ScanPlan) -> None:
+        self.range_pub.publish(Float32(plan.scan_range))
+        self.request_pub.publish(Bool(plan.offloading))
+
     def step(self, action):
-        action = int(action)
-        if action not in (0, 1):
-            raise ValueError(f"action must be 0 (robot) or 1 (cloud), got {action!r}")
+        if not isinstance(action, ScanRange):
+            action = int(action)
+        plan = self.actions.plan(action)        # ValueError naming the valid actions
         before = self.counters.snapshot()
         pose0 = self.live.robot_pose() or self.last_pose
         d_before = math.hypot(self.live.goal[0] - pose0[0], self.live.goal[1] - pose0[1])
         link = self.live.link
-        self.accounting.decide(action, link.up)
-        self.request_pub.publish(Bool(action == mdp.CLOUD))
+        self.accounting.decide(plan.kind, link.up)
+        self.publish_plan(plan)
         rospy.sleep(self.decision_period)
         now = rospy.Time.now().to_sec()
-        obs, info = self.live.take_state(action, now)
+        obs, info = self.live.take_state(plan, now)
         inputs = info["inputs"]
         pose = self.last_pose = info["pose"]
         after = self.counters.snapshot()
-        d = {k: after[k] - before[k] for k in TOPICS}
+        d = {k: after[k] - before[k] for k in (*TOPICS, "scan_computation")}
         if d["cloud_maps"]:
             self.cloud_scan_pose = pose
         from_cloud = math.inf if self.cloud_scan_pose is None else \
@@ -135,10 +143,9 @@ class NavigationEnvROS(gym.Env):
         truth = after["truth"]
         link_now = self.live.link
         m = StepMeasures(
-            action=action, dt=self.decision_period, link_up=link.up, collisions=d["collisions"],
+            action=plan.kind, dt=self.decision_period, link_up=link.up, collisions=d["collisions"],
             goal_distance_before=d_before, goal_distance_after=inputs.goal_distance,
-            scan_computation=scans_computation(d["robot_scans"], d["cloud_scans"], self.robot_range,
-                                               self.cloud_range, self.beams),
+            scan_computation=d["scan_computation"],
             cloud_result_gain_m2=inputs.information_gain_m2 if d["cloud_maps"] else 0.0,
             capacity_ratio=link.capacity_bps / self.capacity_at_ap, temperature=inputs.temperature,
             optimal_temperature=inputs.optimal_temperature, cloud_staleness=inputs.cloud_staleness,
@@ -149,11 +156,11 @@ class NavigationEnvROS(gym.Env):
             path_length=after["path_length"], cloud_maps=d["cloud_maps"],
             bytes_up=int(link_now.bytes_up), bytes_down=int(link_now.bytes_down))
         r = self.accounting.step(m)
-        info.update(reward_terms=r.terms, link_up=link.up, arrived=r.arrived, nav_failed=m.nav_failed,
+        info.update(scan_range=plan.scan_range, offloading=plan.offloading, reward_terms=r.terms, link_up=link.up, arrived=r.arrived, nav_failed=m.nav_failed,
                     success=r.success, true_goal_distance=m.true_goal_distance)
         if r.episode is not None:
             info["episode"] = r.episode
-            self.request_pub.publish(Bool(False))
+            self.publish_plan(self.actions.plan(mdp.ROBOT))
             self.move_base.cancel_all_goals()     # arrived by its own estimate: stop there, as the env does
         return obs, r.reward, r.terminated, r.truncated, info
 
@@ -163,7 +170,7 @@ class NavigationEnvROS(gym.Env):
         episode's first cloud map (a shipped-policy episode then drove into the dead end: 54 s, not 44)."""
         self.reset()
         for _ in range(steps):
-            self.step(mdp.CLOUD)
+            self.step(self.actions.n - 1)
 
     @property
     def costs(self) -> EpisodeCosts:

@@ -1,8 +1,12 @@
-"""ROS wrapper of :func:`offload_nav.core.scan.clip_ranges`: republishes a scan limited to ~max_range."""
+"""ROS wrapper of :func:`offload_nav.core.scan.clip_ranges`: republishes a scan limited to ~max_range
+(and, with ~follow_scan_range, to the offload agent's latest ``scan_range`` when shorter)."""
 from __future__ import annotations
+
+import math
 
 import rospy
 from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float32
 
 from offload_nav.core.params import from_mapping
 from offload_nav.core.scan import ClipperConfig, ScanError, check_scan, clip_ranges, sanitize_ranges
@@ -14,10 +18,21 @@ class ScanClipperNode:
     def __init__(self):
         self.config = from_mapping(ClipperConfig, convert.private_params(), f"{rospy.get_name()} ~params")
         self.dropped = 0
+        self.scan_range = math.inf
+        if self.config.follow_scan_range:
+            rospy.Subscriber("scan_range", Float32, self.on_scan_range, queue_size=1)
         self.pub = rospy.Publisher("scan_out", LaserScan, queue_size=5)
         rospy.Subscriber("scan_in", LaserScan, self.on_scan, queue_size=5)
         rospy.loginfo("%s: clipping %s to %.2f m on %s", rospy.get_name(), rospy.resolve_name("scan_in"),
                       self.config.max_range, rospy.resolve_name("scan_out"))
+
+    def on_scan_range(self, msg: Float32) -> None:
+        r = float(msg.data)
+        if not (math.isfinite(r) and r > 0.0):
+            rospy.logwarn_throttle(self.config.warn_period, "%s: ignored scan_range %r on %s (a positive range, m)"
+                                   % (rospy.get_name(), msg.data, rospy.resolve_name("scan_range")))
+            return
+        self.scan_range = r
 
     def on_scan(self, msg: LaserScan) -> None:
         try:
@@ -32,7 +47,7 @@ class ScanClipperNode:
         if negative:
             rospy.logwarn_throttle(self.config.warn_period, "%s: %d negative ranges made NaN"
                                    % (rospy.get_name(), negative))
-        limit = min(self.config.max_range, msg.range_max)
+        limit = min(self.config.max_range, msg.range_max, self.scan_range)
         msg.ranges = clip_ranges(ranges, limit).tolist()
         msg.range_max = limit
         self.pub.publish(msg)

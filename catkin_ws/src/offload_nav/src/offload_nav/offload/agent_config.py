@@ -9,14 +9,21 @@ from offload_nav.core.params import param, validate
 @dataclass
 class OffloadAgentConfig:
     """``~params`` of offload_agent; the state's normalisations are those of mdp.StateConfig."""
-    policy: str = param("heuristic", "all-robot, all-cloud, oracle, heuristic, or a policy file (.pt; "
-                        "relative paths are looked up in the package's models/)")
+    policy: str = param("heuristic", "all-robot, all-cloud, oracle, oracle-range, heuristic, or a policy file "
+                        "(.pt; relative paths are looked up in the package's models/)")
     decision_rate: float = param(1.0, "Decisions per sim second (the training env's decision_period is "
                                  "1 / this)", lo=0.01, hi=100.0)
     world: str = param("dead_end.yaml", "World file: its temperature optimum (state s3) and access point "
                        "(markers)")
     robot_range: float = param(1.2, "Range of the robot's own scans, m (the oracle's threshold)",
                                lo=0.1, hi=100.0)
+    cloud_range: float = param(12.0, "Range of the full scan, m: the longest range a step can choose",
+                               lo=0.1, hi=100.0)
+    ranges: list = param([], "Scan ranges the policy's actions index, m, increasing (ranges within "
+                         "robot_range run on board, longer ones are cloud queries at that range); [] = the "
+                         "ranges a policy file was trained on, else the thesis' two [robot_range, cloud_range]")
+    oracle_margin: float = param(0.5, "oracle-range scans min(d + this, cloud_range), d the true range "
+                                 "ahead, m", lo=0.0, hi=100.0)
     map_frame: str = param("map", "Frame of the robot pose, the goal and the markers")
     base_frame: str = param("base_link", "Robot base frame")
     trajectory_points: int = param(5000, "Most trajectory points kept in the markers", lo=10, hi=1000000)
