@@ -118,12 +118,9 @@ class CloudLinkNode:
         return self.link.offloading
 
     def on_scan_range(self, msg: Float32) -> None:
-        r = float(msg.data)
-        if not (math.isfinite(r) and r > 0.0):
-            rospy.logwarn_throttle(self.config.warn_period, "%s: ignored scan_range %r on %s (a positive range, m)"
-                                   % (rospy.get_name(), msg.data, rospy.resolve_name("scan_range")))
-            return
-        self.scan_range = r
+        r = convert.scan_range_of(msg, self.config.warn_period)
+        if r is not None:
+            self.scan_range = r
 
     def on_scan(self, msg: LaserScan) -> None:
         now = rospy.Time.now().to_sec()

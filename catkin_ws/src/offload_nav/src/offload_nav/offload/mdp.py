@@ -27,6 +27,8 @@ name                    definition                                              
 Actions: 0 = robot computation (1.2 m scan, robot SLAM, fused with past cloud results);
 1 = query the cloud (the 12 m scan goes over the link to cloud SLAM; robot SLAM keeps running for
 safety, as in the thesis). Offloading while the link is down costs the attempt and yields nothing.
+These are the thesis' two ranges; with the env's ``ranges`` each action is a scan range instead
+(:mod:`offload_nav.offload.actions`), and the computation term below follows the range processed.
 
 Reward (eq. 2.6 and the list above it)::
 
@@ -55,7 +57,6 @@ from offload_nav.core.geometry import wrap_angle
 from offload_nav.core.params import param, validate
 
 ROBOT, CLOUD = 0, 1
-ACTION_NAMES = ("robot", "cloud")
 STATE_NAMES = ("s1_front_range", "s2_speed", "s3_temperature", "s4_goal_distance", "s5_goal_angle",
                "s6_network_edge", "known_fraction_near", "information_gain", "cloud_staleness")
 STATE_SIZE = len(STATE_NAMES)
