@@ -33,7 +33,8 @@ def test_ratios_come_from_the_rows():
                 "path_length": 10, "collisions": 0, "cloud_queries": queries, "bytes_offloaded": 0,
                 "scan_computation": comp, "energy_j": 1}
     rows = [row("all-cloud", 300, 40, True, 40), row("all-cloud", 300, 44, True, 44),
-            row("oracle", 200, 40, True, 30), row("offload_ddqn", 100, 42, True, 4),
+            row("oracle", 200, 40, True, 30), row("oracle-range", 400, 40, True, 30),
+            row("offload_ddqn", 100, 42, True, 4),
             row("offload_ddqn", 100, "", False, 5)]
     summary = summarise(rows)
     by = {s["policy"]: s for s in summary}
@@ -41,5 +42,6 @@ def test_ratios_come_from_the_rows():
     assert by["offload_ddqn"]["success_rate"] == 0.5 and by["offload_ddqn"]["time_to_goal"] == 42
     lines = headline(summary)
     assert any("/ all-cloud = 0.33" in l and "time to goal / all-cloud = 1.00" in l for l in lines)
-    assert any("/ oracle = 0.50" in l for l in lines)
+    assert any("/ oracle = 0.50" in l and "binary" in l for l in lines)
+    assert any("/ oracle-range = 0.25" in l and "the thesis' comparison" in l for l in lines)
     assert math.isnan(summarise([row("x", 1, "", False, 0)])[0]["time_to_goal"])

@@ -234,3 +234,14 @@ def test_each_trainer_trains_on_the_multi_range_env_and_the_policy_keeps_its_ran
     assert policy.act(obs) in (0, 1, 2)
     scores, reason = policy.explain(obs)
     assert len(scores) == 3 and " m" in reason
+    if algo == "ddqn":     # evaluate plays it in a three-action env, beside the thesis' oracle
+        from offload_nav.cli.evaluate import main as evaluate
+        ev = tmp_path / "eval"
+        assert evaluate(["--policies", "all-cloud", "oracle-range", str(out / "policy.pt"), "--worlds", "open_room.yaml",
+                         "--seeds", "1", "--max-episode-time", "5", "--out", str(ev), "--quiet"]) == 0
+        import csv
+        rows = {r["policy"]: r for r in csv.DictReader(open(ev / "episodes.csv"))}
+        assert set(rows) == {"all-cloud", "oracle-range", "policy"}
+        # oracle-range's computation is that of the ranges it chose: at most all-cloud's 1.2 + 12 m
+        comp = {k: float(r["scan_computation"]) for k, r in rows.items()}
+        assert 0 < comp["oracle-range"] <= comp["all-cloud"]

@@ -42,7 +42,7 @@ DEFAULT_POLICIES = ("all-robot", "all-cloud", "oracle", "oracle-range", "heurist
 # the thesis' figures: learned computation / all-cloud about 1/3, / its oracle (ours: oracle-range) about 1/2
 THESIS_RATIOS = (("all-cloud", "about 1/3"), ("oracle-range", "about 1/2, the thesis' comparison"),
                  ("oracle", "binary oracle, not the thesis'"))
-LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt")
+LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt", "offload_ddqn_3range.pt")
 # held-out: a world never trained on, and the training worlds with a shrunken network range
 HELD_OUT = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 8.0))
 
