@@ -162,3 +162,16 @@ def test_load_image_errors_name_the_image(tmp_path, grid):
 def test_save_rejects_empty_grid(tmp_path):
     with pytest.raises(ValueError, match="no cells"):
         save_map(Grid(np.zeros((0, 3), dtype=np.int8), 0.05), tmp_path / "e")
+
+
+def test_atomic_writes_get_the_mode_of_a_plain_open(tmp_path):
+    """mkstemp's 0600 would leave policies and maps unreadable to other users and the install space."""
+    from offload_nav.core.file_io import current_umask, write_text_atomic
+    mask = os.umask(0o027)
+    try:
+        assert current_umask() == 0o027
+        path = write_text_atomic(tmp_path / "x.txt", "x")
+        assert path.stat().st_mode & 0o777 == 0o640
+    finally:
+        os.umask(mask)
+

@@ -17,6 +17,7 @@ from std_msgs.msg import Bool
 
 from fake_clock import FakeClockAndRobot
 from offload_nav.core.paths import resolve
+from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
 from offload_nav.net.link_model import LinkConfig, LinkModel
 from offload_nav.world import load_world
@@ -27,6 +28,9 @@ TOLERANCE = 0.2
 
 
 def size_of(msg):
+    """Bytes on the link: a scan in the link's wire format (as the training env counts it), a map serialized."""
+    if isinstance(msg, LaserScan):
+        return scan_message_bytes(msg.ranges, msg.range_max)
     buf = io.BytesIO()
     msg.serialize(buf)
     return buf.tell()

@@ -275,7 +275,8 @@ def report(out: Path, log: CsvLog, traj_file: Path) -> None:
     """summary.csv / summary.md (the thesis' ratios), comparison.png and trajectories_<world>.png."""
     rows = log.rows()
     summary = summarise(rows)
-    write_summary(out, summary, headline(summary, "train"))
+    splits = sorted({s["split"] for s in summary}, key=lambda x: x != "train")
+    write_summary(out, summary, [f"{split}: {line}" for split in splits for line in headline(summary, split)])
     plot_comparison(out, summary)
     trajectories = load_trajectories(traj_file, {episode_key(r) for r in rows})
     plot_trajectories(out, [t for t in trajectories if t["split"] == "train"])
