@@ -221,6 +221,16 @@ def test_state_follows_the_processed_range(wall_env):
         assert front == pytest.approx(min(info["true_front_range"], r), abs=0.02), (action, front)
 
 
+def test_train_takes_any_list_of_ranges(tmp_path):
+    from offload_nav.cli.train import main
+    out = tmp_path / "four"
+    assert main(["--algo", "ppo", "--env", "OffloadNav-OpenRoom-v0", "--ranges", "0.6", "1.2", "4", "12",
+                 "--steps", "8", "--max-episode-time", "4", "--out", str(out), "--quiet"]) == 0
+    policy = make_policy(str(out / "policy.pt"))
+    assert policy.ranges == (0.6, 1.2, 4.0, 12.0) and policy.model.n_actions == 4
+    assert main(["--ranges", "4", "1.2", "--steps", "8", "--out", str(tmp_path / "bad"), "--quiet"]) == 2
+
+
 @pytest.mark.parametrize("algo", ["dqn", "ddqn", "ppo"])
 def test_each_trainer_trains_on_the_multi_range_env_and_the_policy_keeps_its_ranges(tmp_path, algo):
     from offload_nav.cli.train import main

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Optional
 
 from offload_nav.core.file_io import CsvLog, save_figure_atomic, write_text_atomic
+from offload_nav.core.params import ConfigError
 from offload_nav.offload import mdp
 
 ALGOS = ("dqn", "ddqn", "ppo")
@@ -36,6 +37,8 @@ def parse_args(argv=None):
                    help="reward weight preset (the thesis' NavigationEnvROS priority)")
     p.add_argument("--env", default="OffloadNav-DeadEnd-v0", choices=tuple(ENV_IDS), help="registered env id")
     p.add_argument("--worlds", nargs="+", help="world files instead of the env id's")
+    p.add_argument("--ranges", nargs="+", type=float, help="scan ranges, m, one action each, instead of the "
+                   "env id's (e.g. 0.6 1.2 4 12: within 1.2 m on board, longer ones cloud queries)")
     p.add_argument("--steps", type=int, default=3000, help="env steps (decisions) to train for")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-episode-time", type=float, default=None, help="sim seconds per episode")
@@ -151,6 +154,8 @@ def make_training_env(args):
     overrides = {}
     if args.worlds:
         overrides["worlds"] = list(args.worlds)
+    if args.ranges:
+        overrides["ranges"] = list(args.ranges)
     if args.max_episode_time:
         overrides["max_episode_time"] = args.max_episode_time
     if args.random_start_goal:
@@ -218,7 +223,11 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env = make_training_env(args)
+    try:
+        env = make_training_env(args)
+    except ConfigError as exc:      # a bad --ranges / --worlds: say which, no traceback
+        print(f"train: {exc}", file=sys.stderr)
+        return 2
     resume = not args.no_resume
     log = open_episode_log(out, resume)
     progress = Progress(args.steps, args.quiet)
