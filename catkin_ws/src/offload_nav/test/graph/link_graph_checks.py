@@ -25,6 +25,9 @@ from offload_nav.world import load_world
 T0 = 100.0
 ROBOT = (3.0, 4.0)       # 5 m from the access point: ~11.8 Mbit/s with the defaults, loss 0.4 %
 TOLERANCE = 0.2
+# ROS's own transport: serialising, sending and deserialising a 20000-beam scan (80 kB) in Python takes
+# 5-10 ms on a loaded CI core, on top of the link's modelled delay (the codec sends it as 45 kB)
+TRANSPORT_ALLOWANCE = 0.01
 
 
 def size_of(msg):
@@ -121,7 +124,7 @@ class LinkGraph(unittest.TestCase):
             self.assertEqual(len(msg.ranges), beams)
             latency = received - t_sent
             rospy.loginfo("link_graph_checks: %d-beam scan: latency %.4f s, model %.4f s", beams, latency, expected)
-            self.assertAlmostEqual(latency, expected, delta=TOLERANCE * expected,
+            self.assertAlmostEqual(latency, expected, delta=TOLERANCE * expected + TRANSPORT_ALLOWANCE,
                                    msg=f"{beams}-beam scan: latency {latency:.4f} s, model {expected:.4f} s")
 
     def test_map_goes_down_with_model_latency(self):
