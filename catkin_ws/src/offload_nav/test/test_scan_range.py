@@ -45,6 +45,16 @@ def test_ranges_within_the_robots_run_on_board_longer_ones_in_the_cloud():
         a.plan(1.5)
 
 
+def test_actions_are_checked_once_and_the_robot_fallback_is_the_robots_own_scan():
+    a = ActionSet([0.6, 1.2, 4.0, 12.0])
+    assert a.check(np.int64(2)) == 2 and a.check(np.array(3)) == 3 and a.check(ScanRange(2.0)) == ScanRange(2.0)
+    for bad in (1.0, True, -1, 4, "1"):
+        with pytest.raises(ValueError, match="0..3"):
+            a.check(bad)
+    assert a.on_board() == 1 and a.plan(a.on_board()) == ScanPlan(robot_range=1.2)
+    assert ActionSet([0.6, 4.0, 12.0]).on_board() == ScanRange(1.2)
+
+
 @pytest.mark.parametrize("ranges, match", [([4.0, 1.2], "increasing"), ([1.2], "two or more"),
                                            ([1.2, 20.0], r"\(0, 12\]"), ([0.0, 1.2], r"\(0, 12\]")])
 def test_bad_ranges_are_refused_naming_the_parameter(ranges, match):

@@ -7,10 +7,10 @@ import unittest
 
 import rospy
 import rostest
-from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
+from fault_helpers import send_simple_goal
 from offload_nav.msg import OffloadDecision
 from offload_nav.offload import mdp
 
@@ -22,15 +22,7 @@ class AgentGraph(unittest.TestCase):
         cls.decisions, cls.requests = [], []
         rospy.Subscriber("offload_agent/decision", OffloadDecision, cls.decisions.append, queue_size=50)
         rospy.Subscriber("offload_request", Bool, cls.requests.append, queue_size=50)
-        goal = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
-        # the navigator and the agent take the goal from this latched topic: wait until both listen
-        deadline = time.monotonic() + 60
-        while goal.get_num_connections() < 2 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        g = PoseStamped()
-        g.header.frame_id, g.header.stamp = "map", rospy.Time.now()
-        g.pose.position.x, g.pose.orientation.w = 6.0, 1.0
-        goal.publish(g)
+        cls.goal = send_simple_goal(6.0)
         cls.markers = rospy.wait_for_message("offload_agent/markers", MarkerArray, timeout=60)
 
     def test_decisions_carry_state_scores_and_drive_the_link(self):

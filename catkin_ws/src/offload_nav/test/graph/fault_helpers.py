@@ -1,5 +1,6 @@
-"""Shared by the graph checks (the fault, load, two-robot and bad-input ones): recorders of the live
-topics on sim time, waits on sim time with a wall-clock guard, node liveness and process ids."""
+"""Shared by the graph checks (the fault, load, two-robot, bad-input, agent and scan-range ones):
+recorders of the live topics on sim time, waits on sim time with a wall-clock guard, the goal, node
+liveness and process ids."""
 import math
 import time
 import xmlrpc.client
@@ -54,6 +55,19 @@ def wait_for_subscribers(publisher, count: int = 1, timeout: float = 30.0) -> in
     while publisher.get_num_connections() < count and time.monotonic() < deadline and not rospy.is_shutdown():
         time.sleep(0.05)
     return publisher.get_num_connections()
+
+
+def send_simple_goal(x: float, y: float = 0.0, listeners: int = 2, timeout: float = 60.0):
+    """Publishes a map-frame goal on move_base_simple/goal (latched) once ``listeners`` nodes subscribe
+    (the navigator and the offload agent both take it from there); returns the publisher (keep it)."""
+    from geometry_msgs.msg import PoseStamped
+    pub = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
+    wait_for_subscribers(pub, listeners, timeout)
+    g = PoseStamped()
+    g.header.frame_id, g.header.stamp = "map", rospy.Time.now()
+    g.pose.position.x, g.pose.position.y, g.pose.orientation.w = x, y, 1.0
+    pub.publish(g)
+    return pub
 
 
 def sim_sleep(seconds):

@@ -8,10 +8,10 @@ import unittest
 
 import rospy
 import rostest
-from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float32
 
+from fault_helpers import send_simple_goal
 from offload_nav.msg import OffloadDecision
 
 ROBOT_RANGE = 1.2
@@ -28,14 +28,7 @@ class ScanRangeGraph(unittest.TestCase):
         rospy.Subscriber("offload_agent/decision", OffloadDecision, lambda m: cls.keep(cls.decisions, m), queue_size=50)
         rospy.Subscriber("scan_local", LaserScan, lambda m: cls.keep(cls.local, m), queue_size=50)
         rospy.Subscriber("cloud/scan", LaserScan, lambda m: cls.keep(cls.cloud, m), queue_size=50)
-        goal = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
-        deadline = time.monotonic() + 60
-        while goal.get_num_connections() < 2 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        g = PoseStamped()
-        g.header.frame_id, g.header.stamp = "map", rospy.Time.now()
-        g.pose.position.x, g.pose.orientation.w = GOAL_X, 1.0
-        goal.publish(g)
+        cls.goal = send_simple_goal(GOAL_X)
         # drive to the goal and a few decisions beyond (sim time)
         deadline = time.monotonic() + 80
         while time.monotonic() < deadline:

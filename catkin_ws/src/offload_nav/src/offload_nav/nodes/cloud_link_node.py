@@ -125,9 +125,11 @@ class CloudLinkNode:
     def on_scan(self, msg: LaserScan) -> None:
         now = rospy.Time.now().to_sec()
         if self.scan_range < msg.range_max:       # the step's range: what the link carries
-            msg.ranges = clip_ranges(msg.ranges, self.scan_range).tolist()
-            msg.range_max = self.scan_range
-        size = scan_message_bytes(msg.ranges, msg.range_max)
+            ranges = clip_ranges(msg.ranges, self.scan_range)
+            size = scan_message_bytes(ranges, self.scan_range)
+            msg.ranges, msg.range_max = ranges.tolist(), self.scan_range
+        else:
+            size = scan_message_bytes(msg.ranges, msg.range_max)
         with self.lock:
             if msg.header.stamp.to_sec() < self.reset_stamp <= now:
                 return      # taken before the last ~reset: the old episode's

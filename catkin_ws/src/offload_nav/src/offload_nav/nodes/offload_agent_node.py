@@ -24,7 +24,7 @@ import time
 
 import rospy
 from geometry_msgs.msg import Point
-from std_msgs.msg import Bool, ColorRGBA, Float32
+from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from offload_nav.agents.policy_io import PolicyFileError
@@ -33,11 +33,12 @@ from offload_nav.core.paths import resolve
 from offload_nav.msg import OffloadDecision
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
+from offload_nav.nodes.offload_request import OffloadRequest
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.offload import mdp
-from offload_nav.offload.actions import ActionSet, ScanPlan, ScanRange
+from offload_nav.offload.actions import ActionSet, ScanRange
 from offload_nav.offload.agent_config import OffloadAgentConfig
-from offload_nav.offload.baselines import make_policy
+from offload_nav.offload.baselines import LearnedPolicy, make_policy
 from offload_nav.world import load_world
 
 COLORS = {mdp.ROBOT: ColorRGBA(0.2, 0.5, 1.0, 1.0), mdp.CLOUD: ColorRGBA(1.0, 0.55, 0.0, 1.0)}
@@ -53,11 +54,10 @@ class OffloadAgentNode:
         self.actions = self.action_set(c)
         self.state = LiveState(mdp.StateConfig(), optimal_temperature=self.world.temperature.optimal,
                                map_frame=c.map_frame, base_frame=c.base_frame, warn_period=c.warn_period)
-        self.range_pub = rospy.Publisher("scan_range", Float32, queue_size=1, latch=True)
-        self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
+        self.request = OffloadRequest()
         self.decision_pub = rospy.Publisher("~decision", OffloadDecision, queue_size=10)
         self.marker_pub = rospy.Publisher("~markers", MarkerArray, queue_size=1)
-        self.last_plan = self.actions.plan(mdp.ROBOT)
+        self.last_plan = self.actions.plan(self.actions.on_board())
         self.trajectory: list[tuple[float, float, int]] = []
         self.decisions = {mdp.ROBOT: 0, mdp.CLOUD: 0}
         self.adopted = False        # the last action taken over from link_state.offloading (a restart)
@@ -70,17 +70,12 @@ class OffloadAgentNode:
         """~ranges, else the policy file's, else the thesis' two; a policy trained on other ranges is refused."""
         source = f"{rospy.get_name()} ~ranges"
         actions = ActionSet(c.ranges or self.policy.ranges or (), c.robot_range, c.cloud_range, source=source)
-        trained = self.policy.ranges
-        if trained is not None and tuple(trained) != actions.ranges or \
-                trained is None and hasattr(self.policy, "model") and actions.n != 2:
-            raise ConfigError(f"{source} = {list(actions.ranges)}: policy {self.policy.path} was trained on "
-                              f"{list(trained) if trained else 'the two actions robot and cloud'}")
+        if isinstance(self.policy, LearnedPolicy):
+            trained = ActionSet(self.policy.ranges or (), c.robot_range, c.cloud_range)
+            if trained.ranges != actions.ranges:
+                raise ConfigError(f"{source} = {list(actions.ranges)}: policy {self.policy.path} was trained on "
+                                  f"{list(trained.ranges)}")
         return actions
-
-    def publish_plan(self, plan: ScanPlan) -> None:
-        """scan_range first, so the clippers and cloud_link clip to it by the time offloading starts."""
-        self.range_pub.publish(Float32(plan.scan_range))
-        self.request_pub.publish(Bool(plan.offloading))
 
     def adopt_link_state(self) -> None:
         """Once link_state is known: the last action is what cloud_link is doing (a restarted agent keeps
@@ -89,8 +84,8 @@ class OffloadAgentNode:
         if self.adopted or link is None:
             return
         self.adopted = True
-        self.last_plan = self.actions.plan(self.actions.n - 1 if link.offloading else mdp.ROBOT)
-        self.publish_plan(self.last_plan)
+        self.last_plan = self.actions.plan(self.actions.n - 1 if link.offloading else self.actions.on_board())
+        self.request.publish(self.last_plan)
         if link.offloading:
             rospy.loginfo("%s: cloud_link is offloading: continuing from the cloud action", rospy.get_name())
 
@@ -105,25 +100,22 @@ class OffloadAgentNode:
         state, info = self.state.take_state(self.last_plan, now.to_sec())
         t0 = time.perf_counter()
         try:
-            choice = self.policy.act(state, info)
-            if not isinstance(choice, ScanRange):
-                choice = int(choice)
-            plan = self.actions.plan(choice)        # ValueError: not one of the actions
+            choice = self.actions.check(self.policy.act(state, info))    # ValueError: not one of the actions
+            plan = self.actions.plan(choice)
             scores, reason = self.policy.explain(state, info)
         except Exception as exc:  # a policy must never take the node down: fall back to the robot
             rospy.logerr_throttle(self.config.warn_period, f"{rospy.get_name()}: policy failed ({exc}); "
                                   "using robot computation")
-            choice, plan, scores, reason = mdp.ROBOT, self.actions.plan(mdp.ROBOT), [], f"policy error: {exc}"
+            choice, scores, reason = self.actions.on_board(), [], f"policy error: {exc}"
+            plan = self.actions.plan(choice)
         ms = (time.perf_counter() - t0) * 1e3
         name = self.actions.name(choice)
         blocked = self.state.cloud_blocked(now.to_sec(), self.config.link_timeout)
         if blocked:
             if plan.offloading:
                 reason = f"{blocked}; robot computation (the policy chose {name}: {reason})"
-                plan = ScanPlan(robot_range=self.actions.robot_range)
-                choice = self.actions.index_of(plan.robot_range)
-                choice = ScanRange(plan.robot_range) if choice is None else choice
-                name = self.actions.name(choice)
+                choice = self.actions.on_board()
+                plan, name = self.actions.plan(choice), self.actions.name(choice)
             else:
                 reason = f"{blocked}; robot computation ({reason})"
             rospy.logwarn_throttle(self.config.warn_period, f"{rospy.get_name()}: {blocked}: robot computation "
@@ -134,7 +126,7 @@ class OffloadAgentNode:
         self.last_plan = plan
         action = plan.kind
         self.decisions[action] += 1
-        self.publish_plan(plan)
+        self.request.publish(plan)
         msg = OffloadDecision()
         msg.header.stamp, msg.header.frame_id = now, self.config.map_frame
         msg.action, msg.policy, msg.reason, msg.inference_ms = action, self.policy.name, reason, ms

@@ -6,7 +6,7 @@ comes from topics of the live graph (``launch/offload_nav.launch`` with ``agent:
 the simulator's, both SLAMs', the link's and the fusion's ``~reset`` services and sends the goal to
 ``move_base``; a step publishes ``scan_range`` and ``offload_request`` (as the offload agent does) and
 waits ``decision_period`` seconds of sim time. The actions are the fast env's (``ranges``; a
-:class:`ScanRange` too).
+:class:`offload_nav.offload.actions.ScanRange` too).
 Use it to check that a policy trained in the fast env behaves the same through ROS.
 """
 from __future__ import annotations
@@ -21,7 +21,6 @@ import numpy as np
 import rospy
 from actionlib_msgs.msg import GoalStatus
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
-from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from offload_nav.core.geometry import compose, inverse
@@ -29,8 +28,8 @@ from offload_nav.core.paths import resolve
 from offload_nav.net.link_model import LinkConfig, effective_channel
 from offload_nav.nodes.graph_counters import TOPICS, GraphCounters
 from offload_nav.nodes.live_state import LiveState
+from offload_nav.nodes.offload_request import OffloadRequest
 from offload_nav.offload import mdp
-from offload_nav.offload.actions import ScanPlan, ScanRange
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.env import EnvConfig
@@ -62,8 +61,7 @@ class NavigationEnvROS(gym.Env):
         self.live = LiveState(self.state_config, optimal_temperature=world.temperature.optimal)
         self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
                                             c.max_episode_time, c.goal_tolerance, c.success_radius, world.name)
-        self.range_pub = rospy.Publisher("scan_range", Float32, queue_size=1, latch=True)
-        self.request_pub = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
+        self.request = OffloadRequest()
         self.counters = GraphCounters()
         self.resets = {}
         for name in ("robot_slam/reset", "cloud_slam/reset", "cloud_link/reset", "map_fusion/reset"):
@@ -81,7 +79,7 @@ class NavigationEnvROS(gym.Env):
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
-        self.publish_plan(self.actions.plan(mdp.ROBOT))
+        self.request.publish(self.actions.plan(self.actions.on_board()))
         self.move_base.cancel_all_goals()
         res = self.sim_reset(ResetSimRequest())
         if not res.success:
@@ -110,24 +108,18 @@ class NavigationEnvROS(gym.Env):
         while self.counters.snapshot()["robot_scans"] == 0 and \
                 rospy.Time.now().to_sec() - self.t0 < self.decision_period:
             rospy.sleep(0.02)
-        obs, info = self.live.take_state(self.actions.plan(mdp.ROBOT), rospy.Time.now().to_sec())
+        obs, info = self.live.take_state(self.actions.plan(self.actions.on_board()), rospy.Time.now().to_sec())
         self.last_pose = info["pose"]
         return obs, info
 
-    def publish_plan(self, plan: ScanPlan) -> None:
-        self.range_pub.publish(Float32(plan.scan_range))
-        self.request_pub.publish(Bool(plan.offloading))
-
     def step(self, action):
-        if not isinstance(action, ScanRange):
-            action = int(action)
         plan = self.actions.plan(action)        # ValueError naming the valid actions
         before = self.counters.snapshot()
         pose0 = self.live.robot_pose() or self.last_pose
         d_before = math.hypot(self.live.goal[0] - pose0[0], self.live.goal[1] - pose0[1])
         link = self.live.link
         self.accounting.decide(plan.kind, link.up)
-        self.publish_plan(plan)
+        self.request.publish(plan)
         rospy.sleep(self.decision_period)
         now = rospy.Time.now().to_sec()
         obs, info = self.live.take_state(plan, now)
@@ -160,7 +152,7 @@ class NavigationEnvROS(gym.Env):
                     success=r.success, true_goal_distance=m.true_goal_distance)
         if r.episode is not None:
             info["episode"] = r.episode
-            self.publish_plan(self.actions.plan(mdp.ROBOT))
+            self.request.publish(self.actions.plan(self.actions.on_board()))
             self.move_base.cancel_all_goals()     # arrived by its own estimate: stop there, as the env does
         return obs, r.reward, r.terminated, r.truncated, info
 

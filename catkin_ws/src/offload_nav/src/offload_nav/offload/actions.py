@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
+import numpy as np
+
 from offload_nav.core.params import ConfigError
 from offload_nav.offload.mdp import CLOUD, ROBOT   # the thesis' two actions: the default set's indices
 
@@ -80,14 +82,28 @@ class ActionSet:
         """The thesis' two actions: robot_range on board, cloud_range in the cloud."""
         return self.ranges == (self.robot_range, self.cloud_range)
 
+    def check(self, action) -> Action:
+        """``action`` as an int index (from an int, a numpy integer or a 0-d array) or the ScanRange it
+        is; ValueError naming the valid actions otherwise."""
+        if isinstance(action, ScanRange):
+            return action
+        value = action.item() if isinstance(action, np.ndarray) and action.ndim == 0 else action
+        if isinstance(value, (int, np.integer)) and not isinstance(value, bool) and 0 <= value < self.n:
+            return int(value)
+        raise ValueError(f"action must be an int in 0..{self.n - 1} (ranges {list(self.ranges)}) or a "
+                         f"ScanRange, got {action!r}")
+
     def range_of(self, action: Action) -> float:
+        action = self.check(action)
         if isinstance(action, ScanRange):
             return min(float(action.metres), self.cloud_range)
-        a = int(action)
-        if not 0 <= a < self.n or a != action:
-            raise ValueError(f"action must be an int in 0..{self.n - 1} (ranges {list(self.ranges)}) or a "
-                             f"ScanRange, got {action!r}")
-        return self.ranges[a]
+        return self.ranges[action]
+
+    def on_board(self) -> Action:
+        """The robot's own scan mapped on board (robot_range): the action an episode starts with and the
+        offload agent falls back to; its index when listed, else a ScanRange."""
+        i = self.index_of(self.robot_range)
+        return ScanRange(self.robot_range) if i is None else i
 
     def plan(self, action: Action) -> ScanPlan:
         r = self.range_of(action)

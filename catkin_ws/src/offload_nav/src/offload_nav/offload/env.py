@@ -26,7 +26,7 @@ from offload_nav.core.scan import front_clearance
 from offload_nav.nav.navigator import NavigatorConfig, NavStatus
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.offload import mdp
-from offload_nav.offload.actions import ActionSet, ScanRange
+from offload_nav.offload.actions import ActionSet
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.graph import InProcessGraph
@@ -156,18 +156,15 @@ class OffloadNavEnv(gym.Env):
         self.capacity_at_ap = max(g.link.model.channel.capacity(0.0), 1e-9)
         self.accounting.start(sim.world.name)
         # the first snapshot: the robot's first scan, so the planner starts with a map
-        g.set_plan(self.actions.plan(mdp.ROBOT))
+        g.set_plan(self.actions.plan(self.actions.on_board()))
         self._advance(until=sim.dt * 2.01 * max(1, sim._steps_per_scan))
         obs = self._observation(mdp.ROBOT, gain_m2=0.0)
         return obs, self._info(mdp.ROBOT, {})
 
     # --- the step ------------------------------------------------------------------------------
     def step(self, action):
-        if not isinstance(action, ScanRange):
-            if isinstance(action, np.ndarray):
-                action = action.item()
-            action = int(action) if isinstance(action, (int, np.integer)) else action
-        plan = self.actions.plan(action)       # ValueError naming the valid actions
+        action = self.actions.check(action)       # ValueError naming the valid actions
+        plan = self.actions.plan(action)
         c = self.config
         g = self.graph
         d_before = g.goal_distance()
