@@ -31,6 +31,8 @@ range_max: 12.0
 range_noise_std: 0.01
 # Probability that a beam returns nothing (+inf) [>= 0.0; <= 1.0]
 dropout_prob: 0.0
+# How beams are cast: 'planar' against the world mesh's cross-section at the lidar's height (C++, fast), or 'bullet' with pybullet's 3D rayTestBatch (the two agree within 1 cm) [one of planar, bullet]
+lidar_caster: planar
 # Odometry: relative std of each step's travelled distance [>= 0.0; <= 1.0]
 odom_noise_linear: 0.01
 # Odometry: relative std of each step's rotation [>= 0.0; <= 1.0]

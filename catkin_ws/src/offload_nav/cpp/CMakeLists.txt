@@ -1,5 +1,6 @@
 # offload_nav._slam_core: the MRPT grid-SLAM core as a pybind11 extension module, and
-# offload_nav._planner_core: the global planner's Dijkstra (no MRPT).
+# offload_nav._planner_core: the global planner's Dijkstra, offload_nav._nav_core: the DWA's trajectory
+# scoring, and offload_nav._sim_core: the planar lidar's ray caster (these three without MRPT).
 #
 # The build itself is python_modules.cmake, used two ways:
 #   * from the package CMakeLists (include(cpp/python_modules.cmake) after catkin_package()): the module goes to the

@@ -1,4 +1,4 @@
-# The two pybind11 modules (offload_nav._slam_core, offload_nav._planner_core): included by the package's
+# The pybind11 modules (offload_nav._slam_core, _planner_core, _nav_core, _sim_core): included by the package's
 # CMakeLists (catkin build: devel and install space) and by cpp/CMakeLists.txt (standalone build).
 # An include, not add_subdirectory: catkin packages hold no CMake subprojects (catkin_lint).
 set(CMAKE_CXX_STANDARD 17)
@@ -48,10 +48,18 @@ add_library(_planner_core MODULE ${_slam_dir}/planner_core.cpp)
 target_link_libraries(_planner_core PRIVATE pybind11::module)
 target_compile_options(_planner_core PRIVATE -O2 -Wall -Wextra)
 
+# the local planner's trajectory scoring and the planar lidar's ray caster (no MRPT either)
+add_library(_nav_core MODULE ${_slam_dir}/nav_core.cpp)
+target_link_libraries(_nav_core PRIVATE pybind11::module)
+target_compile_options(_nav_core PRIVATE -O2 -Wall -Wextra)
+add_library(_sim_core MODULE ${_slam_dir}/ray_caster.cpp)
+target_link_libraries(_sim_core PRIVATE pybind11::module)
+target_compile_options(_sim_core PRIVATE -O2 -Wall -Wextra)
+
 # what pybind11_add_module does, spelled out so linters see the targets: the extension's name
 # (no lib prefix, the interpreter's suffix) and hidden symbols
 # and where the module goes: the devel space (then install) under catkin, the build folder standalone
-foreach(_module _slam_core _planner_core)
+foreach(_module _slam_core _planner_core _nav_core _sim_core)
   pybind11_extension(${_module})
   set_target_properties(${_module} PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
   if(DEFINED CATKIN_DEVEL_PREFIX AND DEFINED CATKIN_PACKAGE_PYTHON_DESTINATION)

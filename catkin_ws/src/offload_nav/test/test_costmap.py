@@ -137,3 +137,47 @@ def test_config_errors_name_the_parameter():
         from_mapping(CostmapConfig, {"inflation_radius": -1.0}, "test")
     with pytest.raises(ConfigError, match="unknown_cost"):
         CostmapConfig(unknown_cost=300)
+
+
+def _evolving_grids(seed: int, n: int):
+    """A map that grows, shifts its origin by whole cells and changes obstacles near a moving robot."""
+    rng = np.random.default_rng(seed)
+    res = 0.05
+    data = np.full((60, 80), -1, dtype=np.int8)
+    ox, oy = 0.0, 0.0
+    for _ in range(n):
+        grow = rng.integers(0, 4, size=4) * rng.integers(0, 2)   # cells added on each side, often none
+        data = np.pad(data, ((grow[0], grow[1]), (grow[2], grow[3])), constant_values=-1)
+        ox, oy = ox - grow[2] * res, oy - grow[0] * res
+        r, c = rng.integers(0, data.shape[0]), rng.integers(0, data.shape[1])
+        patch = data[max(0, r - 8):r + 8, max(0, c - 8):c + 8]
+        patch[...] = rng.choice(np.array([-1, 0, 0, 0, 100], dtype=np.int8), size=patch.shape)
+        if rng.random() < 0.2:       # now and then a wide change, as a cloud map brings
+            data[rng.random(data.shape) < 0.02] = 100
+        yield Grid(data.copy(), res, ox, oy), (ox + rng.uniform(0, 3), oy + rng.uniform(0, 3))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_an_updated_costmap_equals_one_built_from_scratch(seed):
+    cfg = CostmapConfig()
+    previous = None
+    radius = max(cfg.inflation_radius, cfg.inscribed_radius)
+    for grid, robot in _evolving_grids(seed, 25):
+        fresh = Costmap(grid, cfg, include=[robot])
+        updated = Costmap(grid, cfg, include=[robot], previous=previous)
+        assert (updated.origin_x, updated.origin_y, updated.shape) == (fresh.origin_x, fresh.origin_y, fresh.shape)
+        assert np.array_equal(updated.cost, fresh.cost)
+        near = fresh.distance <= radius
+        assert np.array_equal(updated.distance <= radius, near)
+        assert np.array_equal(updated.distance[near], fresh.distance[near])
+        previous = updated
+
+
+def test_a_costmap_of_another_resolution_or_an_offset_lattice_is_not_reused():
+    a = Grid(np.zeros((40, 40), dtype=np.int8), 0.05, 0.0, 0.0)
+    a.data[20, 20] = 100
+    prev = Costmap(a, CostmapConfig())
+    for other in (Grid(a.data.copy(), 0.1, 0.0, 0.0), Grid(a.data.copy(), 0.05, 0.012, 0.0)):
+        fresh = Costmap(other, CostmapConfig())
+        assert np.array_equal(Costmap(other, CostmapConfig(), previous=prev).cost, fresh.cost)
+    assert prev._dirty_rects(Costmap(Grid(a.data.copy(), 0.05, 0.012, 0.0)), 5) is None

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.core.grid import Grid
+from offload_nav.core.grid import UNKNOWN, Grid
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.nav.fusion import FusionConfig, fuse
 from offload_nav.offload.map_features import MapFeatureTracker, known_fraction_near
@@ -305,3 +305,26 @@ def test_grid_convert_round_trip_and_malformed():
     ok = grid_to_msg(g, stamp, "map")
     ok.info.origin.orientation.w = 0.0                   # default-constructed quaternion: no rotation
     assert np.array_equal(grid_from_msg(ok).data, g.data)
+
+
+def _sample_axes_reference(grid: Grid, xs, ys, half_x, half_y):
+    """Grid.sample_axes by fancy indexing alone (what it did before its block-copy fast path)."""
+    out = np.full((ys.size, xs.size), UNKNOWN, dtype=np.int8)
+    cols, col_ok = grid._axis_index(xs, grid.origin_x, grid.width, half_x)
+    rows, row_ok = grid._axis_index(ys, grid.origin_y, grid.height, half_y)
+    ri, ci = np.nonzero(row_ok)[0], np.nonzero(col_ok)[0]
+    out[np.ix_(ri, ci)] = grid.data[np.ix_(rows[ri], cols[ci])]
+    return out
+
+
+@pytest.mark.parametrize("shift", [0.0, 3.0, -7.0, 0.5, 0.25, -2.75, 1e-12, 0.999999])
+def test_sampling_on_aligned_and_offset_lattices_equals_fancy_indexing(shift):
+    rng = np.random.default_rng(int(abs(shift) * 1000) + 1)
+    res = 0.05
+    src = Grid(rng.integers(-1, 101, size=(23, 31)).astype(np.int8), res, 1.0 + shift * res, -2.0 + shift * res)
+    for w, h, x0, y0 in ((40, 30, 0.0, -3.0), (10, 50, 1.5, -2.2), (5, 5, 10.0, 10.0)):
+        xs = x0 + (np.arange(w) + 0.5) * res
+        ys = y0 + (np.arange(h) + 0.5) * res
+        for half in (0.0, 0.5 * res):
+            got = src.sample_axes(xs, ys, half, half)
+            assert np.array_equal(got, _sample_axes_reference(src, xs, ys, half, half)), (shift, w, h, half)

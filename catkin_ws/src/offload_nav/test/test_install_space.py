@@ -115,7 +115,7 @@ def test_install_space_holds_the_package(installed):
         exe = installed.prefix / "lib" / "offload_nav" / s
         assert exe.is_file() and os.access(exe, os.X_OK), f"script {s} not installed as an executable"
     pkg = next((installed.prefix / "lib").glob("python3*/dist-packages/offload_nav"))
-    for module in ("_slam_core", "_planner_core"):
+    for module in ("_slam_core", "_planner_core", "_nav_core", "_sim_core"):
         assert list(pkg.glob(f"{module}*.so")), f"C++ module {module} not installed in {pkg}"
     # and the installed package is the one Python and ROS find (nothing from the source tree or devel)
     out = subprocess.run(installed.command(

@@ -19,7 +19,7 @@ ALLOWED = {   # subpackage -> the subpackages it may import (besides itself)
     "cli": {"core", "world", "sim", "slam", "net", "nav", "agents", "offload", "nodes"},
     "nodes": {"core", "world", "sim", "slam", "net", "nav", "agents", "offload", "msg", "srv"},
 }
-NATIVE = {"_slam_core": {"slam"}, "_planner_core": {"nav"}}    # the C++ modules and who may load them
+NATIVE = {"_slam_core": {"slam"}, "_planner_core": {"nav"}, "_nav_core": {"nav"}, "_sim_core": {"sim"}}    # the C++ modules and who may load them
 
 
 def modules():

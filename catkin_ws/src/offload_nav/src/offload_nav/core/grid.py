@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -133,7 +134,14 @@ class Grid:
         cols, col_ok = self._axis_index(xs, self.origin_x, self.width, half_x)
         rows, row_ok = self._axis_index(ys, self.origin_y, self.height, half_y)
         ri, ci = np.nonzero(row_ok)[0], np.nonzero(col_ok)[0]
-        out[np.ix_(ri, ci)] = self.data[np.ix_(rows[ri], cols[ci])]
+        if ri.size == 0 or ci.size == 0:
+            return out
+        rs, cs = _as_slice(ri), _as_slice(ci)
+        src_r, src_c = _as_slice(rows[ri]), _as_slice(cols[ci])
+        if rs and cs and src_r and src_c:   # aligned lattices (the usual case): one block copy
+            out[rs, cs] = self.data[src_r, src_c]
+        else:
+            out[np.ix_(ri, ci)] = self.data[np.ix_(rows[ri], cols[ci])]
         return out
 
     def _axis_index(self, centres: np.ndarray, origin: float, n: int, half: float):
@@ -143,6 +151,14 @@ class Grid:
         tol = _EPS * res
         ok = (centres + half > lo + tol) & (centres - half < hi - tol) if half > 0.0 else (idx >= 0) & (idx < n)
         return np.clip(idx, 0, n - 1), ok
+
+
+def _as_slice(idx: np.ndarray) -> Optional[slice]:
+    """The slice equal to a non-empty index array of consecutive increasing integers, else None."""
+    first, n = int(idx[0]), idx.size
+    if int(idx[-1]) - first == n - 1 and (n < 3 or bool(np.all(np.diff(idx) == 1))):
+        return slice(first, first + n)
+    return None
 
 
 def _cells(length: float, resolution: float) -> int:

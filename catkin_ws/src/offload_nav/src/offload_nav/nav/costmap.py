@@ -19,6 +19,7 @@ gather per pose. Everything is vectorised (numpy + OpenCV); no Python loop over 
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Iterable, Optional
@@ -106,11 +107,22 @@ def _kernel(a: float, b: float, res: float, angles: Iterable[float]) -> np.ndarr
     return out.astype(np.uint8)
 
 
+@functools.lru_cache(maxsize=16)
+def _heading_kernels(a: float, b: float, res: float, bins: int) -> tuple[np.ndarray, ...]:
+    """One kernel per heading bin, each the union over its bin's range (built once per footprint: every
+    map update makes a new Costmap, and rebuilding 32 kernels each time was a tenth of the env's time)."""
+    step = 2.0 * math.pi / bins
+    return tuple(_kernel(a, b, res, (k * step - 0.5 * step, k * step, k * step + 0.5 * step))
+                 for k in range(bins))
+
+
 class Costmap:
     """Inflated costs and footprint collision on a grid's lattice (see the module docstring)."""
 
     def __init__(self, grid: Grid, config: CostmapConfig | None = None,
-                 include: Iterable[tuple[float, float]] = ()):
+                 include: Iterable[tuple[float, float]] = (), previous: Optional["Costmap"] = None):
+        """``previous``: the costmap this one replaces (same config and lattice); its inflation is
+        reused wherever no obstacle within the inflation radius changed, with identical results."""
         self.config = c = config or CostmapConfig()
         res = grid.resolution
         self.resolution = res
@@ -137,10 +149,9 @@ class Costmap:
         self.occupancy = occ
         self.lethal = occ >= c.lethal_threshold
         self.unknown = occ < 0
-        self.cost = self._inflate()
+        self.cost = self._inflate(previous)
         self._cspace: Optional[np.ndarray] = None
         self._windows: dict[float, tuple] = {}       # padding -> (r0, c0, r1, c1, stack)
-        self._kernel_lists: dict[float, list] = {}
 
     # --- geometry ------------------------------------------------------------------------------
     @property
@@ -181,36 +192,95 @@ class Costmap:
         return inside & self.lethal[r, c]
 
     # --- inflation -----------------------------------------------------------------------------
-    def _inflate(self) -> np.ndarray:
+    def _inflate(self, previous: Optional["Costmap"] = None) -> np.ndarray:
+        """Costs: the inflation of the lethal cells (exact distances up to the inflation radius, from
+        scratch or updated from ``previous`` in the windows where obstacles changed), then unknown."""
         c = self.config
-        cost = np.zeros(self.lethal.shape, dtype=np.uint8)
-        if self.lethal.any():
-            free = np.ascontiguousarray((~self.lethal).astype(np.uint8))
-            dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float32)
-            dist *= self.resolution
-            inscribed = c.inscribed_radius
-            band = (dist > inscribed) & (dist <= c.inflation_radius)
-            decay = MAX_NON_OBSTACLE * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed))
-            cost[band] = np.clip(np.rint(decay), 0, MAX_NON_OBSTACLE).astype(np.uint8)
-            cost[dist <= inscribed] = INSCRIBED
-            cost[self.lethal] = LETHAL
-            self.distance = dist
-        else:
+        reach = self._reach_cells()
+        rects = self._dirty_rects(previous, reach) if previous is not None else None
+        if rects is None:
             self.distance = np.full(self.lethal.shape, np.inf, dtype=np.float32)
+            self._inflation = np.zeros(self.lethal.shape, dtype=np.uint8)
+            rects = [(0, 0) + self.lethal.shape]
+        for r0, c0, r1, c1 in rects:
+            self._inflate_rect(r0, c0, r1, c1, reach)
+        cost = self._inflation.copy()
         unk = self.unknown & (cost < c.unknown_cost)
         cost[unk] = c.unknown_cost
         return cost
 
+    def _reach_cells(self) -> int:
+        """Cells beyond which an obstacle cannot change a cell's cost."""
+        c = self.config
+        return int(math.ceil(max(c.inflation_radius, c.inscribed_radius) / self.resolution)) + 2
+
+    def _dirty_rects(self, previous: "Costmap", reach: int) -> Optional[list[tuple[int, int, int, int]]]:
+        """Takes over ``previous``'s distances and inflation where it overlaps this costmap and returns
+        the windows (r0, c0, r1, c1) to recompute: around changed obstacles and over cells it did not
+        cover. None when it cannot be reused (another config or resolution, an offset lattice)."""
+        res = self.resolution
+        if previous.config != self.config or previous.resolution != res:
+            return None
+        fr, fc = (previous.origin_y - self.origin_y) / res, (previous.origin_x - self.origin_x) / res
+        dr, dc = int(round(fr)), int(round(fc))
+        if abs(fr - dr) > 1e-6 or abs(fc - dc) > 1e-6:
+            return None
+        h, w = self.lethal.shape
+        # the overlap, in this costmap's cells and in previous's
+        r0, c0 = max(0, dr), max(0, dc)
+        r1, c1 = min(h, dr + previous.height), min(w, dc + previous.width)
+        if r0 >= r1 or c0 >= c1:
+            return None
+        self.distance = np.full((h, w), np.inf, dtype=np.float32)
+        self._inflation = np.zeros((h, w), dtype=np.uint8)
+        prev = (slice(r0 - dr, r1 - dr), slice(c0 - dc, c1 - dc))
+        self.distance[r0:r1, c0:c1] = previous.distance[prev]
+        self._inflation[r0:r1, c0:c1] = previous._inflation[prev]
+        rects = []
+        changed = self.lethal[r0:r1, c0:c1] != previous.lethal[prev]
+        if changed.any():
+            rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+            rects.append((r0 + int(rows[0]) - reach, c0 + int(cols[0]) - reach,
+                          r0 + int(rows[-1]) + 1 + reach, c0 + int(cols[-1]) + 1 + reach))
+        # cells previous did not cover (the map grew), and those within reach of them
+        for a, b, cc0, cc1 in ((0, r0, 0, w), (r1, h, 0, w), (r0, r1, 0, c0), (r0, r1, c1, w)):
+            if a < b and cc0 < cc1:
+                rects.append((a - reach, cc0 - reach, b + reach, cc1 + reach))
+        return [(max(0, a), max(0, b), min(h, cc), min(w, d)) for a, b, cc, d in rects]
+
+    def _inflate_rect(self, r0: int, c0: int, r1: int, c1: int, reach: int) -> None:
+        """Recomputes distances and inflation costs of rows [r0, r1) x cols [c0, c1) from the lethal
+        cells within ``reach`` of it (distances beyond the reach only need to stay beyond it)."""
+        c = self.config
+        R0, C0 = max(0, r0 - reach), max(0, c0 - reach)
+        R1, C1 = min(self.lethal.shape[0], r1 + reach), min(self.lethal.shape[1], c1 + reach)
+        lethal = self.lethal[R0:R1, C0:C1]
+        inner = (slice(r0 - R0, r1 - R0), slice(c0 - C0, c1 - C0))
+        if not lethal.any():
+            self.distance[r0:r1, c0:c1] = np.inf
+            self._inflation[r0:r1, c0:c1] = 0
+            return
+        free = np.ascontiguousarray((~lethal).astype(np.uint8))
+        cells = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[inner]
+        # an exact distance between cell centres is the root of an integer: snapped to it, so that it
+        # does not depend on the window it was computed in (OpenCV's float result varies by an ulp)
+        near = cells <= reach
+        cells[near] = np.sqrt(np.rint(np.square(cells[near], dtype=np.float64)))
+        dist = cells.astype(np.float32) * np.float32(self.resolution)
+        cost = np.zeros(dist.shape, dtype=np.uint8)
+        inscribed = c.inscribed_radius
+        band = (dist > inscribed) & (dist <= c.inflation_radius)
+        decay = MAX_NON_OBSTACLE * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed))
+        cost[band] = np.clip(np.rint(decay), 0, MAX_NON_OBSTACLE).astype(np.uint8)
+        cost[dist <= inscribed] = INSCRIBED
+        cost[lethal[inner]] = LETHAL
+        self.distance[r0:r1, c0:c1] = dist
+        self._inflation[r0:r1, c0:c1] = cost
+
     # --- footprint collision (configuration space) ---------------------------------------------
     def _kernels(self, padding: float) -> list[np.ndarray]:
-        if padding not in self._kernel_lists:
-            c = self.config
-            a, b = c.padded_half_extents(padding)
-            n = c.heading_bins
-            step = 2.0 * math.pi / n
-            self._kernel_lists[padding] = [_kernel(a, b, self.resolution, (k * step - 0.5 * step, k * step,
-                                                                           k * step + 0.5 * step)) for k in range(n)]
-        return self._kernel_lists[padding]
+        c = self.config
+        return _heading_kernels(*c.padded_half_extents(padding), self.resolution, c.heading_bins)
 
     def _stack(self, r0: int, c0: int, r1: int, c1: int, padding: Optional[float] = None) -> np.ndarray:
         """bool (heading_bins, r1 - r0, c1 - c0): configuration-space obstacles of that window for the
@@ -252,21 +322,41 @@ class Costmap:
         configuration space is built for a window around the queried poses and cached, so a local
         planner's queries around the robot cost one gather."""
         padding = self.config.footprint_padding if padding is None else float(padding)
-        default = padding == self.config.footprint_padding
         r, c, inside = self.cells(x, y)
         bins = self.heading_bin(yaw)
-        if default and self._cspace is not None:
+        if padding == self.config.footprint_padding and self._cspace is not None:
             return inside & self._cspace[bins, r, c]
         if not np.any(inside):
             return np.zeros(np.shape(r), dtype=bool)
         ri, ci = r[inside] if np.ndim(r) else r, c[inside] if np.ndim(c) else c
-        lo_r, hi_r, lo_c, hi_c = int(np.min(ri)), int(np.max(ri)) + 1, int(np.min(ci)), int(np.max(ci)) + 1
+        r0, c0, stack = self._window(int(np.min(ri)), int(np.max(ri)) + 1, int(np.min(ci)), int(np.max(ci)) + 1,
+                                     padding)
+        return inside & stack[bins, r - r0, c - c0]
+
+    def collision_window(self, box: tuple[float, float, float, float],
+                         padding: Optional[float] = None) -> tuple[int, int, np.ndarray]:
+        """(row0, col0, stack): the configuration-space stack (heading_bins, h, w) of a window whose cell
+        (0, 0) is costmap cell (row0, col0) and which holds every cell of the map-frame box (x0, y0, x1,
+        y1) that lies in the costmap: what the local planner's C++ core checks trajectories against."""
+        padding = self.config.footprint_padding if padding is None else float(padding)
+        x0, y0, x1, y1 = box
+        r_lo, c_lo, _ = self.cells(x0, y0)
+        r_hi, c_hi, _ = self.cells(x1, y1)
+        return self._window(int(r_lo), int(r_hi) + 1, int(c_lo), int(c_hi) + 1, padding)
+
+    def _window(self, lo_r: int, hi_r: int, lo_c: int, hi_c: int, padding: float) -> tuple[int, int, np.ndarray]:
+        """A cached stack window holding rows [lo_r, hi_r) and cols [lo_c, hi_c); grown generously when
+        rebuilt, so a local planner's queries around the robot reuse it (the whole costmap's stack once
+        the window would be half of it)."""
+        default = padding == self.config.footprint_padding
+        if default and self._cspace is not None:
+            return 0, 0, self._cspace
         w = self._windows.get(padding)
         if w is None or lo_r < w[0] or lo_c < w[1] or hi_r > w[2] or hi_c > w[3]:
             grow = max(hi_r - lo_r, hi_c - lo_c, int(round(2.0 / self.resolution)))
             r0, c0 = max(0, lo_r - grow), max(0, lo_c - grow)
             r1, c1 = min(self.height, hi_r + grow), min(self.width, hi_c + grow)
             if default and (r1 - r0) * (c1 - c0) >= 0.5 * self.height * self.width:
-                return inside & self.cspace[bins, r, c]
+                return 0, 0, self.cspace
             w = self._windows[padding] = (r0, c0, r1, c1, self._stack(r0, c0, r1, c1, padding))
-        return inside & w[4][bins, r - w[0], c - w[1]]
+        return w[0], w[1], w[4]

@@ -1,10 +1,12 @@
-"""DWA local planner in the manner of ROS's dwa_local_planner, vectorised with numpy.
+"""DWA local planner in the manner of ROS's dwa_local_planner, its scoring in C++ (``_nav_core``).
 
 Each control cycle samples ``vx_samples x vth_samples`` velocities (plus ``vth = 0``) in the *dynamic
 window*: the velocities reachable from the current ones within one controller period at the
 acceleration limits, clipped to the velocity limits. Every sample is forward-simulated at constant
 velocity over ``sim_time`` (exact arcs, steps of ``sim_granularity`` m / ``angular_sim_granularity``
-rad) and scored, all samples in one numpy pass, with dwa_local_planner's critics:
+rad) and scored in one pass of the C++ core (the same arithmetic as :func:`rollout`,
+:meth:`Costmap.footprint_collides` and the plan's distances, which the tests compare it with), with
+dwa_local_planner's critics:
 
 ``cost = path_distance_bias * 0.5 * (path_dist(end) + path_dist(front))``
 ``     + goal_distance_bias * 0.5 * (goal_dist(end) + goal_dist(front))``
@@ -35,6 +37,15 @@ from offload_nav.core.geometry import wrap_angle
 from offload_nav.core.params import ConfigError, param, validate
 from offload_nav.nav.costmap import Costmap
 from offload_nav.nav.global_planner import Plan
+
+try:
+    from offload_nav._nav_core import dwa_score
+    _CORE_ERROR: Optional[ImportError] = None
+except ImportError as _exc:  # pragma: no cover - depends on the build
+    dwa_score = None
+    _CORE_ERROR = _exc
+
+_NO_STACK = np.zeros((1, 1, 1), dtype=bool)
 
 
 @dataclass
@@ -100,12 +111,22 @@ class DWAResult:
     costs: np.ndarray                 # (N,) total cost, inf for invalid samples
     valid_mask: np.ndarray            # (N,)
     collides: np.ndarray              # (N,) the footprint hits an obstacle
-    trajectories: np.ndarray          # (N, T, 3) x, y, yaw over sim_time
+    rollout_of: tuple                 # (x, y, yaw, times): where the trajectories start, their times
     terms: dict = field(default_factory=dict)   # per-critic (N,) arrays
 
     @property
+    def trajectories(self) -> np.ndarray:
+        """(N, T, 3) x, y, yaw over sim_time (computed on demand: only markers and tests look)."""
+        x, y, yaw, times = self.rollout_of
+        return np.stack(rollout(x, y, yaw, self.samples[:, 0], self.samples[:, 1], times), axis=-1)
+
+    @property
     def best_trajectory(self) -> Optional[np.ndarray]:
-        return self.trajectories[self.best] if self.best >= 0 else None
+        if self.best < 0:
+            return None
+        x, y, yaw, times = self.rollout_of
+        s = self.samples[self.best:self.best + 1]
+        return np.stack(rollout(x, y, yaw, s[:, 0], s[:, 1], times), axis=-1)[0]
 
 
 def rollout(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, times: np.ndarray):
@@ -128,6 +149,9 @@ class DWAPlanner:
     """Samples, simulates and scores velocities; see the module docstring."""
 
     def __init__(self, config: DWAConfig | None = None):
+        if dwa_score is None:
+            raise ImportError("offload_nav._nav_core is not built: run `make setup` "
+                              f"(import failed: {_CORE_ERROR})") from _CORE_ERROR
         self.config = config or DWAConfig()
 
     @property
@@ -170,29 +194,8 @@ class DWAPlanner:
         dt_sim = c.sim_time / steps
         extra = int(math.ceil(c.stop_time_buffer / dt_sim - 1e-9)) if c.stop_time_buffer > 0 else 0
         times = dt_sim * np.arange(1, steps + extra + 1)
-        xs, ys, th = rollout(x, y, yaw, v, w, times)
-        # collision: padded footprint over sim_time + stop_time_buffer
-        collides = costmap.footprint_collides(xs, ys, th).any(axis=1)
-        if bool(costmap.footprint_collides(x, y, yaw)):
-            # already touching (map noise, a graze): judge by the centre only, so the robot can leave
-            collides = (costmap.cost_at(xs, ys) >= 253).any(axis=1)
-        elif collides.all():
-            # wedged (free here, but every motion grazes the padding): the margin may be used to get
-            # out, the chassis may not
-            collides = costmap.footprint_collides(xs, ys, th, costmap.config.escape_padding).any(axis=1)
-        xs, ys, th = xs[:, :steps], ys[:, :steps], th[:, :steps]
-        ex, ey, eth = xs[:, -1], ys[:, -1], th[:, -1]
-        fx = ex + c.forward_point_distance * np.cos(eth)
-        fy = ey + c.forward_point_distance * np.sin(eth)
-        path_end = plan.distance_to_path(ex, ey)
-        goal_end = plan.distance_to_goal(ex, ey)
-        if near_goal or c.forward_point_distance == 0.0:
-            path_front, goal_front = path_end, goal_end
-        else:
-            path_front = plan.distance_to_path(fx, fy)
-            goal_front = plan.distance_to_goal(fx, fy)
-            goal_front = np.where(np.isfinite(goal_front), goal_front, goal_end)
-        occ = costmap.cost_at(xs, ys).max(axis=1).astype(np.float64)
+        scored = self._score(costmap, plan, x, y, yaw, v, w, times, steps, near_goal)
+        collides, occ, path_end, goal_end, path_front, goal_front = scored
         path_cost = 0.5 * c.path_distance_bias * (path_end + path_front)
         goal_cost = 0.5 * c.goal_distance_bias * (goal_end + goal_front)
         occ_cost = c.occdist_scale * occ
@@ -205,11 +208,42 @@ class DWAPlanner:
         valid &= ~too_slow
         costs = np.where(valid, total, np.inf)
         best = int(np.argmin(costs)) if valid.any() else -1
-        traj = np.stack([xs, ys, th], axis=-1)
         terms = {"path": path_cost, "goal": goal_cost, "occ": occ_cost, "extra": extra_cost}
+        rollout_of = (x, y, yaw, times[:steps])
         if best < 0:
-            return DWAResult(0.0, 0.0, False, -1, samp, costs, valid, collides, traj, terms)
-        return DWAResult(float(v[best]), float(w[best]), True, best, samp, costs, valid, collides, traj, terms)
+            return DWAResult(0.0, 0.0, False, -1, samp, costs, valid, collides, rollout_of, terms)
+        return DWAResult(float(v[best]), float(w[best]), True, best, samp, costs, valid, collides, rollout_of,
+                         terms)
+
+    def _score(self, costmap: Costmap, plan: Plan, x: float, y: float, yaw: float, v: np.ndarray,
+               w: np.ndarray, times: np.ndarray, steps: int, near_goal: bool):
+        """(collides, occ, path_end, goal_end, path_front, goal_front) of every sample, by the C++ core:
+        collision of the padded footprint over all ``times``; if the robot already touches an obstacle,
+        by the centre only (so it can leave); if every motion grazes the padding, by the escape padding."""
+        c = self.config
+        reach = float(np.abs(v).max()) * float(times[-1]) + 2.0 * costmap.resolution
+        box = (x - reach, y - reach, x + reach, y + reach)
+        score_front = not (near_goal or c.forward_point_distance == 0.0)
+        have_plan = plan.potential is not None and plan.path_distance is not None
+
+        def run(mode: int, padding: Optional[float]):
+            r0, c0, stack = costmap.collision_window(box, padding) if mode == 0 else (0, 0, _NO_STACK)
+            return dwa_score(x, y, yaw, v, w, times, steps, c.forward_point_distance, score_front,
+                             costmap.cost, costmap.origin_x, costmap.origin_y, costmap.resolution,
+                             costmap.config.unknown_cost, mode, stack, r0, c0,
+                             plan.potential if have_plan else None, plan.path_distance if have_plan else None,
+                             plan.origin_x, plan.origin_y, plan.resolution if have_plan else 1.0)
+
+        if bool(costmap.footprint_collides(x, y, yaw)):
+            scored = run(1, None)
+        else:
+            scored = run(0, None)
+            if scored[0].all():
+                scored = run(0, costmap.config.escape_padding)
+        if have_plan:  # the path critic in the plan's own precision, as Plan.distance_to_path gives it
+            dtype = plan.path_distance.dtype
+            scored = scored[:2] + (scored[2].astype(dtype), scored[3], scored[4].astype(dtype), scored[5])
+        return scored
 
     # --- goal approach (dwa_local_planner's LatchedStopRotateController) -------------------------
     def stopped(self, velocity: tuple[float, float]) -> bool:

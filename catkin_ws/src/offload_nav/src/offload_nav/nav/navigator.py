@@ -216,7 +216,7 @@ class Navigator:
         edge = self.costmap_config.unknown_margin * 0.5
         outside = self.costmap is None or any(not self.costmap.contains(px, py, edge) for px, py in include)
         if changed or outside:
-            self.costmap = Costmap(grid, self.costmap_config, include)
+            self.costmap = Costmap(grid, self.costmap_config, include, previous=self.costmap)
         return changed
 
     # --- the control cycle -------------------------------------------------------------------------

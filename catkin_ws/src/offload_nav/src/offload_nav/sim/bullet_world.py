@@ -109,7 +109,7 @@ class BulletWorld:
     def __init__(self, world: World, urdf_path: str | os.PathLike):
         self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.world_body = -1
-        vertices, indices = world_mesh(world)
+        vertices, indices = self.mesh = world_mesh(world)   # also what the planar lidar slices
         if len(indices):
             shape = self.client.createCollisionShape(
                 pybullet.GEOM_MESH, vertices=vertices.tolist(), indices=indices,

@@ -18,7 +18,7 @@ from offload_nav.core.params import param, validate
 from offload_nav.core.paths import resolve
 from offload_nav.sim.bullet_world import BulletWorld
 from offload_nav.sim.kinematics import BaseLimits, SkidSteerBase, integrate_pose
-from offload_nav.sim.lidar import PlanarLidar
+from offload_nav.sim.lidar import CASTERS, BulletCaster, PlanarLidar, SliceCaster
 from offload_nav.sim.odometry import DriftingOdometry
 from offload_nav.sim.urdf import joint_to
 from offload_nav.world.model import World
@@ -49,6 +49,9 @@ class SimConfig:
                              lo=0.0, lo_open=True, hi=100.0)
     range_noise_std: float = param(0.01, "Std of Gaussian range noise on each hit, m", lo=0.0, hi=1.0)
     dropout_prob: float = param(0.0, "Probability that a beam returns nothing (+inf)", lo=0.0, hi=1.0)
+    lidar_caster: str = param("planar", "How beams are cast: 'planar' against the world mesh's cross-section at "
+                                        "the lidar's height (C++, fast), or 'bullet' with pybullet's 3D "
+                                        "rayTestBatch (the two agree within 1 cm)", choices=CASTERS)
     odom_noise_linear: float = param(0.01, "Odometry: relative std of each step's travelled distance",
                                      lo=0.0, hi=1.0)
     odom_noise_angular: float = param(0.02, "Odometry: relative std of each step's rotation", lo=0.0, hi=1.0)
@@ -91,7 +94,9 @@ class JackalSim:
         self.rng = np.random.default_rng(None if c.seed < 0 else c.seed)
         self.base = SkidSteerBase(BaseLimits(c.max_vel_x, c.max_vel_theta, c.acc_lim_x, c.acc_lim_theta))
         self.odometry = DriftingOdometry(c.odom_noise_linear, c.odom_noise_angular, c.odom_yaw_drift, self.rng)
-        self.lidar = PlanarLidar(self.bullet.client, c.beams, c.range_min, c.range_max,
+        caster = (SliceCaster(*self.bullet.mesh, z=self.laser_offset[2]) if c.lidar_caster == "planar"
+                  else BulletCaster(self.bullet.client))
+        self.lidar = PlanarLidar(caster, c.beams, c.range_min, c.range_max,
                                  c.range_noise_std, c.dropout_prob, self.rng)
         self.time = 0.0
         self._steps_per_scan = max(1, int(round(c.update_rate / c.scan_rate)))

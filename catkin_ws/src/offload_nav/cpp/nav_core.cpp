@@ -1,0 +1,194 @@
+// offload_nav._nav_core: the DWA local planner's trajectory scoring, for nav/dwa.py.
+//
+// The numpy version spent ~2 ms per control cycle (40 % of the training env) in a dozen array passes
+// over N samples x T poses. Here one pass per pose does the same arithmetic, in the same order, as
+// nav/dwa.py's rollout, Costmap.footprint_collides / cost_at and Plan.distance_to_path / _to_goal (the
+// tests compare the two). sin and cos of the heading depend on (w, t) only, not v, so they are taken
+// once per distinct angular velocity and time instead of once per pose.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+namespace py = pybind11;
+
+namespace {
+
+template <typename T>
+using Array = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+// A lattice of cells: origin, resolution and size, with numpy's floor-and-clip cell lookup.
+struct Lattice {
+  double ox, oy, res;
+  int64_t h, w;
+  // (row, col) clipped into the grid; returns whether the point lies inside
+  bool cell(double x, double y, int64_t& row, int64_t& col) const {
+    col = static_cast<int64_t>(std::floor((x - ox) / res));
+    row = static_cast<int64_t>(std::floor((y - oy) / res));
+    const bool inside = row >= 0 && row < h && col >= 0 && col < w;
+    row = std::min(std::max<int64_t>(row, 0), h - 1);
+    col = std::min(std::max<int64_t>(col, 0), w - 1);
+    return inside;
+  }
+};
+
+Lattice lattice_of(const py::array& a, double ox, double oy, double res, const char* what) {
+  if (a.ndim() != 2) throw std::invalid_argument(std::string("dwa_score: ") + what + " must be 2-D");
+  if (!(res > 0.0)) throw std::invalid_argument(std::string("dwa_score: ") + what + " resolution must be > 0");
+  return Lattice{ox, oy, res, static_cast<int64_t>(a.shape(0)), static_cast<int64_t>(a.shape(1))};
+}
+
+py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<double> w_in,
+                    Array<double> times_in, int steps, double forward_point_distance, bool score_front,
+                    Array<uint8_t> cost_in, double cost_ox, double cost_oy, double cost_res, int unknown_cost,
+                    int mode, Array<bool> stack_in, int64_t stack_r0, int64_t stack_c0,
+                    py::object potential_obj, py::object path_distance_obj, double plan_ox, double plan_oy,
+                    double plan_res) {
+  if (v_in.ndim() != 1 || w_in.ndim() != 1 || v_in.shape(0) != w_in.shape(0))
+    throw std::invalid_argument("dwa_score: v and w must be 1-D arrays of one length");
+  if (times_in.ndim() != 1) throw std::invalid_argument("dwa_score: times must be 1-D");
+  const int64_t N = v_in.shape(0), T = times_in.shape(0);
+  if (steps < 1 || steps > T) throw std::invalid_argument("dwa_score: need 1 <= steps <= len(times)");
+  if (mode < 0 || mode > 1) throw std::invalid_argument("dwa_score: mode is 0 (footprint stack) or 1 (centre)");
+  const Lattice cm = lattice_of(cost_in, cost_ox, cost_oy, cost_res, "cost");
+  int64_t bins = 0, sh = 0, sw = 0;
+  if (mode == 0) {
+    if (stack_in.ndim() != 3) throw std::invalid_argument("dwa_score: stack must be (bins, h, w)");
+    bins = stack_in.shape(0), sh = stack_in.shape(1), sw = stack_in.shape(2);
+    if (bins < 1) throw std::invalid_argument("dwa_score: stack has no heading bins");
+  }
+  const bool have_plan = !potential_obj.is_none() && !path_distance_obj.is_none();
+  Array<double> potential_in, path_in;
+  Lattice pl{plan_ox, plan_oy, plan_res, 0, 0};
+  double far = 0.0;
+  if (have_plan) {
+    potential_in = potential_obj.cast<Array<double>>();
+    path_in = path_distance_obj.cast<Array<double>>();
+    pl = lattice_of(potential_in, plan_ox, plan_oy, plan_res, "potential");
+    if (path_in.ndim() != 2 || path_in.shape(0) != pl.h || path_in.shape(1) != pl.w)
+      throw std::invalid_argument("dwa_score: path_distance must have the potential's shape");
+    const double* pd = path_in.data();
+    for (int64_t i = 0; i < pl.h * pl.w; ++i) far = std::max(far, pd[i]);
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  const double* v = v_in.data();
+  const double* w = w_in.data();
+  const double* t = times_in.data();
+  const uint8_t* cost = cost_in.data();
+  const bool* stack = mode == 0 ? stack_in.data() : nullptr;
+  const double* potential = have_plan ? potential_in.data() : nullptr;
+  const double* path = have_plan ? path_in.data() : nullptr;
+
+  // an explicit shape: array_t(N) with an int64_t N gave stride-0 arrays with this pybind11
+  const std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(N)};
+  py::array_t<bool> collides_out(shape);
+  py::array_t<double> occ_out(shape), path_end_out(shape), goal_end_out(shape), path_front_out(shape),
+      goal_front_out(shape);
+  bool* collides = collides_out.mutable_data();
+  double* occ = occ_out.mutable_data();
+  double *path_end = path_end_out.mutable_data(), *goal_end = goal_end_out.mutable_data();
+  double *path_front = path_front_out.mutable_data(), *goal_front = goal_front_out.mutable_data();
+  bool out_of_window = false;
+  {
+    py::gil_scoped_release release;
+    const double s0 = std::sin(yaw), c0 = std::cos(yaw);
+    const double bin_width = 2.0 * M_PI / static_cast<double>(bins > 0 ? bins : 1);
+    // sin and cos of yaw + w t for each distinct w (the window's samples repeat each w per v)
+    std::unordered_map<double, std::vector<double>> trig;
+    auto plan_lookup = [&](double px, double py_, double& to_path, double& to_goal) {
+      if (!have_plan) {
+        to_path = to_goal = inf;
+        return;
+      }
+      int64_t r, c;
+      const bool in = pl.cell(px, py_, r, c);
+      to_path = in ? path[r * pl.w + c] : far;
+      to_goal = in ? potential[r * pl.w + c] : inf;
+    };
+    for (int64_t n = 0; n < N && !out_of_window; ++n) {
+      const double vn = v[n], wn = w[n];
+      const bool straight = std::fabs(wn) < 1e-6;
+      const double radius = vn / (straight ? 1.0 : wn);
+      auto it = trig.find(wn);
+      if (it == trig.end()) {
+        std::vector<double> sc(3 * T);
+        for (int64_t k = 0; k < T; ++k) {
+          const double th = yaw + wn * t[k];
+          sc[3 * k] = th, sc[3 * k + 1] = std::sin(th), sc[3 * k + 2] = std::cos(th);
+        }
+        it = trig.emplace(wn, std::move(sc)).first;
+      }
+      const std::vector<double>& sc = it->second;
+      bool hit = false;
+      uint8_t worst = 0;
+      double ex = x, ey = y, eth = yaw;
+      for (int64_t k = 0; k < T; ++k) {
+        const double th = sc[3 * k], sth = sc[3 * k + 1], cth = sc[3 * k + 2];
+        const double px = straight ? x + vn * t[k] * c0 : x + radius * (sth - s0);
+        const double py_ = straight ? y + vn * t[k] * s0 : y - radius * (cth - c0);
+        int64_t r, c;
+        const bool in = cm.cell(px, py_, r, c);
+        if (k < steps) {
+          const uint8_t cc = in ? cost[r * cm.w + c] : static_cast<uint8_t>(unknown_cost);
+          worst = std::max(worst, cc);
+        }
+        if (k == steps - 1) ex = px, ey = py_, eth = th;
+        if (hit || !in) continue;
+        if (mode == 1) {
+          hit = cost[r * cm.w + c] >= 253;
+        } else {
+          const int64_t b = ((static_cast<int64_t>(std::nearbyint(th / bin_width)) % bins) + bins) % bins;
+          const int64_t rr = r - stack_r0, ccol = c - stack_c0;
+          if (rr < 0 || rr >= sh || ccol < 0 || ccol >= sw) {
+            out_of_window = true;
+            break;
+          }
+          hit = stack[(b * sh + rr) * sw + ccol];
+        }
+      }
+      collides[n] = hit;
+      occ[n] = static_cast<double>(worst);
+      plan_lookup(ex, ey, path_end[n], goal_end[n]);
+      if (score_front) {
+        const double fx = ex + forward_point_distance * std::cos(eth);
+        const double fy = ey + forward_point_distance * std::sin(eth);
+        double gf;
+        plan_lookup(fx, fy, path_front[n], gf);
+        goal_front[n] = std::isfinite(gf) ? gf : goal_end[n];
+      } else {
+        path_front[n] = path_end[n];
+        goal_front[n] = goal_end[n];
+      }
+    }
+  }
+  if (out_of_window)
+    throw std::out_of_range("dwa_score: a trajectory leaves the collision stack's window (the caller must "
+                            "build the window over every pose reachable within the horizon)");
+  return py::make_tuple(collides_out, occ_out, path_end_out, goal_end_out, path_front_out, goal_front_out);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_nav_core, m) {
+  m.doc() = "DWA trajectory scoring (offload_nav's local planner)";
+  py::detail::npy_api::get();  // numpy's C API at import, not lazily from a thread (see slam_core)
+  m.def("dwa_score", &dwa_score, py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("v"), py::arg("w"),
+        py::arg("times"), py::arg("steps"), py::arg("forward_point_distance"), py::arg("score_front"),
+        py::arg("cost"), py::arg("cost_origin_x"), py::arg("cost_origin_y"), py::arg("cost_resolution"),
+        py::arg("unknown_cost"), py::arg("mode"), py::arg("stack"), py::arg("stack_row0"),
+        py::arg("stack_col0"), py::arg("potential"), py::arg("path_distance"), py::arg("plan_origin_x"),
+        py::arg("plan_origin_y"), py::arg("plan_resolution"),
+        "Rolls out constant-velocity arcs (N samples v, w at `times`) from (x, y, yaw) and scores them: "
+        "returns (collides, occ, path_end, goal_end, path_front, goal_front), arrays of N. collides: over "
+        "all times, mode 0 by the footprint stack (bins, h, w) whose cell (0, 0) is costmap cell "
+        "(stack_row0, stack_col0), mode 1 by the centre's cost >= 253; occ: highest cost over the first "
+        "`steps` poses; the plan terms at the end pose (index steps - 1) and the point "
+        "forward_point_distance ahead of it (= the end's when score_front is false).");
+}
