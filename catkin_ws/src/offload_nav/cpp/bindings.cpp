@@ -181,6 +181,24 @@ number of beams. Returns True when the scan became a map keyframe. Raises ValueE
 			},
 			"Occupancy probability, float32 HxW (rows = y); unknown cells are exactly 0.5.")
 		.def(
+			"occupancy_percent",
+			[](const GridSlam& s) {
+				GridSlam::GridSnapshot geo;
+				std::vector<int8_t> data;
+				{
+					py::gil_scoped_release nogil;
+					data = s.percent(geo);
+				}
+				py::dict d;
+				d["data"] = to_numpy_2d<int8_t>(std::move(data), geo.height, geo.width);
+				d["resolution"] = geo.resolution;
+				d["x_min"] = geo.x_min;
+				d["y_min"] = geo.y_min;
+				return d;
+			},
+			"The grid as OccupancyGrid data: dict of data (int8 HxW, rows = y: round(100 p), -1 unknown), "
+			"resolution, x_min, y_min.")
+		.def(
 			"grid_geometry",
 			[](const GridSlam& s) {
 				GridSlam::GridSnapshot snap;

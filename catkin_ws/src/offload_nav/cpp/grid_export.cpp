@@ -39,6 +39,40 @@ GridSlam::GridSnapshot GridSlam::snapshot(bool with_data) const
 	return s;
 }
 
+std::vector<int8_t> GridSlam::percent(GridSnapshot& s) const
+{
+	std::lock_guard<std::mutex> lk(mtx_);
+	const COccupancyGridMap2D& g = best_grid();
+	s.resolution = g.getResolution();
+	s.x_min = g.getXMin();
+	s.y_min = g.getYMin();
+	s.width = g.getSizeX();
+	s.height = g.getSizeY();
+	const auto& raw = g.getRawMap();
+	const size_t nc = size_t(s.width) * s.height;
+	if (raw.size() < nc) throw std::runtime_error("grid raw map smaller than its size");
+	std::vector<int8_t> out(nc);
+	// what to_ros_occupancy computes from the float32 probability: rint(p * 100), -1 where unknown
+	auto pct = [](float p) { return static_cast<int8_t>(std::nearbyint(p * 100.0f)); };
+	using cell_t = COccupancyGridMap2D::cellType;
+	if constexpr (sizeof(cell_t) == 1)
+	{
+		static const std::array<int8_t, 256> lut = [&] {
+			static const OccLut occ;
+			std::array<int8_t, 256> t{};
+			for (int v = 0; v < 256; ++v) t[v] = pct(occ.p[v]);
+			t[0] = -1;  // cell value 0: never observed
+			return t;
+		}();
+		for (size_t i = 0; i < nc; ++i) out[i] = lut[static_cast<uint8_t>(raw[i])];
+	}
+	else
+	{
+		for (size_t i = 0; i < nc; ++i) out[i] = raw[i] != 0 ? pct(occupancy_of(raw[i])) : int8_t(-1);
+	}
+	return out;
+}
+
 GridSlam::Entropy GridSlam::entropy() const
 {
 	std::lock_guard<std::mutex> lk(mtx_);

@@ -78,6 +78,7 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
     for (int64_t i = 0; i < pl.h * pl.w; ++i) far = std::max(far, pd[i]);
   }
   const double inf = std::numeric_limits<double>::infinity();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
   const double* v = v_in.data();
   const double* w = w_in.data();
   const double* t = times_in.data();
@@ -118,10 +119,13 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       const double radius = vn / (straight ? 1.0 : wn);
       auto it = trig.find(wn);
       if (it == trig.end()) {
-        std::vector<double> sc(3 * T);
+        std::vector<double> sc(4 * T);
         for (int64_t k = 0; k < T; ++k) {
           const double th = yaw + wn * t[k];
-          sc[3 * k] = th, sc[3 * k + 1] = std::sin(th), sc[3 * k + 2] = std::cos(th);
+          sc[4 * k] = th, sc[4 * k + 1] = std::sin(th), sc[4 * k + 2] = std::cos(th);
+          // the heading bin (numpy's rint: half to even, then mod), also a function of (w, t) only
+          sc[4 * k + 3] = bins > 0 ? static_cast<double>(
+              ((static_cast<int64_t>(std::nearbyint(th / bin_width)) % bins) + bins) % bins) : 0.0;
         }
         it = trig.emplace(wn, std::move(sc)).first;
       }
@@ -130,7 +134,7 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       uint8_t worst = 0;
       double ex = x, ey = y, eth = yaw;
       for (int64_t k = 0; k < T; ++k) {
-        const double th = sc[3 * k], sth = sc[3 * k + 1], cth = sc[3 * k + 2];
+        const double th = sc[4 * k], sth = sc[4 * k + 1], cth = sc[4 * k + 2];
         const double px = straight ? x + vn * t[k] * c0 : x + radius * (sth - s0);
         const double py_ = straight ? y + vn * t[k] * s0 : y - radius * (cth - c0);
         int64_t r, c;
@@ -140,11 +144,11 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
           worst = std::max(worst, cc);
         }
         if (k == steps - 1) ex = px, ey = py_, eth = th;
-        if (hit || !in) continue;
+        if (!in) continue;
         if (mode == 1) {
           hit = cost[r * cm.w + c] >= 253;
         } else {
-          const int64_t b = ((static_cast<int64_t>(std::nearbyint(th / bin_width)) % bins) + bins) % bins;
+          const int64_t b = static_cast<int64_t>(sc[4 * k + 3]);
           const int64_t rr = r - stack_r0, ccol = c - stack_c0;
           if (rr < 0 || rr >= sh || ccol < 0 || ccol >= sw) {
             out_of_window = true;
@@ -152,8 +156,13 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
           }
           hit = stack[(b * sh + rr) * sw + ccol];
         }
+        if (hit) break;  // invalid whatever it scores: the rest of it is not needed
       }
       collides[n] = hit;
+      if (hit) {
+        occ[n] = path_end[n] = goal_end[n] = path_front[n] = goal_front[n] = nan;
+        continue;
+      }
       occ[n] = static_cast<double>(worst);
       plan_lookup(ex, ey, path_end[n], goal_end[n]);
       if (score_front) {
@@ -186,7 +195,8 @@ PYBIND11_MODULE(_nav_core, m) {
         py::arg("stack_col0"), py::arg("potential"), py::arg("path_distance"), py::arg("plan_origin_x"),
         py::arg("plan_origin_y"), py::arg("plan_resolution"),
         "Rolls out constant-velocity arcs (N samples v, w at `times`) from (x, y, yaw) and scores them: "
-        "returns (collides, occ, path_end, goal_end, path_front, goal_front), arrays of N. collides: over "
+        "returns (collides, occ, path_end, goal_end, path_front, goal_front), arrays of N (the last five NaN "
+        "for a colliding sample, whose scoring stops at the collision). collides: over "
         "all times, mode 0 by the footprint stack (bins, h, w) whose cell (0, 0) is costmap cell "
         "(stack_row0, stack_col0), mode 1 by the centre's cost >= 253; occ: highest cost over the first "
         "`steps` poses; the plan terms at the end pose (index steps - 1) and the point "

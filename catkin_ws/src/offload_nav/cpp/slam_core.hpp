@@ -175,6 +175,10 @@ class GridSlam
 	// Copies the current best grid (row-major, rows = y from y_min, cols = x from x_min).
 	GridSnapshot snapshot(bool with_data) const;
 
+	// The grid as nav_msgs/OccupancyGrid data: round(100 p) per cell (p as float32), -1 unknown; the
+	// geometry in `geometry` (its prob/known left empty). One table lookup per cell.
+	std::vector<int8_t> percent(GridSnapshot& geometry) const;
+
 	struct Entropy
 	{
 		double H = 0, I = 0, mean_H = 0, mean_I = 0, mapped_area = 0;

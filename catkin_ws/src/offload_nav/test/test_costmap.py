@@ -181,3 +181,15 @@ def test_a_costmap_of_another_resolution_or_an_offset_lattice_is_not_reused():
         fresh = Costmap(other, CostmapConfig())
         assert np.array_equal(Costmap(other, CostmapConfig(), previous=prev).cost, fresh.cost)
     assert prev._dirty_rects(Costmap(Grid(a.data.copy(), 0.05, 0.012, 0.0)), 5) is None
+
+
+def test_the_scalar_pose_check_equals_the_vectorised_one():
+    world = World("t", (0.0, 0.0, 6.0, 4.0), (Box((3.0, 2.0, 0.5), (0.4, 2.0, 1.0)),), (1.0, 2.0, 0.0), (5.0, 2.0))
+    cm = Costmap(world_grid(world, map_frame=False), CostmapConfig(), include=[(9.0, 9.0)])
+    rng = np.random.default_rng(4)
+    x0, y0, x1, y1 = cm.extent()
+    xs, ys = rng.uniform(x0 - 1, x1 + 1, 3000), rng.uniform(y0 - 1, y1 + 1, 3000)
+    yaws = rng.uniform(-7.0, 7.0, 3000)
+    expected = cm.footprint_collides(xs, ys, yaws)
+    got = np.array([cm.pose_collides(x, y, t) for x, y, t in zip(xs, ys, yaws)])
+    assert np.array_equal(got, expected) and expected.any() and not expected.all()

@@ -485,3 +485,30 @@ def test_first_keyframe_has_no_holes_in_a_far_wall(method):
     free = cells_at(g, pose, [(x, 0.0) for x in np.arange(pose[0] + 0.5, BACK_WALL_X - 2.0, 0.25)])
     known, prob = lookup(g, free)
     assert known.all() and np.all(prob < 0.5)
+
+
+def test_the_percent_export_equals_the_probability_export_converted():
+    from offload_nav.core.paths import resolve
+    from offload_nav.world import load_world
+    from offload_nav.sim.jackal_sim import JackalSim, SimConfig
+    from offload_nav.slam.grid_slam import GridSlam, to_ros_occupancy
+    sim = JackalSim(load_world(resolve("office.yaml", "worlds")), SimConfig(seed=2))
+    slam = GridSlam()
+    try:
+        lid = sim.lidar
+        for k in range(60):
+            sim.command(0.5, 0.3 if k % 20 < 10 else -0.3)
+            res = sim.step()
+            if res.scan is not None:
+                o = sim.odometry
+                slam.process(res.scan, lid.angle_min, lid.angle_increment, lid.range_min, lid.range_max,
+                             (o.x, o.y, o.yaw), res.scan_time)
+        g = slam.grid()
+        data, resolution, x0, y0 = slam.occupancy_percent()
+        expected = to_ros_occupancy(g, "probabilistic").reshape(g.height, g.width)
+        assert data.dtype == np.int8 and data.shape == expected.shape
+        assert np.array_equal(data, expected)
+        assert (resolution, x0, y0) == (g.resolution, g.origin_x, g.origin_y)
+        assert (data == -1).any() and (data >= 65).any() and (data <= 20).any()   # unknown, walls, free
+    finally:
+        sim.close()

@@ -340,9 +340,29 @@ class Costmap:
         y1) that lies in the costmap: what the local planner's C++ core checks trajectories against."""
         padding = self.config.footprint_padding if padding is None else float(padding)
         x0, y0, x1, y1 = box
-        r_lo, c_lo, _ = self.cells(x0, y0)
-        r_hi, c_hi, _ = self.cells(x1, y1)
-        return self._window(int(r_lo), int(r_hi) + 1, int(c_lo), int(c_hi) + 1, padding)
+        r_lo, c_lo = self._cell(x0, y0)
+        r_hi, c_hi = self._cell(x1, y1)
+        return self._window(r_lo, r_hi + 1, c_lo, c_hi + 1, padding)
+
+    def _cell(self, x: float, y: float) -> tuple[int, int]:
+        """:meth:`cells` of one point, clipped into the grid, without numpy's per-call overhead."""
+        col = math.floor((float(x) - self.origin_x) / self.resolution)
+        row = math.floor((float(y) - self.origin_y) / self.resolution)
+        return min(max(row, 0), self.height - 1), min(max(col, 0), self.width - 1)
+
+    def pose_collides(self, x: float, y: float, yaw: float) -> bool:
+        """:meth:`footprint_collides` of one pose with the default padding (the local planner asks it
+        every cycle; scalar arithmetic, the same cells and heading bin)."""
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
+            return bool(self.footprint_collides(x, y, yaw))
+        col = math.floor((float(x) - self.origin_x) / self.resolution)
+        row = math.floor((float(y) - self.origin_y) / self.resolution)
+        if not (0 <= row < self.height and 0 <= col < self.width):
+            return False
+        n = self.config.heading_bins
+        b = int(np.rint(yaw / (2.0 * math.pi / n))) % n
+        r0, c0, stack = self._window(row, row + 1, col, col + 1, self.config.footprint_padding)
+        return bool(stack[b, row - r0, col - c0])
 
     def _window(self, lo_r: int, hi_r: int, lo_c: int, hi_c: int, padding: float) -> tuple[int, int, np.ndarray]:
         """A cached stack window holding rows [lo_r, hi_r) and cols [lo_c, hi_c); grown generously when

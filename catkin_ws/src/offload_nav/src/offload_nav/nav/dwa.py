@@ -153,6 +153,8 @@ class DWAPlanner:
             raise ImportError("offload_nav._nav_core is not built: run `make setup` "
                               f"(import failed: {_CORE_ERROR})") from _CORE_ERROR
         self.config = config or DWAConfig()
+        self._last_window: Optional[tuple] = None
+        self._last_samples: Optional[np.ndarray] = None
 
     @property
     def period(self) -> float:
@@ -172,6 +174,13 @@ class DWAPlanner:
             lo_v = hi_v = min(max(0.0, bottom), top)
         if lo_w > hi_w:
             lo_w = hi_w = 0.0
+        window = (lo_v, hi_v, lo_w, hi_w)
+        if window != self._last_window:     # a robot cruising at its limits keeps the same window
+            self._last_window, self._last_samples = window, self._window_samples(*window)
+        return self._last_samples.copy()
+
+    def _window_samples(self, lo_v: float, hi_v: float, lo_w: float, hi_w: float) -> np.ndarray:
+        c = self.config
         vs = np.linspace(lo_v, hi_v, c.vx_samples) if c.vx_samples > 1 else np.array([0.5 * (lo_v + hi_v)])
         ws = np.linspace(lo_w, hi_w, c.vth_samples) if c.vth_samples > 1 else np.array([0.5 * (lo_w + hi_w)])
         if lo_w <= 0.0 <= hi_w and not np.any(ws == 0.0):
@@ -234,7 +243,7 @@ class DWAPlanner:
                              plan.potential if have_plan else None, plan.path_distance if have_plan else None,
                              plan.origin_x, plan.origin_y, plan.resolution if have_plan else 1.0)
 
-        if bool(costmap.footprint_collides(x, y, yaw)):
+        if costmap.pose_collides(x, y, yaw):
             scored = run(1, None)
         else:
             scored = run(0, None)

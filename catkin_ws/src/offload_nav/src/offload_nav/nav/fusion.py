@@ -68,8 +68,17 @@ def fuse(robot: Grid, cloud: Optional[Grid]) -> Grid:
     if robot.size:  # row0, col0 <= 0: the window contains the robot grid
         r[-row0:-row0 + robot.height, -col0:-col0 + robot.width] = robot.data
 
-    r16, c16 = r.astype(np.int16), c.astype(np.int16)
-    r_known, c_known = r16 >= 0, c16 >= 0
-    cloud_wins = c_known & (~r_known | (np.abs(c16 - 50) > np.abs(r16 - 50)))
+    # the cloud wins where it knows the cell and the robot does not, or is more confident
+    cloud_wins = _CONFIDENCE[c.view(np.uint8)] > _CONFIDENCE[r.view(np.uint8)]
     fused = np.where(cloud_wins, c, r)
     return Grid(fused.astype(np.int8, copy=False), res, out_x0, out_y0)
+
+
+def _confidence_table() -> np.ndarray:
+    """|v - 50| of every int8 value v >= 0 (indexed by its uint8 bit pattern), -1 for unknown (< 0):
+    one table lookup per cell instead of a dozen int16 array passes."""
+    v = np.arange(256, dtype=np.uint8).view(np.int8).astype(np.int16)
+    return np.where(v >= 0, np.abs(v - 50), -1).astype(np.int16)
+
+
+_CONFIDENCE = _confidence_table()

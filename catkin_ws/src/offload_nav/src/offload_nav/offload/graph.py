@@ -29,16 +29,15 @@ from offload_nav.offload import mdp
 from offload_nav.offload.actions import ScanPlan
 from offload_nav.offload.costs import CostConfig, scan_computation, throttle_factor
 from offload_nav.sim.jackal_sim import JackalSim
-from offload_nav.slam.grid_slam import GridSlam, MapSchedule, to_ros_occupancy
+from offload_nav.slam.grid_slam import GridSlam, MapSchedule
 from offload_nav.world.model import NetworkSpec, TemperatureSpec
 
 OCCUPANCY_GRID_OVERHEAD = 100  # bytes of a serialized OccupancyGrid besides its data
 
 
 def slam_grid(slam: GridSlam) -> Grid:
-    g = slam.grid()
-    data = to_ros_occupancy(g, "probabilistic").reshape(g.height, g.width)
-    return Grid(data=data, resolution=g.resolution, origin_x=g.origin_x, origin_y=g.origin_y)
+    data, resolution, origin_x, origin_y = slam.occupancy_percent()
+    return Grid(data=data, resolution=resolution, origin_x=origin_x, origin_y=origin_y)
 
 
 class InProcessGraph:

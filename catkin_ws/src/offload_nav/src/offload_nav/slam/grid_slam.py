@@ -170,6 +170,13 @@ class GridSlam:
         return OccupancyGridData(probability=g["probability"], known=g["known"], resolution=g["resolution"],
                                  origin_x=g["x_min"], origin_y=g["y_min"])
 
+    def occupancy_percent(self) -> tuple[np.ndarray, float, float, float]:
+        """(data, resolution, origin_x, origin_y): the grid as OccupancyGrid data, int8 (H, W), equal to
+        ``to_ros_occupancy(self.grid(), "probabilistic")`` but made in one C++ pass (the env asks for
+        both SLAMs' grids at every map update)."""
+        g = self._slam.occupancy_percent()
+        return g["data"], g["resolution"], g["x_min"], g["y_min"]
+
     @property
     def entropy(self) -> float:
         """Grid entropy in bits (an unknown cell counts 1 bit; see :meth:`entropy_info`)."""
