@@ -31,6 +31,7 @@ catkin_install_python(PROGRAMS
   scripts/navigator
   scripts/offload_agent
   scripts/scan_clipper
+  scripts/sweep
   scripts/train
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 

@@ -1,6 +1,8 @@
 """The evaluation: a short run produces the table and plots; the ratios come from the rows."""
 import csv
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -45,3 +47,57 @@ def test_ratios_come_from_the_rows():
     assert any("/ oracle = 0.50" in l and "binary" in l for l in lines)
     assert any("/ oracle-range = 0.25" in l and "the thesis' comparison" in l for l in lines)
     assert math.isnan(summarise([row("x", 1, "", False, 0)])[0]["time_to_goal"])
+
+
+# measured on the machine, not modelled: they differ between any two runs
+MEASURED = ("wall_s", "robot_slam_cpu_s")
+
+
+def test_two_workers_give_the_rows_of_the_serial_run(tmp_path):
+    """--workers 2 (Ray, a fresh env per episode, rows in the order they finish) against the serial run
+    (one env per world, reused): the same episodes, field by field, and the same summary."""
+    ray = pytest.importorskip("ray")
+    from offload_nav.core.paths import package_dir
+    policies = ["all-cloud", "heuristic"] + [str(p) for p in sorted((package_dir() / "models").glob("offload_ddqn.pt"))]
+    args = ["--policies", *policies, "--worlds", "open_room.yaml", "dead_end.yaml", "--seeds", "2",
+            "--max-episode-time", "6", "--quiet"]
+    assert main(args + ["--out", str(tmp_path / "serial")]) == 0
+    assert main(args + ["--out", str(tmp_path / "ray"), "--workers", "2"]) == 0
+    assert not ray.is_initialized()          # the local Ray it started is shut down
+
+    def episodes(folder):
+        rows = list(csv.DictReader(open(tmp_path / folder / "episodes.csv")))
+        return sorted(({k: v for k, v in r.items() if k not in MEASURED} for r in rows),
+                      key=lambda r: (r["policy"], r["world"], r["seed"]))
+    serial, parallel = episodes("serial"), episodes("ray")
+    assert len(serial) == 2 * 2 * len(policies)
+    assert parallel == serial
+    assert len({r["cloud_queries"] for r in serial}) > 1      # the policies did differ
+    assert (tmp_path / "ray" / "summary.csv").read_text() == (tmp_path / "serial" / "summary.csv").read_text()
+    # resumed with Ray: nothing is played again
+    before = (tmp_path / "ray" / "episodes.csv").read_text()
+    assert main(args + ["--out", str(tmp_path / "ray"), "--workers", "2"]) == 0
+    assert (tmp_path / "ray" / "episodes.csv").read_text() == before
+
+
+def test_workers_without_ray_or_cluster_exit_2_naming_it(tmp_path, monkeypatch, capsys):
+    args = ["--policies", "all-cloud", "--worlds", "open_room.yaml", "--seeds", "1", "--quiet", "--workers", "2"]
+    with monkeypatch.context() as m:
+        m.setitem(sys.modules, "ray", None)                 # as if ray were not installed
+        assert main(args + ["--out", str(tmp_path / "a")]) == 2
+    assert "ray is not installed" in capsys.readouterr().err
+    assert main(args + ["--out", str(tmp_path / "b"), "--address", "127.0.0.1:1"]) == 2
+    assert "cannot reach the Ray cluster at 127.0.0.1:1" in capsys.readouterr().err
+    monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:2")
+    assert main(args + ["--out", str(tmp_path / "c")]) == 2
+    assert "127.0.0.1:2" in capsys.readouterr().err
+    assert (tmp_path / "b" / "episodes.csv").read_text().count("\n") == 1    # the header: nothing was played
+
+
+def test_serial_evaluation_does_not_import_ray(tmp_path):
+    code = ("import sys; from offload_nav.cli.evaluate import main; "
+            f"rc = main(['--policies', 'all-robot', '--worlds', 'open_room.yaml', '--seeds', '1', "
+            f"'--max-episode-time', '3', '--quiet', '--out', {str(tmp_path)!r}]); "
+            "assert 'ray' not in sys.modules, 'ray imported'; raise SystemExit(rc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]

@@ -14,6 +14,11 @@ oracles: ``oracle-range``, the thesis' (it scans just beyond the obstacle ahead)
 ``oracle``),
 ``comparison.png`` (the bars of the thesis' figure 3.6) and ``trajectories_<world>.png`` (figure 3.7).
 ``--held-out`` adds the held-out split: worlds and network conditions not used in training.
+
+``--workers N`` (N > 1) plays the episodes as Ray tasks, N at a time, each in a fresh env (an episode's
+figures depend only on its seed, so the rows are those of the serial run); the parent appends them as
+they finish, so resuming works as above. Ray starts embedded with N CPUs, or ``--address HOST:PORT``
+(or ``RAY_ADDRESS``) joins a running cluster. ``--workers 1``, the default, does not import ray.
 """
 from __future__ import annotations
 
@@ -25,12 +30,13 @@ import io
 import sys
 import time
 from pathlib import Path
+from typing import Optional, Sequence
 
 import numpy as np
 
 from offload_nav.core.episode import run_episode
 from offload_nav.core.file_io import (CsvLog, append_jsonl, drop_torn_tail, save_figure_atomic,
-                                      write_text_atomic)
+                                      write_bytes_atomic, write_text_atomic)
 from offload_nav.offload import mdp
 
 METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
@@ -62,8 +68,19 @@ def parse_args(argv=None):
     p.add_argument("--out", default="results/eval")
     p.add_argument("--ros", action="store_true", help="run the episodes through the running ROS graph "
                    "(roslaunch offload_nav offload_nav.launch agent:=false world:=...) instead of the fast env")
+    p.add_argument("--workers", type=int, default=1, help="episodes in parallel, as Ray tasks (default 1: "
+                   "in this process, without Ray)")
+    p.add_argument("--address", default=None, help="HOST:PORT of a running Ray cluster for --workers "
+                   "(default: $RAY_ADDRESS, else Ray starts locally)")
     p.add_argument("--quiet", action="store_true")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.workers < 1:
+        p.error(f"--workers must be >= 1, not {args.workers}")
+    if args.workers > 1 and args.ros:
+        p.error("--workers N > 1 runs the fast env: the --ros episodes share the one ROS graph")
+    if args.address and args.workers == 1:
+        p.error(f"--address {args.address} needs --workers N > 1 (with 1 the episodes run in this process)")
+    return args
 
 
 def policy_label(name: str) -> str:
@@ -240,40 +257,148 @@ def plan_jobs(args, policies: list) -> list[tuple]:
             for label, policy in policies for seed in range(args.seeds)]
 
 
-def run_jobs(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
-    """Plays every job not in episodes.csv yet; each finished episode is appended (trajectory first)."""
+def play(env, policy, job: tuple):
+    """One job's episode: (its episodes.csv row, its trajectories.jsonl record, the env's summary). The
+    row also has the episode's return (``episode_return``, for sweep; episodes.csv leaves it out)."""
+    split, world, _, label, seed = job
+    t0 = time.monotonic()
+    result = run_episode(env, policy, seed)
+    ep = result.summary
+    row = {k: ep.get(k) for k in EPISODE_FIELDS}
+    row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2),
+               episode_return=result.episode_return)
+    traj = {"split": split, "policy": label, "world_file": world, "seed": seed,
+            "success": bool(ep["success"]), "trajectory": result.trajectory}
+    return row, traj, ep
+
+
+class Committer:
+    """Appends finished episodes (the trajectory first: the episode row is the commit that it is done)
+    and shows the progress line."""
+
+    def __init__(self, args, log: CsvLog, traj_file: Path, total: int):
+        self.args, self.log, self.traj_file, self.total = args, log, traj_file, total
+        self.t_start, self.played = time.monotonic(), 0
+
+    def commit(self, count: int, row: dict, traj: dict, ep: dict) -> None:
+        append_jsonl(self.traj_file, traj)
+        self.log.append(row)
+        self.played += 1
+        if not self.args.quiet:
+            eta = (time.monotonic() - self.t_start) / self.played * (self.total - count)
+            sys.stderr.write(f"\r[{count}/{self.total}] {row['split']} {row['policy']} {row['world']} seed "
+                             f"{row['seed']}: {'success' if ep['success'] else 'failed '} in {ep['sim_time']:.0f} s, "
+                             f"{ep['cloud_queries']} queries; eta {eta / 60:.1f} min   ")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if not self.args.quiet:
+            sys.stderr.write("\n")
+
+
+def job_key(job: tuple) -> tuple:
+    """The episode_key of a plan_jobs job."""
+    split, world, _, label, _, seed = job
+    return (split, label, world, str(seed))
+
+
+def pending_jobs(jobs: list[tuple], log: CsvLog) -> list[tuple]:
+    """The jobs not in episodes.csv yet."""
     done = {episode_key(r) for r in log.rows()}
-    envs, t_start = {}, time.monotonic()
+    return [j for j in jobs if job_key(j) not in done]
+
+
+def run_jobs(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
+    """Plays every job not in episodes.csv yet, in this process; each finished episode is appended."""
+    todo = {job_key(j) for j in pending_jobs(jobs, log)}
+    committer, envs = Committer(args, log, traj_file, len(jobs)), {}
     for count, (split, world, net_range, label, policy, seed) in enumerate(jobs, 1):
-        if (split, label, world, str(seed)) in done:
+        if (split, label, world, str(seed)) not in todo:
             continue
         key = (world, net_range, policy.ranges)
         if key not in envs:
             envs[key] = make_eval_env(args, world, net_range, policy.ranges)
-        t0 = time.monotonic()
-        result = run_episode(envs[key], policy, seed)
-        ep = result.summary
-        row = {k: ep.get(k) for k in EPISODE_FIELDS}
-        row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2))
-        # the trajectory first: the episode row is the commit that it is done
-        append_jsonl(traj_file, {"split": split, "policy": label, "world_file": world, "seed": seed,
-                                 "success": bool(ep["success"]), "trajectory": result.trajectory})
-        log.append(row)
-        if not args.quiet:
-            eta = (time.monotonic() - t_start) / count * (len(jobs) - count)
-            sys.stderr.write(f"\r[{count}/{len(jobs)}] {split} {label} {world} seed {seed}: "
-                             f"{'success' if ep['success'] else 'failed '} in {ep['sim_time']:.0f} s, "
-                             f"{ep['cloud_queries']} queries; eta {eta / 60:.1f} min   ")
-            sys.stderr.flush()
-    if not args.quiet:
-        sys.stderr.write("\n")
+        committer.commit(count, *play(envs[key], policy, (split, world, net_range, label, seed)))
+    committer.close()
     for env in envs.values():
         env.close()
 
 
-def report(out: Path, log: CsvLog, traj_file: Path) -> None:
-    """summary.csv / summary.md (the thesis' ratios), comparison.png and trajectories_<world>.png."""
-    rows = log.rows()
+def _policy_from(name: str, blob: Optional[bytes]):
+    """A worker's policy: a baseline by its name (its label), or a policy file's bytes (shipped by the parent, so a
+    worker on another machine needs no copy of the file), written once per content to its temp dir."""
+    from offload_nav.offload.baselines import make_policy
+    if blob is None:
+        return make_policy(name)
+    import hashlib
+    import tempfile
+    path = Path(tempfile.gettempdir()) / "offload_nav_policies" / f"{hashlib.sha256(blob).hexdigest()}.pt"
+    if not path.exists():
+        write_bytes_atomic(path, blob)
+    return make_policy(str(path))
+
+
+def play_remote(options: dict, job: tuple, name: str, blob: Optional[bytes]):
+    """A Ray task: one job's episode in a fresh env built as make_eval_env builds it."""
+    from offload_nav.cli.ray_cluster import pin_threads
+    pin_threads()
+    policy = _policy_from(name, blob)
+    split, world, net_range, _, _ = job
+    env = make_eval_env(argparse.Namespace(ros=False, **options), options_world(world), net_range, policy.ranges)
+    try:
+        return play(env, policy, job)
+    finally:
+        env.close()
+
+
+def options_world(world: str) -> str:
+    """A world file given relative to the cwd, made absolute (a worker's cwd may differ); a shipped
+    world's name stays a name (each node resolves it in its own package)."""
+    p = Path(world)
+    return str(p.resolve()) if not p.is_absolute() and p.exists() else world
+
+
+def run_jobs_parallel(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
+    """Plays every job not in episodes.csv yet as Ray tasks (--workers of them at a time, one episode
+    each); the parent appends each episode as it finishes (ray.wait), in the order they finish."""
+    from offload_nav.cli.ray_cluster import cluster_address, start
+    todo = pending_jobs(jobs, log)
+    if not todo:
+        return
+    ray, owned = start(args.workers, cluster_address(args.address))
+    try:
+        task = ray.remote(num_cpus=1, max_retries=3)(play_remote)
+        options = {"max_episode_time": args.max_episode_time}
+        blobs = {}
+        for _, _, _, label, policy, _ in todo:
+            path = getattr(policy, "path", None)
+            if path is not None and label not in blobs:
+                blobs[label] = ray.put(Path(path).read_bytes())
+        committer, waiting, pending = Committer(args, log, traj_file, len(jobs)), list(todo), {}
+        count = len(jobs) - len(todo)
+        # twice the workers in flight: a worker never waits for the parent to hand it the next episode
+        while waiting or pending:
+            while waiting and len(pending) < 2 * args.workers:
+                split, world, net_range, label, policy, seed = waiting.pop(0)
+                ref = task.remote(options, (split, world, net_range, label, seed), label, blobs.get(label))
+                pending[ref] = label
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                del pending[ref]
+                count += 1
+                committer.commit(count, *ray.get(ref))
+        committer.close()
+    finally:
+        if owned:
+            ray.shutdown()
+
+
+def report(out: Path, log: CsvLog, traj_file: Path, jobs: Sequence[tuple] = ()) -> None:
+    """summary.csv / summary.md (the thesis' ratios), comparison.png and trajectories_<world>.png.
+    The rows in the order of ``jobs`` (the serial order: parallel workers finish in another), so the
+    means add up in the same order; rows of other runs in the folder follow as they are."""
+    order = {job_key(j): i for i, j in enumerate(jobs)}
+    rows = sorted(log.rows(), key=lambda r: order.get(episode_key(r), len(order)))
     summary = summarise(rows)
     splits = sorted({s["split"] for s in summary}, key=lambda x: x != "train")
     write_summary(out, summary, [f"{split}: {line}" for split in splits for line in headline(summary, split)])
@@ -289,13 +414,23 @@ def main(argv=None) -> int:
     out = Path(args.out)
     log, traj_file = open_logs(out)
     policies = [(policy_label(p), make_policy(p)) for p in args.policies]   # fail early on a bad file
-    run_jobs(args, plan_jobs(args, policies), log, traj_file)
-    report(out, log, traj_file)
+    jobs = plan_jobs(args, policies)
+    if args.workers > 1:
+        from offload_nav.cli.ray_cluster import RayError, fail
+        try:
+            run_jobs_parallel(args, jobs, log, traj_file)
+        except RayError as exc:
+            return fail("evaluate", exc)
+    else:
+        run_jobs(args, jobs, log, traj_file)
+    report(out, log, traj_file, jobs)
     return 0
 
 
-def make_eval_env(args, world: str, net_range: float, ranges=None):
-    """The env of one (world, network range) for a policy acting on ``ranges`` (None: the thesis' two)."""
+def make_eval_env(args, world: str, net_range: float, ranges=None, priority: Optional[str] = None):
+    """The env of one (world, network range) for a policy acting on ``ranges`` (None: the thesis' two);
+    ``priority``: the reward preset of the returns (None: RewardConfig's default; the figures of
+    episodes.csv do not depend on it)."""
     extra = {"ranges": list(ranges)} if ranges else {}
     if args.ros:
         from offload_nav.nodes.ros_env import make_ros_env
@@ -305,7 +440,8 @@ def make_eval_env(args, world: str, net_range: float, ranges=None):
     kw = {"worlds": [world], "network_range": net_range, **extra}
     if args.max_episode_time:
         kw["max_episode_time"] = args.max_episode_time
-    return OffloadNavEnv(EnvConfig(**kw))
+    reward = {"reward": mdp.RewardConfig(priority=priority)} if priority else {}
+    return OffloadNavEnv(EnvConfig(**kw), **reward)
 
 
 if __name__ == "__main__":
