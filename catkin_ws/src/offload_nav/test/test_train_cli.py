@@ -2,7 +2,10 @@
 import csv
 
 import numpy as np
+import pytest
+import torch
 
+from offload_nav.agents.checkpoint import load_checkpoint
 from offload_nav.cli.train import main
 from offload_nav.offload import mdp
 from offload_nav.offload.baselines import make_policy
@@ -28,3 +31,35 @@ def test_short_training_run_writes_outputs_and_resumes(tmp_path):
     assert list(csv.DictReader(open(out / "episodes.csv"))) == rows
     assert make_policy(str(out / "policy.pt")).model.q_values(obs).tolist() == policy.model.q_values(obs).tolist()
     assert len(before) > 0
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "65", "two"])
+def test_a_bad_envs_value_exits_2_naming_the_flag(value, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main(["--envs", value, "--out", str(tmp_path), "--quiet"])
+    assert exc.value.code == 2 and "--envs" in capsys.readouterr().err
+
+
+def test_two_env_training_run_on_the_real_env(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["--algo", "ddqn", "--env", "OffloadNav-OpenRoom-v0", "--steps", "100", "--warm-start", "1",
+            "--max-episode-time", "8", "--envs", "2", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    train = [r for r in rows if r["phase"] == "train"]
+    assert rows[0]["phase"] == "warm_start" and [int(r["episode"]) for r in train] == list(range(len(train)))
+    # both envs' episodes: more steps in finished episodes than one env takes in 50 vector steps
+    assert sum(int(r["length"]) for r in train) > 50
+    assert all(int(r["global_step"]) % 2 == 0 and int(r["global_step"]) <= 100 for r in train)
+    policy = torch.load(out / "policy.pt", weights_only=True)
+    assert policy["metadata"]["extra"]["envs"] == 2 and policy["metadata"]["trained_steps"] == 100
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    assert ckpt["finished"] and ckpt["counters"]["global_step"] == 100 and ckpt["envs"] == 2
+    # the same command again: the finished checkpoint is picked up, nothing is retrained
+    assert main(args) == 0
+    assert list(csv.DictReader(open(out / "episodes.csv"))) == rows
+    # another run's checkpoint in --out is refused with a message, not a traceback
+    capsys.readouterr()
+    assert main(["--algo", "ppo"] + args[2:]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("train: checkpoint") and "'dqn' run" in err

@@ -110,3 +110,24 @@ class ChainEnv(gym.Env):
             q[:-1, 1] = gamma * v[1:]
             q[-1, 1] = self.goal_reward
         return q
+
+
+class Tagged(gym.Wrapper):
+    """An env whose infos carry ``tag`` (which env of a vector env an episode came from)."""
+
+    def __init__(self, env: gym.Env, tag: int):
+        super().__init__(env)
+        self.tag = tag
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, {**info, "tag": self.tag}
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, {**info, "tag": self.tag}
+
+
+def tagged(env_class: type, tag: int, **kwargs) -> gym.Env:
+    """``env_class(**kwargs)`` tagged ``tag``: a picklable env factory (with functools.partial)."""
+    return Tagged(env_class(**kwargs), tag)

@@ -5,8 +5,10 @@ with ``torch.load(weights_only=True)`` (tensors and plain data only: loading nev
 holds everything a run needs to continue exactly: networks, optimizer state, the replay buffer (DQN)
 or the partial rollout (PPO) as tensors, numpy's generator state (as JSON), torch's RNG state, the
 step and episode counters and the schedule position (the global step), plus the config, the
-``total_steps`` of the run and the spaces, which a resume checks. Trainers write it between episodes,
-so a resumed run repeats the straight run bit for bit (the env is reseeded at every reset).
+``total_steps`` of the run and the spaces, which a resume checks. Trainers of one env write it between
+episodes, so a resumed run repeats the straight run bit for bit (the env is reseeded at every reset).
+Trainers of a vector env write it between vector steps, with the number of envs (``envs``); the
+resumed run starts fresh episodes in all of them.
 """
 from __future__ import annotations
 

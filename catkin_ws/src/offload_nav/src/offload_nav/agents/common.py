@@ -1,13 +1,16 @@
-"""What the trainers share: the per-episode callback record, space checks, deterministic torch.
+"""What the trainers share: the per-episode callback record, space checks, deterministic torch, the
+episodes running in the envs a loop steps together.
 
 The training callback
 ---------------------
 ``train(..., callback=fn)`` calls ``fn(info)`` once at the end of every complete episode, with an
 :class:`EpisodeInfo`. The warm-start episodes of DQN are reported too (``phase == "warm_start"``),
 then the learning episodes (``phase == "train"``). ``fn`` returning ``False`` (not just a falsy
-``None``) stops training at that episode boundary; a checkpoint is written first when the trainer
+``None``) stops training at that episode boundary (with several envs, once every episode ending at
+that step has been reported); a checkpoint is written first when the trainer
 has a ``checkpoint_dir``, so such a stop resumes exactly. An episode still running when
-``total_steps`` is reached is not reported. A command line drives a progress bar from
+``total_steps`` is reached is not reported. With several envs (a vector env) every finished
+episode of every env is reported, in env order within a step. A command line drives a progress bar from
 ``global_step / total_steps`` and writes ``info.as_row()`` to a CSV.
 """
 from __future__ import annotations
@@ -53,6 +56,8 @@ class EpisodeInfo:
     ``clip_fraction``; ``updates`` so far."""
     info: dict = field(default_factory=dict)
     """The env's ``info`` dict of the episode's last step."""
+    env: int = 0
+    """Index of the env the episode ran in (a vector env's; 0 with one env)."""
 
     def as_row(self) -> dict[str, Any]:
         """The scalar fields and stats as one flat dict (a CSV row); ``info`` is left out."""
@@ -64,9 +69,32 @@ class EpisodeInfo:
 Callback = Callable[[EpisodeInfo], Optional[bool]]
 
 
+@dataclass
+class Running:
+    """The episode running in one env: its current observation and what the report needs."""
+    obs: np.ndarray
+    ret: float = 0.0
+    length: int = 0
+    losses: list = field(default_factory=list)
+    """Losses of the gradient steps taken while it ran (with several envs: also on the others' steps)."""
+    q_means: list = field(default_factory=list)
+
+
+def start_episodes(envs, running: list, rng: np.random.Generator, obs_size: int) -> None:
+    """Starts an episode in every env of ``envs`` (an :class:`~offload_nav.core.vector_env.EnvBatch`)
+    whose ``running`` entry is None, each reset with a seed drawn from the run's generator in env order
+    (with one env: the single-env loop's reset, draw for draw)."""
+    due = [i for i, r in enumerate(running) if r is None]
+    if not due:
+        return
+    seeds = [episode_seed(rng) for _ in due]
+    for i, (obs, _) in zip(due, envs.reset(due, seeds)):
+        running[i] = Running(check_observation(obs, obs_size, "env.reset"))
+
+
 def space_sizes(env) -> tuple[int, int]:
-    """(observation size, number of actions) of an env with a 1-D Box observation and a Discrete
-    action space starting at 0; TypeError for any other env."""
+    """(observation size, number of actions) of an env (or an EnvBatch: its envs' spaces) with a 1-D
+    Box observation and a Discrete action space starting at 0; TypeError for any other env."""
     import gymnasium as gym
     obs_space, act_space = env.observation_space, env.action_space
     if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1 or obs_space.shape[0] < 1:

@@ -28,12 +28,14 @@ import torch
 import torch.nn.functional as F
 
 from offload_nav.agents.checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
-from offload_nav.agents.common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
-                     deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
+from offload_nav.agents.common import (Callback, EpisodeInfo, Running, callback_says_stop, check_hidden,
+                                      check_observation, deterministic_torch, episode_seed, mean_or_none,
+                                      seeded_init, space_sizes, start_episodes)
 from offload_nav.agents.networks import QNetwork
 from offload_nav.agents.policies import Policy
 from offload_nav.agents.replay import Batch, ReplayBuffer
 from offload_nav.core.params import param, validate
+from offload_nav.core.vector_env import EnvBatch
 
 
 @dataclass
@@ -165,13 +167,23 @@ class DQNAgent(Policy):
 
 
 def observation_names_of(env, obs_size: int) -> Optional[list[str]]:
-    """The env's ``observation_names`` (on it or its unwrapped env) when it has one name per value."""
+    """The env's ``observation_names`` (on it or its unwrapped env; a vector env's from its first env)
+    when it has one name per value."""
+    envs = EnvBatch(env)
+    if envs.is_vector:
+        return _names(envs.observation_names(), obs_size)
     for e in (env, getattr(env, "unwrapped", env)):
         names = getattr(e, "observation_names", None)
         if names is not None:
-            names = [str(n) for n in names]
-            return names if len(names) == obs_size else None
+            return _names(names, obs_size)
     return None
+
+
+def _names(names, obs_size: int) -> Optional[list[str]]:
+    if names is None:
+        return None
+    names = [str(n) for n in names]
+    return names if len(names) == obs_size else None
 
 
 def _check_action(action, n_actions: int, who: str) -> int:
@@ -182,21 +194,30 @@ def _check_action(action, n_actions: int, who: str) -> int:
 
 
 def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback: Optional[Callback] = None,
-          checkpoint_dir=None, warm_start_policy: Optional[Policy] = None, resume: bool = True) -> DQNAgent:
+          checkpoint_dir=None, warm_start_policy: Optional[Policy] = None, resume: bool = True,
+          warm_start_env=None) -> DQNAgent:
     """Trains a (Double) DQN agent on ``env`` for ``total_steps`` env steps and returns it.
 
     ``env``: any gymnasium env with a 1-D Box observation and a Discrete action space; it is reset
-    with a seed drawn from the run's generator at every episode. ``callback(EpisodeInfo)`` runs after
+    with a seed drawn from the run's generator at every episode. Or N such envs stepped together: a
+    vector env with autoreset off (:func:`offload_nav.core.vector_env.make_vector_env`), each finished
+    env reset the same way; the buffer takes the N transitions of a vector step one by one, each an env
+    step of ``total_steps``, the epsilon schedule and ``train_frequency`` / ``target_update_interval``
+    (so the gradient steps per env step are those of one env). ``callback(EpisodeInfo)`` runs after
     each episode (see :mod:`.common`); returning False stops. ``checkpoint_dir``: checkpoints go to
     ``checkpoint_dir/checkpoint.pt`` (see :mod:`.checkpoint`) every ``config.checkpoint_interval``
-    steps (at the next episode end), on a stop and at the end; with ``resume`` and an existing
-    checkpoint the run continues from it (CheckpointError when it is from another run: algorithm,
-    config, total_steps or spaces differ). A finished checkpoint returns its agent at once.
+    steps (at the next episode end; with a vector env at the next vector step), on a stop and at the
+    end; with ``resume`` and an existing checkpoint the run continues from it (CheckpointError when it is
+    from another run: algorithm, config, total_steps or spaces differ). One env resumes exactly where
+    it stopped; a vector env starts fresh episodes in all its envs (the interrupted ones are not
+    reported; their transitions stay in the buffer). The number of envs may change across a resume.
+    A finished checkpoint returns its agent at once.
     ``warm_start_policy``: anything with ``act(obs)`` (called ``act(obs, info)`` with the env's info
     when it takes a second argument; its ``reset()``, if any, before each episode);
     ``config.warm_start_episodes`` of its
     episodes go into the buffer first (fresh runs only; a stop requested during them writes no
-    checkpoint). Training runs single-threaded with
+    checkpoint), played in ``warm_start_env`` (default ``env``; a single env, needed with a vector
+    env). Training runs single-threaded with
     deterministic torch: the same config and env give bit-identical weights.
     """
     config = config or DQNConfig()
@@ -204,7 +225,13 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
     if int(total_steps) < 1:
         raise ValueError(f"total_steps must be >= 1, got {total_steps}")
     total_steps = int(total_steps)
-    obs_size, n_actions = space_sizes(env)
+    envs = EnvBatch(env)
+    obs_size, n_actions = space_sizes(envs)
+    warm_env = warm_start_env if warm_start_env is not None else envs.single_env
+    if warm_start_policy is not None and config.warm_start_episodes > 0 and warm_env is None:
+        raise ValueError("the warm start plays single-env episodes: with a vector env pass warm_start_env")
+    if warm_env is not None and space_sizes(warm_env) != (obs_size, n_actions):
+        raise ValueError(f"warm_start_env has spaces {space_sizes(warm_env)}, the env {(obs_size, n_actions)}")
     config_dict = dataclasses.asdict(config)
     with deterministic_torch():
         rng = np.random.default_rng(config.seed)
@@ -215,9 +242,24 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
         run = RunCheckpoint(checkpoint_dir, "dqn", config_dict, total_steps, obs_size, n_actions,
                             config.checkpoint_interval)
         exploration_steps = config.exploration_fraction * total_steps
+        running: list[Optional[Running]] = [None] * envs.n   # the episode of each env; None: reset it
 
         def save(finished: bool) -> None:
-            run.save(agent, rng, count, finished, replay=arrays_to_tensors(buffer.state_dict()))
+            run.save(agent, rng, count, finished, replay=arrays_to_tensors(buffer.state_dict()), envs=envs.n)
+
+        def learn() -> None:
+            """CleanRL's learning at one env step (``global_step`` counts the steps of all envs)."""
+            if len(buffer) < config.learning_starts:
+                return
+            if count["global_step"] % config.train_frequency == 0:
+                loss = agent.train_step(buffer.sample(config.batch_size, rng))
+                for r in running:
+                    if r is not None:
+                        r.losses.append(loss)
+                        r.q_means.append(agent.last_q_mean)
+                count["gradient_steps"] += 1
+            if count["global_step"] % config.target_update_interval == 0:
+                agent.update_target()
 
         # --- resume, or warm-start the buffer --------------------------------------------------
         ckpt = run.resume(agent, rng, count) if resume else None
@@ -228,12 +270,12 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
         elif warm_start_policy is not None:
             for _ in range(config.warm_start_episodes):
                 warm_start_policy.reset()
-                obs, info = env.reset(seed=episode_seed(rng))
+                obs, info = warm_env.reset(seed=episode_seed(rng))
                 obs = check_observation(obs, obs_size, "env.reset")
                 ret, length, done = 0.0, 0, False
                 while not done:
                     action = _check_action(warm_start_policy.act(obs, info), n_actions, "warm_start_policy.act")
-                    next_obs, reward, terminated, truncated, info = env.step(action)
+                    next_obs, reward, terminated, truncated, info = warm_env.step(action)
                     next_obs = check_observation(next_obs, obs_size, "env.step")
                     buffer.add(obs, action, float(reward), next_obs, terminated)
                     ret, length, done, obs = ret + float(reward), length + 1, terminated or truncated, next_obs
@@ -244,49 +286,49 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
                 if stop:  # nothing learnt yet: no checkpoint, a new run starts afresh
                     return agent
 
-        # --- the loop --------------------------------------------------------------------------
-        obs = None
+        # --- the loop: all envs step together (one env: stepped directly) ----------------------
         while count["global_step"] < total_steps:
-            if obs is None:  # a new episode
-                obs, _ = env.reset(seed=episode_seed(rng))
-                obs = check_observation(obs, obs_size, "env.reset")
-                ret, length, losses, q_means = 0.0, 0, [], []
-            # epsilon-greedy action
-            epsilon = linear_schedule(config.start_e, config.end_e, exploration_steps, count["global_step"])
-            if rng.random() < epsilon:
-                action = int(rng.integers(n_actions))
-            else:
-                action = agent.act(obs)
-            next_obs, reward, terminated, truncated, info = env.step(action)
-            next_obs = check_observation(next_obs, obs_size, "env.step")
-            buffer.add(obs, action, float(reward), next_obs, terminated)  # done = terminated only
-            obs = next_obs
-            ret, length = ret + float(reward), length + 1
-            count["global_step"] += 1
-            agent.trained_steps = count["global_step"]
+            start_episodes(envs, running, rng, obs_size)
+            # epsilon-greedy actions; env i's step is the global step + i
+            epsilons = [linear_schedule(config.start_e, config.end_e, exploration_steps, count["global_step"] + i)
+                        for i in range(envs.n)]
+            actions = []
+            for r, epsilon in zip(running, epsilons):
+                if rng.random() < epsilon:
+                    actions.append(int(rng.integers(n_actions)))
+                else:
+                    actions.append(agent.act(r.obs))
+            next_obs, rewards, terminated, truncated, infos = envs.step(actions)
 
-            # learning
-            if len(buffer) >= config.learning_starts:
-                if count["global_step"] % config.train_frequency == 0:
-                    losses.append(agent.train_step(buffer.sample(config.batch_size, rng)))
-                    q_means.append(agent.last_q_mean)
-                    count["gradient_steps"] += 1
-                if count["global_step"] % config.target_update_interval == 0:
-                    agent.update_target()
+            # each env's transition is one env step: into the buffer, then that step's learning (the
+            # last vector step is cut at total_steps; the transitions beyond it are dropped)
+            ended = []
+            for i in range(min(envs.n, total_steps - count["global_step"])):
+                r = running[i]
+                obs_i = check_observation(next_obs[i], obs_size, "env.step")  # the true final one at an end
+                buffer.add(r.obs, actions[i], rewards[i], obs_i, terminated[i])  # done = terminated only
+                r.obs, r.ret, r.length = obs_i, r.ret + rewards[i], r.length + 1
+                count["global_step"] += 1
+                agent.trained_steps = count["global_step"]
+                learn()
+                if terminated[i] or truncated[i]:
+                    ended.append((i, r))
+                    running[i] = None
 
-            # end of an episode: report, maybe checkpoint (between episodes, so resumes are exact)
-            if terminated or truncated:
-                obs = None
+            # the episodes that ended: report every one, then stop or checkpoint (one env: between
+            # episodes, so a resume repeats the straight run; a vector env: at any vector step)
+            stop = False
+            for i, r in ended:
                 stop = callback_says_stop(callback, EpisodeInfo(
-                    "train", count["episodes"], ret, length, count["global_step"], total_steps,
-                    bool(terminated), bool(truncated), epsilon=float(epsilon), loss=mean_or_none(losses),
-                    stats={"q_mean": mean_or_none(q_means), "gradient_steps": count["gradient_steps"]},
-                    info=dict(info)))
+                    "train", count["episodes"], r.ret, r.length, count["global_step"], total_steps,
+                    terminated[i], truncated[i], epsilon=float(epsilons[i]), loss=mean_or_none(r.losses),
+                    stats={"q_mean": mean_or_none(r.q_means), "gradient_steps": count["gradient_steps"]},
+                    info=dict(infos[i]), env=i)) or stop
                 count["episodes"] += 1
-                if stop:
-                    save(finished=False)
-                    return agent
-                if run.due(count):
-                    save(finished=False)
+            if stop:
+                save(finished=False)
+                return agent
+            if (ended or envs.is_vector) and run.due(count):
+                save(finished=False)
         save(finished=True)
         return agent

@@ -24,13 +24,15 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from offload_nav.agents.checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
-from offload_nav.agents.common import (Callback, EpisodeInfo, callback_says_stop, check_hidden, check_observation,
-                     deterministic_torch, episode_seed, mean_or_none, seeded_init, space_sizes)
+from offload_nav.agents.checkpoint import CheckpointError, RunCheckpoint, arrays_to_tensors, tensors_to_arrays
+from offload_nav.agents.common import (Callback, EpisodeInfo, Running, callback_says_stop, check_hidden,
+                                      check_observation, deterministic_torch, mean_or_none, seeded_init,
+                                      space_sizes, start_episodes)
 from offload_nav.agents.dqn import observation_names_of
 from offload_nav.agents.networks import Actor, Critic
 from offload_nav.agents.policies import Policy
 from offload_nav.core.params import ConfigError, param, validate
+from offload_nav.core.vector_env import EnvBatch
 
 
 @dataclass
@@ -68,54 +70,73 @@ class PPOConfig:
 
 
 class RolloutBuffer:
-    """``n_steps`` transitions of the current policy (numpy arrays) and their GAE advantages."""
+    """``n_steps`` steps of ``n_envs`` envs (numpy arrays, step-major: ``obs[t, i]`` is env i at its
+    t-th step of the rollout) of the current policy, and their GAE advantages."""
 
     FIELDS = ("obs", "actions", "logps", "rewards", "values", "dones")
 
-    def __init__(self, n_steps: int, obs_size: int):
-        self.n_steps, self.obs_size = n_steps, obs_size
-        self.obs = np.zeros((n_steps, obs_size), np.float32)
-        self.actions = np.zeros(n_steps, np.int64)
-        self.logps = np.zeros(n_steps, np.float32)
-        self.rewards = np.zeros(n_steps, np.float32)
-        self.values = np.zeros(n_steps, np.float32)
-        self.dones = np.zeros(n_steps, np.float32)   # the episode ended after this step
+    def __init__(self, n_steps: int, obs_size: int, n_envs: int = 1):
+        self.n_steps, self.obs_size, self.n_envs = n_steps, obs_size, n_envs
+        self.obs = np.zeros((n_steps, n_envs, obs_size), np.float32)
+        self.actions = np.zeros((n_steps, n_envs), np.int64)
+        self.logps = np.zeros((n_steps, n_envs), np.float32)
+        self.rewards = np.zeros((n_steps, n_envs), np.float32)
+        self.values = np.zeros((n_steps, n_envs), np.float32)
+        self.dones = np.zeros((n_steps, n_envs), np.float32)   # the episode ended after this step
         self.pos = 0
 
     @property
     def full(self) -> bool:
         return self.pos >= self.n_steps
 
-    def add(self, obs, action: int, logp: float, reward: float, value: float, done: bool) -> None:
+    def add(self, obs, action, logp, reward, value, done) -> None:
+        """One step of every env: per-env sequences (with one env: scalars and one observation)."""
         i = self.pos
         self.obs[i], self.actions[i], self.logps[i] = obs, action, logp
-        self.rewards[i], self.values[i], self.dones[i] = reward, value, float(done)
+        self.rewards[i], self.values[i], self.dones[i] = reward, value, np.asarray(done, np.float32)
         self.pos += 1
 
-    def advantages(self, last_value: float, gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
-        """GAE(lambda) advantages and the returns (advantage + value) of the full rollout."""
-        adv = np.zeros(self.n_steps, np.float64)
-        gae = 0.0
+    def advantages(self, last_value, gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
+        """GAE(lambda) advantages and the returns (advantage + value) of the full rollout, flattened
+        step-major; ``last_value``: V of each env's observation after the rollout (a float for one env)."""
+        next_value = np.broadcast_to(np.asarray(last_value, np.float64), (self.n_envs,))
+        adv = np.zeros((self.n_steps, self.n_envs), np.float64)
+        gae = np.zeros(self.n_envs, np.float64)
         for t in reversed(range(self.n_steps)):
-            next_value = last_value if t == self.n_steps - 1 else float(self.values[t + 1])
-            nonterminal = 1.0 - float(self.dones[t])
-            delta = float(self.rewards[t]) + gamma * next_value * nonterminal - float(self.values[t])
+            if t < self.n_steps - 1:
+                next_value = self.values[t + 1].astype(np.float64)
+            nonterminal = 1.0 - self.dones[t].astype(np.float64)
+            delta = self.rewards[t].astype(np.float64) + gamma * next_value * nonterminal - self.values[t]
             gae = delta + gamma * lam * nonterminal * gae
             adv[t] = gae
-        return adv.astype(np.float32), (adv + self.values).astype(np.float32)
+        return adv.reshape(-1).astype(np.float32), (adv + self.values).reshape(-1).astype(np.float32)
+
+    def cut(self, t: int, i: int, bootstrap: float) -> None:
+        """Ends env i's episode after its step t as a time limit would: no link to what follows, its
+        reward plus ``bootstrap`` (gamma * V of the state it was cut in)."""
+        self.rewards[t, i] += bootstrap
+        self.dones[t, i] = 1.0
 
     def state_dict(self) -> dict:
         n = self.pos
         state = {name: getattr(self, name)[:n].copy() for name in self.FIELDS}
-        state["meta"] = np.array([self.n_steps, self.obs_size, self.pos], np.int64)
+        state["meta"] = np.array([self.n_steps, self.obs_size, self.pos, self.n_envs], np.int64)
         return state
 
+    @staticmethod
+    def shape_of(state: dict) -> tuple[int, int, int, int]:
+        """(n_steps, obs_size, pos, n_envs) of a :meth:`state_dict` (older ones: one env)."""
+        meta = [int(v) for v in state["meta"]]
+        return meta[0], meta[1], meta[2], meta[3] if len(meta) > 3 else 1
+
     def load_state_dict(self, state: dict) -> None:
-        n_steps, obs_size, pos = (int(v) for v in state["meta"])
-        if (n_steps, obs_size) != (self.n_steps, self.obs_size) or not 0 <= pos <= n_steps:
-            raise ValueError(f"rollout state for n_steps {n_steps}, obs {obs_size}, pos {pos} does not fit")
+        n_steps, obs_size, pos, n_envs = self.shape_of(state)
+        if (n_steps, obs_size, n_envs) != (self.n_steps, self.obs_size, self.n_envs) or not 0 <= pos <= n_steps:
+            raise ValueError(f"rollout state for n_steps {n_steps}, obs {obs_size}, {n_envs} env(s), pos {pos} "
+                             f"does not fit n_steps {self.n_steps}, obs {self.obs_size}, {self.n_envs} env(s)")
         for name in self.FIELDS:
-            getattr(self, name)[:pos] = state[name]
+            target = getattr(self, name)
+            target[:pos] = np.asarray(state[name]).reshape(target[:pos].shape)
         self.pos = pos
 
 
@@ -168,12 +189,15 @@ class PPOAgent(Policy):
         return action, float(logp[action]), value
 
     # --- learning -------------------------------------------------------------------------
-    def update(self, rollout: RolloutBuffer, last_value: float, rng: np.random.Generator) -> dict:
-        """The PPO update on a full rollout; returns the mean losses and diagnostics."""
+    def update(self, rollout: RolloutBuffer, last_value, rng: np.random.Generator) -> dict:
+        """The PPO update on a full rollout (``last_value``: V after it, per env); returns the mean losses
+        and diagnostics."""
         c = self.config
         adv, ret = rollout.advantages(last_value, c.gamma, c.gae_lambda)
-        obs, actions = torch.from_numpy(rollout.obs), torch.from_numpy(rollout.actions)
-        old_logp = torch.from_numpy(rollout.logps)
+        # every env's steps as one batch, step-major as the advantages
+        obs = torch.from_numpy(rollout.obs.reshape(-1, self.obs_size))
+        actions = torch.from_numpy(rollout.actions.reshape(-1))
+        old_logp = torch.from_numpy(rollout.logps.reshape(-1))
         adv_t, ret_t = torch.from_numpy(adv), torch.from_numpy(ret)
         params = list(self.actor.parameters()) + list(self.critic.parameters())
         sums = dict(loss=0.0, policy_loss=0.0, value_loss=0.0, entropy=0.0, approx_kl=0.0, clip_fraction=0.0)
@@ -182,8 +206,8 @@ class PPOAgent(Policy):
             if stop:
                 break
             epochs += 1
-            order = rng.permutation(rollout.n_steps)
-            for start in range(0, rollout.n_steps, c.batch_size):
+            order = rng.permutation(len(actions))
+            for start in range(0, len(actions), c.batch_size):
                 idx = torch.from_numpy(order[start:start + c.batch_size])
                 logp_all = torch.log_softmax(self.actor(obs[idx]), dim=1)
                 logp = logp_all.gather(1, actions[idx].unsqueeze(1)).squeeze(1)
@@ -234,72 +258,104 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
           checkpoint_dir=None, resume: bool = True) -> PPOAgent:
     """Trains a PPO agent on ``env`` for ``total_steps`` env steps and returns it.
 
-    Same contract as :func:`offload_nav.agents.dqn.train` (env reseeded every episode, the callback
-    after each episode, checkpoints between episodes holding the partial rollout, exact resume,
-    deterministic single-threaded torch), without the warm start.
+    Same contract as :func:`offload_nav.agents.dqn.train` (env reseeded every episode, or a vector env
+    with autoreset off; the callback after each episode, checkpoints between episodes (a vector env: at
+    any vector step) holding the partial rollout, exact resume with one env, deterministic
+    single-threaded torch), without the warm start. With N envs a rollout is ``ceil(n_steps / N)`` steps
+    of each, so an update sees about ``n_steps`` transitions whatever N. A vector run resumed starts
+    fresh episodes: the partial rollout's interrupted episodes end there as if cut by a time limit
+    (bootstrapped from the critic). A partial rollout only resumes with the same number of envs.
     """
     config = config or PPOConfig()
     validate(config, "PPOConfig")
     if int(total_steps) < 1:
         raise ValueError(f"total_steps must be >= 1, got {total_steps}")
     total_steps = int(total_steps)
-    obs_size, n_actions = space_sizes(env)
+    envs = EnvBatch(env)
+    obs_size, n_actions = space_sizes(envs)
     config_dict = dataclasses.asdict(config)
     with deterministic_torch():
         rng = np.random.default_rng(config.seed)
         agent = PPOAgent(obs_size, n_actions, config, observation_names_of(env, obs_size))
-        rollout = RolloutBuffer(config.n_steps, obs_size)
+        rollout = RolloutBuffer(-(-config.n_steps // envs.n), obs_size, envs.n)
         count = {"global_step": 0, "episodes": 0, "updates": 0, "last_checkpoint_step": 0}
         last_stats: dict = {}
         run = RunCheckpoint(checkpoint_dir, "ppo", config_dict, total_steps, obs_size, n_actions,
                             config.checkpoint_interval)
+        running: list[Optional[Running]] = [None] * envs.n   # the episode of each env; None: reset it
 
         def save(finished: bool) -> None:
+            # each env's observation, for the cut of its episode when a vector run resumes
+            last_obs = np.stack([r.obs if r is not None else np.zeros(obs_size, np.float32) for r in running])
             run.save(agent, rng, count, finished, rollout=arrays_to_tensors(rollout.state_dict()),
-                     last_stats=dict(last_stats))
+                     last_stats=dict(last_stats), envs=envs.n, last_obs=torch.from_numpy(last_obs))
 
         ckpt = run.resume(agent, rng, count) if resume else None
+        if ckpt is not None and ckpt["finished"]:
+            return agent
         if ckpt is not None:
-            rollout.load_state_dict(tensors_to_arrays(ckpt["rollout"]))
+            state = tensors_to_arrays(ckpt["rollout"])
+            _, _, pos, saved_envs = RolloutBuffer.shape_of(state)
+            if pos > 0 and saved_envs != envs.n:
+                raise CheckpointError(f"checkpoint {run.file} holds a partial PPO rollout of {saved_envs} env(s): "
+                                      f"resume it with {saved_envs} env(s) (train --envs {saved_envs}), or "
+                                      "start afresh (train --no-resume)")
+            if pos > 0:
+                rollout.load_state_dict(state)
+                for i in range(envs.n):   # the episodes running then are not continued
+                    if not rollout.dones[pos - 1, i]:
+                        rollout.cut(pos - 1, i, config.gamma * agent.value(ckpt["last_obs"][i].numpy()))
             last_stats = dict(ckpt.get("last_stats", {}))
-            if ckpt["finished"]:
-                return agent
 
-        obs = None
+        # --- the loop: all envs step together (one env: stepped directly) ----------------------
         while count["global_step"] < total_steps:
-            if obs is None:  # a new episode
-                obs, _ = env.reset(seed=episode_seed(rng))
-                obs = check_observation(obs, obs_size, "env.reset")
-                ret, length, losses = 0.0, 0, []
-            action, logp, value = agent.sample(obs, rng)
-            next_obs, reward, terminated, truncated, info = env.step(action)
-            next_obs = check_observation(next_obs, obs_size, "env.step")
-            stored_reward = float(reward)
-            if truncated and not terminated:  # cut by a time limit: bootstrap from the final state
-                stored_reward += config.gamma * agent.value(next_obs)
-            rollout.add(obs, action, logp, stored_reward, value, terminated or truncated)
-            ret, length = ret + float(reward), length + 1
-            count["global_step"] += 1
+            start_episodes(envs, running, rng, obs_size)
+            obs = [r.obs for r in running]
+            samples = [agent.sample(o, rng) for o in obs]   # (action, log-probability, value) per env
+            actions = [a for a, _, _ in samples]
+            next_obs, rewards, terminated, truncated, infos = envs.step(actions)
+            n_used = min(envs.n, total_steps - count["global_step"])   # the last vector step is cut
+            stored, ended = [], []
+            for i in range(n_used):
+                r = running[i]
+                obs_i = check_observation(next_obs[i], obs_size, "env.step")  # the true final one at an end
+                stored_reward = rewards[i]
+                if truncated[i] and not terminated[i]:  # cut by a time limit: bootstrap from the final state
+                    stored_reward += config.gamma * agent.value(obs_i)
+                stored.append(stored_reward)
+                r.obs, r.ret, r.length = obs_i, r.ret + rewards[i], r.length + 1
+                count["global_step"] += 1
+                if terminated[i] or truncated[i]:
+                    ended.append((i, r))
+                    running[i] = None
             agent.trained_steps = count["global_step"]
-            obs = None if (terminated or truncated) else next_obs
+            # a cut last step fills no rollout row: it could only have completed one as the run ends
+            if n_used == envs.n:
+                rollout.add(obs, actions, [lp for _, lp, _ in samples], stored, [v for _, _, v in samples],
+                            [t or u for t, u in zip(terminated, truncated)])
 
             if rollout.full:
-                last_value = 0.0 if obs is None else agent.value(obs)
-                last_stats = agent.update(rollout, last_value, rng)
+                last_value = [0.0 if r is None else agent.value(r.obs) for r in running]
+                last_stats = agent.update(rollout, np.array(last_value), rng)
                 rollout.pos = 0
                 count["updates"] += 1
-                losses.append(last_stats["loss"])
+                for r in running + [r for _, r in ended]:   # the update counts for every episode it ran in
+                    if r is not None:
+                        r.losses.append(last_stats["loss"])
 
-            if obs is None:  # the episode ended: report, maybe checkpoint
+            # the episodes that ended: report every one, then stop or checkpoint (one env: between
+            # episodes, so a resume repeats the straight run; a vector env: at any vector step)
+            stop = False
+            for i, r in ended:
                 stop = callback_says_stop(callback, EpisodeInfo(
-                    "train", count["episodes"], ret, length, count["global_step"], total_steps,
-                    bool(terminated), bool(truncated), loss=mean_or_none(losses),
-                    stats={**last_stats, "updates": count["updates"]}, info=dict(info)))
+                    "train", count["episodes"], r.ret, r.length, count["global_step"], total_steps,
+                    terminated[i], truncated[i], loss=mean_or_none(r.losses),
+                    stats={**last_stats, "updates": count["updates"]}, info=dict(infos[i]), env=i)) or stop
                 count["episodes"] += 1
-                if stop:
-                    save(finished=False)
-                    return agent
-                if run.due(count):
-                    save(finished=False)
+            if stop:
+                save(finished=False)
+                return agent
+            if (ended or envs.is_vector) and run.due(count):
+                save(finished=False)
         save(finished=True)
         return agent

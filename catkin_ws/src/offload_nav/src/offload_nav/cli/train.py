@@ -8,6 +8,11 @@ Writes to ``--out``: ``episodes.csv`` (one row per episode, appended as it ends)
 (the final weights, loaded with ``torch.load(weights_only=True)``), ``policy.ts`` (TorchScript, for the
 robot) and ``run.json`` (the arguments and the command line). TensorBoard scalars too when the
 ``tensorboard`` package is installed.
+
+``--envs N`` collects the experience with N envs at once, each in its own process (gymnasium's
+AsyncVectorEnv; env i seeded with --seed + i, every episode reseeded from the trainer's generator as
+with one env); the updates stay in this process. ``--envs 1`` (the default) steps one env in this
+process, exactly as before. A resumed N-env run starts fresh episodes in all its envs.
 """
 from __future__ import annotations
 
@@ -23,6 +28,7 @@ from typing import Optional
 
 from offload_nav.core.file_io import CsvLog, save_figure_atomic, write_text_atomic
 from offload_nav.core.params import ConfigError
+from offload_nav.core.vector_env import MAX_ENVS
 from offload_nav.offload import mdp
 
 ALGOS = ("dqn", "ddqn", "ppo")
@@ -41,6 +47,9 @@ def parse_args(argv=None):
                    "env id's (e.g. 0.6 1.2 4 12: within 1.2 m on board, longer ones cloud queries)")
     p.add_argument("--steps", type=int, default=3000, help="env steps (decisions) to train for")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--envs", type=int, default=1, help=f"envs collecting experience in parallel, one process "
+                   f"each (1 to {MAX_ENVS}; about one per core); env i is seeded with --seed + i. 1: one env "
+                   "in this process, as without the flag. Resuming an N-env run starts fresh episodes")
     p.add_argument("--max-episode-time", type=float, default=None, help="sim seconds per episode")
     p.add_argument("--random-start-goal", action="store_true", help="random start and goal each episode")
     p.add_argument("--warm-start", type=int, default=None, help="DQN: heuristic episodes in the buffer first "
@@ -53,6 +62,8 @@ def parse_args(argv=None):
     args = p.parse_args(argv)
     if args.steps < 1:
         p.error("--steps must be >= 1")
+    if not 1 <= args.envs <= MAX_ENVS:
+        p.error(f"--envs must be 1 to {MAX_ENVS} (processes collecting experience), got {args.envs}")
     if args.out is None:
         args.out = os.path.join("results", "train", f"{args.algo}_{args.priority}_s{args.seed}")
     return args
@@ -163,6 +174,19 @@ def make_training_env(args):
     return make_env(args.env, reward=mdp.RewardConfig(priority=args.priority), seed=args.seed, **overrides)
 
 
+def make_worker_env(args, index: int):
+    """Env ``index`` of an --envs run, built in its own process (a top-level function, so that
+    ``functools.partial(make_worker_env, args, index)`` pickles): the training env, seeded --seed + index."""
+    return make_training_env(argparse.Namespace(**{**vars(args), "seed": args.seed + index}))
+
+
+def make_training_envs(args):
+    """The --envs envs as one vector env (autoreset off: the trainers reset and seed every episode)."""
+    import functools
+    from offload_nav.core.vector_env import make_vector_env
+    return make_vector_env([functools.partial(make_worker_env, args, i) for i in range(args.envs)])
+
+
 def open_episode_log(out: Path, resume: bool) -> EpisodeLog:
     """episodes.csv, cut back to the episodes the checkpoint covers when resuming."""
     counters = None
@@ -185,8 +209,9 @@ def tensorboard_writer(out: Path):
     return SummaryWriter(str(out / "tensorboard"))
 
 
-def run_trainer(args, env, out: Path, on_episode, resume: bool):
-    """Trains --algo for --steps with the configs of config/dqn.yaml or config/ppo.yaml; returns the agent."""
+def run_trainer(args, env, out: Path, on_episode, resume: bool, envs=None):
+    """Trains --algo for --steps with the configs of config/dqn.yaml or config/ppo.yaml; returns the agent.
+    ``envs``: the vector env of --envs > 1 (``env`` then only plays DQN's warm-start episodes)."""
     from offload_nav.agents import dqn, ppo
     from offload_nav.core.params import load_yaml
     from offload_nav.core.paths import package_dir
@@ -199,10 +224,11 @@ def run_trainer(args, env, out: Path, on_episode, resume: bool):
                       **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
         # several ranges: the heuristic queries the cloud at the longest
         heuristic = Heuristic(HeuristicConfig(cloud_action=int(env.action_space.n) - 1))
-        return dqn.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out,
-                         warm_start_policy=heuristic, resume=resume)
+        return dqn.train(envs if envs is not None else env, args.steps, cfg, callback=on_episode,
+                         checkpoint_dir=out, warm_start_policy=heuristic, resume=resume, warm_start_env=env)
     cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed, **interval)
-    return ppo.train(env, args.steps, cfg, callback=on_episode, checkpoint_dir=out, resume=resume)
+    return ppo.train(envs if envs is not None else env, args.steps, cfg, callback=on_episode,
+                     checkpoint_dir=out, resume=resume)
 
 
 def save_results(args, agent, env, out: Path, minutes: float, command: str) -> None:
@@ -210,7 +236,7 @@ def save_results(args, agent, env, out: Path, minutes: float, command: str) -> N
     thesis' two actions), policy.ts (TorchScript), reward_curve.png."""
     from offload_nav.agents.policy_io import export_torchscript, save_policy
     meta = {"algo": args.algo, "priority": args.priority, "env": args.env, "steps": args.steps,
-            "seed": args.seed, "train_minutes": round(minutes, 2), "command": command}
+            "seed": args.seed, "envs": args.envs, "train_minutes": round(minutes, 2), "command": command}
     actions = env.unwrapped.actions
     if not actions.is_default:
         meta["ranges"] = list(actions.ranges)
@@ -247,7 +273,19 @@ def main(argv=None) -> int:
         return True
 
     t0 = time.monotonic()
-    agent = run_trainer(args, env, out, on_episode, resume)
+    from offload_nav.agents.checkpoint import CheckpointError
+    envs = make_training_envs(args) if args.envs > 1 else None
+    try:
+        agent = run_trainer(args, env, out, on_episode, resume, envs)
+    except CheckpointError as exc:   # another run's checkpoint in --out: say so, no traceback
+        print(f"train: {exc}", file=sys.stderr)
+        if writer is not None:
+            writer.close()
+        env.close()
+        return 2
+    finally:
+        if envs is not None:
+            envs.close()
     progress.close()
     minutes = (time.monotonic() - t0) / 60.0
     save_results(args, agent, env, out, minutes, command)
