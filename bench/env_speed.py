@@ -3,32 +3,101 @@
 
 env: OffloadNavEnv in the dead-end world on one core, episodes of the all-cloud policy (both SLAMs,
 the link, the fusion, the planner and DWA all running) and of the heuristic; sim seconds per wall
-second and decisions per wall second. Inference: a saved policy file loaded as the offload node
-loads it, per decision. Training: the shipped default policy's recorded training time (its
-metadata), or, with --train-steps N, a fresh Double DQN run of N steps timed here.
+second and decisions per wall second.
+Components: every component's entry points are timed during the same episodes (wall seconds inside
+them), and ``env_rtf_<component>_off`` is the real-time factor with that component's time left out:
+sim seconds / (wall seconds - the component's seconds). It says what each part costs; leaving a part
+out for real (no lidar, no SLAM) would not be the same episode. ``share_<component>`` is its fraction
+of the wall time.
+Inference: a saved policy file loaded as the offload node loads it, per decision. Training: the
+shipped default policy's recorded training time (its metadata), or, with --train-steps N, a fresh
+Double DQN run of N steps timed here.
 Usage: python bench/env_speed.py [--episodes 3] [--train-steps 0]
 """
 import argparse
-import json
+import contextlib
 import os
 import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 
 from _common import PKG, pin_to_one_core, report
 
 import numpy as np
 
+from offload_nav.nav.costmap import Costmap
+from offload_nav.nav.dwa import DWAPlanner
+from offload_nav.nav.global_planner import GlobalPlanner
+from offload_nav.net.cloud_link import CloudLink
+from offload_nav.offload import graph as graph_module
 from offload_nav.offload import mdp
 from offload_nav.offload.baselines import make_policy
 from offload_nav.offload.env import make_env
+from offload_nav.sim.bullet_world import BulletWorld
+from offload_nav.sim.lidar import PlanarLidar
+from offload_nav.slam.grid_slam import GridSlam
 
 DEFAULT_POLICY = PKG / "models" / "offload_ddqn.pt"
 
 
+class ComponentTimer:
+    """Wall seconds spent inside each component's entry points (nested calls counted once, by the
+    outermost timed component)."""
+
+    def __init__(self):
+        self.seconds = defaultdict(float)
+        self._depth = 0
+
+    def wrap(self, name: str, fn):
+        def timed(*args, **kwargs):
+            if self._depth:
+                return fn(*args, **kwargs)
+            self._depth += 1
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds[name] += time.perf_counter() - t0
+                self._depth -= 1
+        return timed
+
+
+@contextlib.contextmanager
+def timed_components(timer: ComponentTimer, env):
+    """Patches the components' entry points for the duration (class attributes; restored after)."""
+    def slam_name(slam):
+        return "robot_slam" if slam is env.graph.robot_slam else "cloud_slam"
+
+    def per_slam(method):
+        def call(self, *args, **kwargs):
+            return timer.wrap(slam_name(self), method)(self, *args, **kwargs)
+        return call
+
+    patches = [(PlanarLidar, "cast", "lidar"), (BulletWorld, "robot_contact", "physics"),
+               (BulletWorld, "near_world", "physics"), (CloudLink, "send_scan", "link"),
+               (CloudLink, "deliver", "link"), (CloudLink, "map_from_cloud", "link"),
+               (Costmap, "__init__", "costmap"), (GlobalPlanner, "plan", "global_planner"),
+               (DWAPlanner, "compute", "local_planner")]
+    saved = [(cls, attr, getattr(cls, attr)) for cls, attr, _ in patches]
+    saved += [(GridSlam, a, getattr(GridSlam, a)) for a in ("process", "occupancy_percent")]
+    saved.append((graph_module, "fuse", graph_module.fuse))
+    try:
+        for cls, attr, name in patches:
+            setattr(cls, attr, timer.wrap(name, getattr(cls, attr)))
+        for a in ("process", "occupancy_percent"):
+            setattr(GridSlam, a, per_slam(getattr(GridSlam, a)))
+        graph_module.fuse = timer.wrap("fusion", graph_module.fuse)
+        yield timer
+    finally:
+        for owner, attr, original in saved:
+            setattr(owner, attr, original)
+
+
 def bench_env(episodes: int):
     env = make_env("OffloadNav-DeadEnd-v0")
+    timer = ComponentTimer()
     sim_s = wall_s = 0.0
     steps = 0
     per_policy = {}
@@ -38,11 +107,12 @@ def bench_env(episodes: int):
             t0 = time.perf_counter()
             obs, info = env.reset(seed=ep)
             n = 0
-            while True:
-                obs, r, term, trunc, info = env.step(policy.act(obs, info))
-                n += 1
-                if term or trunc:
-                    break
+            with timed_components(timer, env):
+                while True:
+                    obs, r, term, trunc, info = env.step(policy.act(obs, info))
+                    n += 1
+                    if term or trunc:
+                        break
             dt = time.perf_counter() - t0
             sim_s += env.t
             wall_s += dt
@@ -51,7 +121,10 @@ def bench_env(episodes: int):
             print(f"  {name} episode {ep}: {env.t:.0f} sim s in {dt:.2f} s wall ({env.t / dt:.1f}x), "
                   f"{n} decisions, success {info['episode']['success']}", flush=True)
     env.close()
-    return sim_s / wall_s, steps / wall_s, {k: float(np.mean(v)) for k, v in per_policy.items()}
+    components = {name: (sim_s / (wall_s - sec), sec / wall_s) for name, sec in sorted(timer.seconds.items())}
+    rest = wall_s - sum(timer.seconds.values())    # navigator logic, MDP state, reward, the env's loop
+    components["other"] = (sim_s / (wall_s - rest), rest / wall_s)
+    return sim_s / wall_s, steps / wall_s, {k: float(np.mean(v)) for k, v in per_policy.items()}, components
 
 
 def bench_inference(path: str) -> float:
@@ -83,8 +156,12 @@ def main() -> None:
     args = ap.parse_args()
     core = pin_to_one_core()
     print(f"env speed on core {core}: dead_end world, 720 beams, both SLAMs, link, fusion, planner + DWA")
-    rtf, sps, per_policy = bench_env(args.episodes)
+    rtf, sps, per_policy, components = bench_env(args.episodes)
     figures = {f"env_rtf_{k.replace('-', '_')}": round(v, 1) for k, v in per_policy.items()}
+    for name, (rtf_off, share) in components.items():
+        figures[f"env_rtf_{name}_off"] = round(rtf_off, 1)
+    for name, (rtf_off, share) in components.items():
+        figures[f"share_{name}"] = round(share, 3)
     notes = []
     with tempfile.TemporaryDirectory() as tmp:
         policy_file = str(DEFAULT_POLICY) if DEFAULT_POLICY.exists() else fresh_policy_file(tmp)

@@ -49,8 +49,8 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
                     Array<double> times_in, int steps, double forward_point_distance, bool score_front,
                     Array<uint8_t> cost_in, double cost_ox, double cost_oy, double cost_res, int unknown_cost,
                     int mode, Array<bool> stack_in, int64_t stack_r0, int64_t stack_c0,
-                    py::object potential_obj, py::object path_distance_obj, double plan_ox, double plan_oy,
-                    double plan_res) {
+                    py::object potential_obj, py::object path_distance_obj, double path_far,
+                    double plan_ox, double plan_oy, double plan_res) {
   if (v_in.ndim() != 1 || w_in.ndim() != 1 || v_in.shape(0) != w_in.shape(0))
     throw std::invalid_argument("dwa_score: v and w must be 1-D arrays of one length");
   if (times_in.ndim() != 1) throw std::invalid_argument("dwa_score: times must be 1-D");
@@ -65,17 +65,17 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
     if (bins < 1) throw std::invalid_argument("dwa_score: stack has no heading bins");
   }
   const bool have_plan = !potential_obj.is_none() && !path_distance_obj.is_none();
-  Array<double> potential_in, path_in;
+  Array<double> potential_in;
+  Array<float> path_in;  // the planner's float32 (no per-call conversion of the whole grid)
   Lattice pl{plan_ox, plan_oy, plan_res, 0, 0};
   double far = 0.0;
   if (have_plan) {
     potential_in = potential_obj.cast<Array<double>>();
-    path_in = path_distance_obj.cast<Array<double>>();
+    path_in = path_distance_obj.cast<Array<float>>();
     pl = lattice_of(potential_in, plan_ox, plan_oy, plan_res, "potential");
     if (path_in.ndim() != 2 || path_in.shape(0) != pl.h || path_in.shape(1) != pl.w)
       throw std::invalid_argument("dwa_score: path_distance must have the potential's shape");
-    const double* pd = path_in.data();
-    for (int64_t i = 0; i < pl.h * pl.w; ++i) far = std::max(far, pd[i]);
+    far = path_far;
   }
   const double inf = std::numeric_limits<double>::infinity();
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -85,7 +85,7 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
   const uint8_t* cost = cost_in.data();
   const bool* stack = mode == 0 ? stack_in.data() : nullptr;
   const double* potential = have_plan ? potential_in.data() : nullptr;
-  const double* path = have_plan ? path_in.data() : nullptr;
+  const float* path = have_plan ? path_in.data() : nullptr;
 
   // an explicit shape: array_t(N) with an int64_t N gave stride-0 arrays with this pybind11
   const std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(N)};
@@ -110,7 +110,7 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       }
       int64_t r, c;
       const bool in = pl.cell(px, py_, r, c);
-      to_path = in ? path[r * pl.w + c] : far;
+      to_path = in ? static_cast<double>(path[r * pl.w + c]) : far;
       to_goal = in ? potential[r * pl.w + c] : inf;
     };
     for (int64_t n = 0; n < N && !out_of_window; ++n) {
@@ -183,6 +183,71 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
   return py::make_tuple(collides_out, occ_out, path_end_out, goal_end_out, path_front_out, goal_front_out);
 }
 
+// dwa_local_planner's critics over the scored samples, with numpy's arithmetic of the Python version:
+// the path critic in float32 (the planner's path distances are float32 and numpy keeps that type for
+// float32 array * Python float), the others in float64, summed path + goal + occ + extra.
+py::tuple dwa_critics(Array<double> v_in, Array<double> w_in, Array<bool> collides_in, Array<double> occ_in,
+                      Array<double> path_end_in, Array<double> goal_end_in, Array<double> path_front_in,
+                      Array<double> goal_front_in, double path_distance_bias, double goal_distance_bias,
+                      double occdist_scale, double twirling_scale, double speed_bias, double max_vel_x,
+                      double max_vel_trans, double min_vel_trans, double min_vel_theta) {
+  const int64_t N = v_in.shape(0);
+  for (const py::array* a : {static_cast<const py::array*>(&w_in), static_cast<const py::array*>(&collides_in),
+                             static_cast<const py::array*>(&occ_in), static_cast<const py::array*>(&path_end_in),
+                             static_cast<const py::array*>(&goal_end_in),
+                             static_cast<const py::array*>(&path_front_in),
+                             static_cast<const py::array*>(&goal_front_in)})
+    if (a->ndim() != 1 || a->shape(0) != N) throw std::invalid_argument("dwa_critics: arrays of one length expected");
+  const std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(N)};
+  py::array_t<double> costs_out(shape), goal_out(shape), occ_out(shape), extra_out(shape);
+  py::array_t<float> path_out(shape);
+  py::array_t<bool> valid_out(shape);
+  const double *v = v_in.data(), *w = w_in.data(), *occ = occ_in.data();
+  const double *pe = path_end_in.data(), *ge = goal_end_in.data(), *pf = path_front_in.data(),
+               *gf = goal_front_in.data();
+  const bool* collides = collides_in.data();
+  double *costs = costs_out.mutable_data(), *goal = goal_out.mutable_data(), *occc = occ_out.mutable_data(),
+         *extra = extra_out.mutable_data();
+  float* path = path_out.mutable_data();
+  bool* valid = valid_out.mutable_data();
+  const float path_weight = static_cast<float>(0.5 * path_distance_bias);
+  const double goal_weight = 0.5 * goal_distance_bias;
+  const double inf = std::numeric_limits<double>::infinity();
+  int64_t best = -1;
+  for (int64_t n = 0; n < N; ++n) {
+    path[n] = path_weight * (static_cast<float>(pe[n]) + static_cast<float>(pf[n]));
+    goal[n] = goal_weight * (ge[n] + gf[n]);
+    occc[n] = occdist_scale * occ[n];
+    extra[n] = twirling_scale * std::fabs(w[n]) + speed_bias * (1.0 - v[n] / max_vel_x);
+    const double total = ((static_cast<double>(path[n]) + goal[n]) + occc[n]) + extra[n];
+    const bool too_slow = std::fabs(v[n]) < min_vel_trans && std::fabs(w[n]) < min_vel_theta;
+    valid[n] = !collides[n] && std::isfinite(total) && std::fabs(v[n]) <= max_vel_trans + 1e-9 && !too_slow;
+    costs[n] = valid[n] ? total : inf;
+    if (valid[n] && (best < 0 || costs[n] < costs[best])) best = n;  // the first of equal minima, as argmin
+  }
+  return py::make_tuple(costs_out, valid_out, best, path_out, goal_out, occ_out, extra_out);
+}
+
+// The map fusion's rule over a block (nav/fusion.py): where the cloud knows a cell the robot does not,
+// or is more confident (|v - 50| larger), the cloud's value replaces the robot's, in place.
+void fuse_block(py::array_t<int8_t> out, int64_t row0, int64_t col0, Array<int8_t> cloud_in) {
+  if (out.ndim() != 2 || cloud_in.ndim() != 2) throw std::invalid_argument("fuse_block: 2-D arrays expected");
+  if (!(out.flags() & py::array::c_style)) throw std::invalid_argument("fuse_block: out must be C-contiguous");
+  const int64_t H = out.shape(0), W = out.shape(1), h = cloud_in.shape(0), w = cloud_in.shape(1);
+  if (row0 < 0 || col0 < 0 || row0 + h > H || col0 + w > W)
+    throw std::invalid_argument("fuse_block: the block does not fit in out");
+  int8_t* o = out.mutable_data();
+  const int8_t* c = cloud_in.data();
+  py::gil_scoped_release release;
+  auto confidence = [](int8_t v) -> int { return v < 0 ? -1 : std::abs(static_cast<int>(v) - 50); };
+  for (int64_t r = 0; r < h; ++r) {
+    int8_t* orow = o + (row0 + r) * W + col0;
+    const int8_t* crow = c + r * w;
+    for (int64_t k = 0; k < w; ++k)
+      if (confidence(crow[k]) > confidence(orow[k])) orow[k] = crow[k];
+  }
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_nav_core, m) {
@@ -192,7 +257,8 @@ PYBIND11_MODULE(_nav_core, m) {
         py::arg("times"), py::arg("steps"), py::arg("forward_point_distance"), py::arg("score_front"),
         py::arg("cost"), py::arg("cost_origin_x"), py::arg("cost_origin_y"), py::arg("cost_resolution"),
         py::arg("unknown_cost"), py::arg("mode"), py::arg("stack"), py::arg("stack_row0"),
-        py::arg("stack_col0"), py::arg("potential"), py::arg("path_distance"), py::arg("plan_origin_x"),
+        py::arg("stack_col0"), py::arg("potential"), py::arg("path_distance"), py::arg("path_far"),
+        py::arg("plan_origin_x"),
         py::arg("plan_origin_y"), py::arg("plan_resolution"),
         "Rolls out constant-velocity arcs (N samples v, w at `times`) from (x, y, yaw) and scores them: "
         "returns (collides, occ, path_end, goal_end, path_front, goal_front), arrays of N (the last five NaN "
@@ -200,5 +266,16 @@ PYBIND11_MODULE(_nav_core, m) {
         "all times, mode 0 by the footprint stack (bins, h, w) whose cell (0, 0) is costmap cell "
         "(stack_row0, stack_col0), mode 1 by the centre's cost >= 253; occ: highest cost over the first "
         "`steps` poses; the plan terms at the end pose (index steps - 1) and the point "
-        "forward_point_distance ahead of it (= the end's when score_front is false).");
+        "forward_point_distance ahead of it (= the end's when score_front is false); path_far: the path "
+        "distance of points outside the plan's grid (its largest).");
+  m.def("dwa_critics", &dwa_critics, py::arg("v"), py::arg("w"), py::arg("collides"), py::arg("occ"),
+        py::arg("path_end"), py::arg("goal_end"), py::arg("path_front"), py::arg("goal_front"),
+        py::arg("path_distance_bias"), py::arg("goal_distance_bias"), py::arg("occdist_scale"),
+        py::arg("twirling_scale"), py::arg("speed_bias"), py::arg("max_vel_x"), py::arg("max_vel_trans"),
+        py::arg("min_vel_trans"), py::arg("min_vel_theta"),
+        "The critics' sum per sample: (costs (inf where invalid), valid, best (-1: none), path, goal, occ, "
+        "extra) with dwa_local_planner's weights (see nav/dwa.py).");
+  m.def("fuse_block", &fuse_block, py::arg("out"), py::arg("row0"), py::arg("col0"), py::arg("cloud"),
+        "In place: out[row0:row0+h, col0:col0+w] takes cloud's value where cloud is known and the robot's "
+        "is not, or cloud's is farther from 50 (the map fusion's rule).");
 }

@@ -127,7 +127,7 @@ def test_the_core_refuses_a_window_that_misses_the_trajectories():
     stack = np.zeros((32, 10, 10), dtype=bool)         # covers cells 0..9 only
     with pytest.raises(IndexError, match="window"):
         dwa_score(0.25, 0.25, 0.0, np.array([1.0]), np.array([0.0]), np.linspace(0.1, 2.0, 20), 20, 0.3, True,
-                  cost, 0.0, 0.0, 0.05, 20, 0, stack, 0, 0, None, None, 0.0, 0.0, 1.0)
+                  cost, 0.0, 0.0, 0.05, 20, 0, stack, 0, 0, None, None, 0.0, 0.0, 0.0, 1.0)
     with pytest.raises(ValueError, match="steps"):
         dwa_score(0.0, 0.0, 0.0, np.array([1.0]), np.array([0.0]), np.array([0.1]), 2, 0.3, True,
-                  cost, 0.0, 0.0, 0.05, 20, 1, stack, 0, 0, None, None, 0.0, 0.0, 1.0)
+                  cost, 0.0, 0.0, 0.05, 20, 1, stack, 0, 0, None, None, 0.0, 0.0, 0.0, 1.0)

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.core.grid import UNKNOWN, Grid
+from offload_nav.core.grid import UNKNOWN, Grid, aligned_union
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.nav.fusion import FusionConfig, fuse
 from offload_nav.offload.map_features import MapFeatureTracker, known_fraction_near
@@ -191,6 +191,23 @@ def test_random_geometries_match_reference():
         fused, ref = fuse(robot, cloud), reference_fuse(robot, cloud)
         assert fused.data.shape == ref.data.shape
         assert fused.origin_x == pytest.approx(ref.origin_x) and fused.origin_y == pytest.approx(ref.origin_y)
+        assert np.array_equal(fused.data, ref.data)
+
+
+def test_aligned_lattices_fused_in_one_block_match_reference():
+    """The SLAMs' usual case, same resolution and origins a whole number of cells apart: fused by the
+    C++ block pass, equal to the reference."""
+    rng = np.random.default_rng(11)
+    vals = np.array([-1, -1, 0, 10, 49, 50, 51, 90, 100], dtype=np.int8)
+    for _ in range(40):
+        res = float(rng.choice([0.05, 0.1]))
+        robot = Grid(rng.choice(vals, tuple(rng.integers(1, 30, 2))), res, *(rng.integers(-20, 20, 2) * res))
+        cloud = Grid(rng.choice(vals, tuple(rng.integers(1, 30, 2))), res, *(rng.integers(-20, 20, 2) * res))
+        row0, col0, h, w = aligned_union(robot, [cloud])
+        xs = robot.origin_x + (col0 + np.arange(w) + 0.5) * res
+        ys = robot.origin_y + (row0 + np.arange(h) + 0.5) * res
+        assert cloud.block_of(xs, ys, 0.5 * res, 0.5 * res) is not None
+        fused, ref = fuse(robot, cloud), reference_fuse(robot, cloud)
         assert np.array_equal(fused.data, ref.data)
 
 

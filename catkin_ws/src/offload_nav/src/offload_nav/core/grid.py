@@ -131,18 +131,33 @@ class Grid:
         out = np.full((ys.size, xs.size), UNKNOWN, dtype=np.int8)
         if self.size == 0 or xs.size == 0 or ys.size == 0:
             return out
+        block = self.block_of(xs, ys, half_x, half_y)
+        if block is not None:     # aligned lattices (the usual case): one block copy
+            rs, cs, src_r, src_c = block
+            out[rs, cs] = self.data[src_r, src_c]
+            return out
+        cols, col_ok = self._axis_index(xs, self.origin_x, self.width, half_x)
+        rows, row_ok = self._axis_index(ys, self.origin_y, self.height, half_y)
+        ri, ci = np.nonzero(row_ok)[0], np.nonzero(col_ok)[0]
+        out[np.ix_(ri, ci)] = self.data[np.ix_(rows[ri], cols[ci])]
+        return out
+
+    def block_of(self, xs: np.ndarray, ys: np.ndarray, half_x: float = 0.0,
+                 half_y: float = 0.0) -> Optional[tuple[slice, slice, slice, slice]]:
+        """When :meth:`sample_axes` at these points is one block of this grid, (rows, cols) of the
+        points and (rows, cols) of this grid it copies, as slices; else None (offset lattices, points
+        in no cell)."""
+        xs = np.asarray(xs, dtype=np.float64)
+        ys = np.asarray(ys, dtype=np.float64)
+        if self.size == 0 or xs.size == 0 or ys.size == 0:
+            return None
         cols, col_ok = self._axis_index(xs, self.origin_x, self.width, half_x)
         rows, row_ok = self._axis_index(ys, self.origin_y, self.height, half_y)
         ri, ci = np.nonzero(row_ok)[0], np.nonzero(col_ok)[0]
         if ri.size == 0 or ci.size == 0:
-            return out
-        rs, cs = _as_slice(ri), _as_slice(ci)
-        src_r, src_c = _as_slice(rows[ri]), _as_slice(cols[ci])
-        if rs and cs and src_r and src_c:   # aligned lattices (the usual case): one block copy
-            out[rs, cs] = self.data[src_r, src_c]
-        else:
-            out[np.ix_(ri, ci)] = self.data[np.ix_(rows[ri], cols[ci])]
-        return out
+            return None
+        parts = (_as_slice(ri), _as_slice(ci), _as_slice(rows[ri]), _as_slice(cols[ci]))
+        return parts if all(p is not None for p in parts) else None
 
     def _axis_index(self, centres: np.ndarray, origin: float, n: int, half: float):
         res = self.resolution

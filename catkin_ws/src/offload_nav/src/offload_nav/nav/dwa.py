@@ -39,10 +39,10 @@ from offload_nav.nav.costmap import Costmap
 from offload_nav.nav.global_planner import Plan
 
 try:
-    from offload_nav._nav_core import dwa_score
+    from offload_nav._nav_core import dwa_critics, dwa_score
     _CORE_ERROR: Optional[ImportError] = None
 except ImportError as _exc:  # pragma: no cover - depends on the build
-    dwa_score = None
+    dwa_score = dwa_critics = None
     _CORE_ERROR = _exc
 
 _NO_STACK = np.zeros((1, 1, 1), dtype=bool)
@@ -153,8 +153,6 @@ class DWAPlanner:
             raise ImportError("offload_nav._nav_core is not built: run `make setup` "
                               f"(import failed: {_CORE_ERROR})") from _CORE_ERROR
         self.config = config or DWAConfig()
-        self._last_window: Optional[tuple] = None
-        self._last_samples: Optional[np.ndarray] = None
 
     @property
     def period(self) -> float:
@@ -174,13 +172,6 @@ class DWAPlanner:
             lo_v = hi_v = min(max(0.0, bottom), top)
         if lo_w > hi_w:
             lo_w = hi_w = 0.0
-        window = (lo_v, hi_v, lo_w, hi_w)
-        if window != self._last_window:     # a robot cruising at its limits keeps the same window
-            self._last_window, self._last_samples = window, self._window_samples(*window)
-        return self._last_samples.copy()
-
-    def _window_samples(self, lo_v: float, hi_v: float, lo_w: float, hi_w: float) -> np.ndarray:
-        c = self.config
         vs = np.linspace(lo_v, hi_v, c.vx_samples) if c.vx_samples > 1 else np.array([0.5 * (lo_v + hi_v)])
         ws = np.linspace(lo_w, hi_w, c.vth_samples) if c.vth_samples > 1 else np.array([0.5 * (lo_w + hi_w)])
         if lo_w <= 0.0 <= hi_w and not np.any(ws == 0.0):
@@ -204,19 +195,10 @@ class DWAPlanner:
         extra = int(math.ceil(c.stop_time_buffer / dt_sim - 1e-9)) if c.stop_time_buffer > 0 else 0
         times = dt_sim * np.arange(1, steps + extra + 1)
         scored = self._score(costmap, plan, x, y, yaw, v, w, times, steps, near_goal)
-        collides, occ, path_end, goal_end, path_front, goal_front = scored
-        path_cost = 0.5 * c.path_distance_bias * (path_end + path_front)
-        goal_cost = 0.5 * c.goal_distance_bias * (goal_end + goal_front)
-        occ_cost = c.occdist_scale * occ
-        extra_cost = c.twirling_scale * np.abs(w) + c.speed_bias * (1.0 - v / c.max_vel_x)
-        with np.errstate(invalid="ignore"):
-            total = path_cost + goal_cost + occ_cost + extra_cost
-        valid = ~collides & np.isfinite(total)
-        valid &= np.abs(v) <= c.max_vel_trans + 1e-9
-        too_slow = (np.abs(v) < c.min_vel_trans) & (np.abs(w) < c.min_vel_theta)
-        valid &= ~too_slow
-        costs = np.where(valid, total, np.inf)
-        best = int(np.argmin(costs)) if valid.any() else -1
+        collides = scored[0]
+        costs, valid, best, path_cost, goal_cost, occ_cost, extra_cost = dwa_critics(
+            v, w, *scored, c.path_distance_bias, c.goal_distance_bias, c.occdist_scale, c.twirling_scale,
+            c.speed_bias, c.max_vel_x, c.max_vel_trans, c.min_vel_trans, c.min_vel_theta)
         terms = {"path": path_cost, "goal": goal_cost, "occ": occ_cost, "extra": extra_cost}
         rollout_of = (x, y, yaw, times[:steps])
         if best < 0:
@@ -241,7 +223,8 @@ class DWAPlanner:
                              costmap.cost, costmap.origin_x, costmap.origin_y, costmap.resolution,
                              costmap.config.unknown_cost, mode, stack, r0, c0,
                              plan.potential if have_plan else None, plan.path_distance if have_plan else None,
-                             plan.origin_x, plan.origin_y, plan.resolution if have_plan else 1.0)
+                             plan.path_distance_far if have_plan else 0.0, plan.origin_x, plan.origin_y,
+                             plan.resolution if have_plan else 1.0)
 
         if costmap.pose_collides(x, y, yaw):
             scored = run(1, None)
@@ -249,9 +232,6 @@ class DWAPlanner:
             scored = run(0, None)
             if scored[0].all():
                 scored = run(0, costmap.config.escape_padding)
-        if have_plan:  # the path critic in the plan's own precision, as Plan.distance_to_path gives it
-            dtype = plan.path_distance.dtype
-            scored = scored[:2] + (scored[2].astype(dtype), scored[3], scored[4].astype(dtype), scored[5])
         return scored
 
     # --- goal approach (dwa_local_planner's LatchedStopRotateController) -------------------------

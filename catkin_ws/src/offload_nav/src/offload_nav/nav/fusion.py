@@ -31,6 +31,11 @@ import numpy as np
 from offload_nav.core.grid import UNKNOWN, Grid, aligned_union
 from offload_nav.core.params import param, validate
 
+try:
+    from offload_nav._nav_core import fuse_block
+except ImportError:  # pragma: no cover - an unbuilt workspace fuses with numpy alone
+    fuse_block = None
+
 
 @dataclass
 class FusionConfig:
@@ -53,7 +58,8 @@ class FusionConfig:
 
 def fuse(robot: Grid, cloud: Optional[Grid]) -> Grid:
     """The fused grid of ``robot`` and ``cloud`` (see the module docstring); ``cloud=None`` (or an empty
-    cloud grid) returns a copy of ``robot``. Vectorised: no Python loop over cells."""
+    cloud grid) returns a copy of ``robot``. No Python loop over cells: aligned lattices (the SLAMs'
+    usual case) by one C++ pass over the cloud's block, others with numpy."""
     if cloud is None or cloud.size == 0:
         return robot.copy()
     res = robot.resolution
@@ -62,13 +68,18 @@ def fuse(robot: Grid, cloud: Optional[Grid]) -> Grid:
     out_y0 = robot.origin_y + row0 * res
     xs = out_x0 + (np.arange(width) + 0.5) * res
     ys = out_y0 + (np.arange(height) + 0.5) * res
-    c = cloud.sample_axes(xs, ys, half_x=0.5 * res, half_y=0.5 * res)
 
     r = np.full((height, width), UNKNOWN, dtype=np.int8)
     if robot.size:  # row0, col0 <= 0: the window contains the robot grid
         r[-row0:-row0 + robot.height, -col0:-col0 + robot.width] = robot.data
 
     # the cloud wins where it knows the cell and the robot does not, or is more confident
+    block = cloud.block_of(xs, ys, half_x=0.5 * res, half_y=0.5 * res)
+    if block is not None and fuse_block is not None:   # aligned lattices: the rule in one C++ pass
+        rows, cols, src_rows, src_cols = block
+        fuse_block(r, rows.start, cols.start, cloud.data[src_rows, src_cols])
+        return Grid(r, res, out_x0, out_y0)
+    c = cloud.sample_axes(xs, ys, half_x=0.5 * res, half_y=0.5 * res)
     cloud_wins = _CONFIDENCE[c.view(np.uint8)] > _CONFIDENCE[r.view(np.uint8)]
     fused = np.where(cloud_wins, c, r)
     return Grid(fused.astype(np.int8, copy=False), res, out_x0, out_y0)

@@ -13,6 +13,7 @@ the highest cost of its fine cells, so the plan stays conservative).
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -78,6 +79,11 @@ class Plan:
         inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
         return np.clip(row, 0, h - 1), np.clip(col, 0, w - 1), inside
 
+    @functools.cached_property
+    def path_distance_far(self) -> float:
+        """Path distance of points outside the planned area: the largest within it."""
+        return float(self.path_distance.max()) if self.path_distance.size else 0.0
+
     def distance_to_goal(self, x, y) -> np.ndarray:
         """Potential at map-frame points (vectorised): cost-weighted metres to the goal along the
         cheapest path; inf where unreachable or outside the planned area."""
@@ -91,7 +97,7 @@ class Plan:
         if self.path_distance is None:
             return np.full(np.shape(x), np.inf)
         r, c, inside = self._cells(x, y)
-        far = float(self.path_distance.max()) if self.path_distance.size else 0.0
+        far = self.path_distance_far
         return np.where(inside, self.path_distance[r, c], far)
 
 
