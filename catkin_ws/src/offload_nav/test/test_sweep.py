@@ -186,3 +186,13 @@ def test_sweep_on_two_nodes_survives_a_killed_worker(tmp_path, monkeypatch):
             proc.kill()
             proc.wait(30)
         cluster.shutdown()
+
+
+def test_a_failed_trial_is_named_by_its_own_exception():
+    class TaskError(Exception):          # as Ray's RayTaskError: its text is Ray's banner, .cause the trial's
+        def __init__(self, cause):
+            super().__init__("ray::run_trial() (pid=1, ip=10.0.0.1)\n  Traceback ...")
+            self.cause = cause
+    assert sweep.failure(TaskError(RuntimeError("train --algo dqn exited 2"))) == \
+        "RuntimeError: train --algo dqn exited 2"
+    assert sweep.failure(ValueError("worker died\nmore")) == "ValueError: worker died"

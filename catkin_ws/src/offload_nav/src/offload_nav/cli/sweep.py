@@ -334,6 +334,15 @@ def minutes(seconds: float) -> str:
     return f"{int(seconds // 60)}:{int(seconds % 60):02d}"
 
 
+def failure(exc) -> str:
+    """One line for a failed trial: the trial's own exception (a RayTaskError's cause, whose text is
+    Ray's traceback banner), else Ray's reason (a worker or node that died too often)."""
+    cause = getattr(exc, "cause", None)
+    err = cause if isinstance(cause, BaseException) else exc
+    lines = [line for line in str(err).splitlines() if line.strip()]
+    return f"{type(err).__name__}: {lines[-1] if cause is not None and lines else (lines[0] if lines else '')}"
+
+
 def run_trials(args, out: Path, todo: list[tuple[Trial, dict]], done: int, total: int,
                results: dict[str, dict]) -> list[str]:
     """Runs ``todo`` as Ray tasks; commits each result as it returns. Returns the failed trials' lines."""
@@ -355,8 +364,7 @@ def run_trials(args, out: Path, todo: list[tuple[Trial, dict]], done: int, total
             try:
                 result = ray.get(ready[0])
             except ray.exceptions.RayError as exc:     # the trial raised, or died more than --retries times
-                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-                failed.append(f"{trial.id}: {type(exc).__name__}: {first}")
+                failed.append(f"{trial.id}: {failure(exc)}")
                 status = "FAILED"
             else:
                 commit(out, result)
