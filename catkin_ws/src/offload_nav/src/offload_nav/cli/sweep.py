@@ -195,7 +195,10 @@ def run_trial(spec: dict, folder: str) -> dict:
                                                      "started": time.time()}))
     t0 = time.monotonic()
     argv = train_argv(spec, folder)
-    rc = train.main(argv)            # resumes from folder/checkpoint.pt after a killed attempt
+    try:
+        rc = train.main(argv)        # resumes from folder/checkpoint.pt after a killed attempt
+    except SystemExit as exc:        # argparse's: as an error of the trial, not a dead worker to retry
+        rc = exc.code
     if rc != 0:
         raise RuntimeError(f"train {' '.join(argv)} exited {rc}")
     train_s = time.monotonic() - t0
