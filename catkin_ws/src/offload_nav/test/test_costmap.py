@@ -170,6 +170,13 @@ def test_an_updated_costmap_equals_one_built_from_scratch(seed):
         near = fresh.distance <= radius
         assert np.array_equal(updated.distance <= radius, near)
         assert np.array_equal(updated.distance[near], fresh.distance[near])
+        # the collision windows carried over equal ones built afresh, and answer the same
+        for padding, (r0, c0, r1, c1, stack) in updated._windows.items():
+            assert np.array_equal(stack, fresh._stack(r0, c0, r1, c1, padding)), padding
+        rng = np.random.default_rng(len(updated._windows))
+        xs, ys = robot[0] + rng.uniform(-1, 1, 200), robot[1] + rng.uniform(-1, 1, 200)
+        yaws = rng.uniform(-3.2, 3.2, 200)
+        assert np.array_equal(updated.footprint_collides(xs, ys, yaws), fresh.footprint_collides(xs, ys, yaws))
         previous = updated
 
 
@@ -180,7 +187,7 @@ def test_a_costmap_of_another_resolution_or_an_offset_lattice_is_not_reused():
     for other in (Grid(a.data.copy(), 0.1, 0.0, 0.0), Grid(a.data.copy(), 0.05, 0.012, 0.0)):
         fresh = Costmap(other, CostmapConfig())
         assert np.array_equal(Costmap(other, CostmapConfig(), previous=prev).cost, fresh.cost)
-    assert prev._dirty_rects(Costmap(Grid(a.data.copy(), 0.05, 0.012, 0.0)), 5) is None
+    assert Costmap(Grid(a.data.copy(), 0.05, 0.012, 0.0))._reuse(prev) is None
 
 
 def test_the_scalar_pose_check_equals_the_vectorised_one():

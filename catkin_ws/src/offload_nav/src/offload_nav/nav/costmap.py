@@ -149,9 +149,12 @@ class Costmap:
         self.occupancy = occ
         self.lethal = occ >= c.lethal_threshold
         self.unknown = occ < 0
-        self.cost = self._inflate(previous)
+        reuse = self._reuse(previous) if previous is not None else None
+        self.cost = self._inflate(previous, reuse)
         self._cspace: Optional[np.ndarray] = None
         self._windows: dict[float, tuple] = {}       # padding -> (r0, c0, r1, c1, stack)
+        if reuse is not None:
+            self._take_windows(previous, *reuse)
 
     # --- geometry ------------------------------------------------------------------------------
     @property
@@ -192,16 +195,23 @@ class Costmap:
         return inside & self.lethal[r, c]
 
     # --- inflation -----------------------------------------------------------------------------
-    def _inflate(self, previous: Optional["Costmap"] = None) -> np.ndarray:
+    def _inflate(self, previous: Optional["Costmap"], reuse: Optional[tuple]) -> np.ndarray:
         """Costs: the inflation of the lethal cells (exact distances up to the inflation radius, from
         scratch or updated from ``previous`` in the windows where obstacles changed), then unknown."""
         c = self.config
         reach = self._reach_cells()
-        rects = self._dirty_rects(previous, reach) if previous is not None else None
-        if rects is None:
-            self.distance = np.full(self.lethal.shape, np.inf, dtype=np.float32)
-            self._inflation = np.zeros(self.lethal.shape, dtype=np.uint8)
-            rects = [(0, 0) + self.lethal.shape]
+        h, w = self.lethal.shape
+        self.distance = np.full((h, w), np.inf, dtype=np.float32)
+        self._inflation = np.zeros((h, w), dtype=np.uint8)
+        if reuse is None:
+            rects = [(0, 0, h, w)]
+        else:
+            dr, dc, overlap, changed = reuse
+            r0, c0, r1, c1 = overlap
+            prev = (slice(r0 - dr, r1 - dr), slice(c0 - dc, c1 - dc))
+            self.distance[r0:r1, c0:c1] = previous.distance[prev]
+            self._inflation[r0:r1, c0:c1] = previous._inflation[prev]
+            rects = [self._grown(r, reach) for r in changed]
         for r0, c0, r1, c1 in rects:
             self._inflate_rect(r0, c0, r1, c1, reach)
         cost = self._inflation.copy()
@@ -214,10 +224,16 @@ class Costmap:
         c = self.config
         return int(math.ceil(max(c.inflation_radius, c.inscribed_radius) / self.resolution)) + 2
 
-    def _dirty_rects(self, previous: "Costmap", reach: int) -> Optional[list[tuple[int, int, int, int]]]:
-        """Takes over ``previous``'s distances and inflation where it overlaps this costmap and returns
-        the windows (r0, c0, r1, c1) to recompute: around changed obstacles and over cells it did not
-        cover. None when it cannot be reused (another config or resolution, an offset lattice)."""
+    def _grown(self, rect: tuple[int, int, int, int], by: int) -> tuple[int, int, int, int]:
+        r0, c0, r1, c1 = rect
+        h, w = self.lethal.shape
+        return max(0, r0 - by), max(0, c0 - by), min(h, r1 + by), min(w, c1 + by)
+
+    def _reuse(self, previous: "Costmap") -> Optional[tuple]:
+        """How ``previous`` can be reused: (dr, dc, overlap, changed), with previous's cell (0, 0) at this
+        costmap's (dr, dc), the overlap (r0, c0, r1, c1) in this costmap's cells, and the rectangles
+        whose cells differ: the bounding box of the changed obstacles and the cells previous did not
+        cover (the map grew). None when it cannot be (another config or resolution, an offset lattice)."""
         res = self.resolution
         if previous.config != self.config or previous.resolution != res:
             return None
@@ -226,27 +242,35 @@ class Costmap:
         if abs(fr - dr) > 1e-6 or abs(fc - dc) > 1e-6:
             return None
         h, w = self.lethal.shape
-        # the overlap, in this costmap's cells and in previous's
         r0, c0 = max(0, dr), max(0, dc)
         r1, c1 = min(h, dr + previous.height), min(w, dc + previous.width)
         if r0 >= r1 or c0 >= c1:
             return None
-        self.distance = np.full((h, w), np.inf, dtype=np.float32)
-        self._inflation = np.zeros((h, w), dtype=np.uint8)
-        prev = (slice(r0 - dr, r1 - dr), slice(c0 - dc, c1 - dc))
-        self.distance[r0:r1, c0:c1] = previous.distance[prev]
-        self._inflation[r0:r1, c0:c1] = previous._inflation[prev]
-        rects = []
-        changed = self.lethal[r0:r1, c0:c1] != previous.lethal[prev]
-        if changed.any():
-            rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
-            rects.append((r0 + int(rows[0]) - reach, c0 + int(cols[0]) - reach,
-                          r0 + int(rows[-1]) + 1 + reach, c0 + int(cols[-1]) + 1 + reach))
-        # cells previous did not cover (the map grew), and those within reach of them
+        changed = []
+        diff = self.lethal[r0:r1, c0:c1] != previous.lethal[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
+        if diff.any():
+            rows, cols = np.flatnonzero(diff.any(axis=1)), np.flatnonzero(diff.any(axis=0))
+            changed.append((r0 + int(rows[0]), c0 + int(cols[0]), r0 + int(rows[-1]) + 1, c0 + int(cols[-1]) + 1))
         for a, b, cc0, cc1 in ((0, r0, 0, w), (r1, h, 0, w), (r0, r1, 0, c0), (r0, r1, c1, w)):
             if a < b and cc0 < cc1:
-                rects.append((a - reach, cc0 - reach, b + reach, cc1 + reach))
-        return [(max(0, a), max(0, b), min(h, cc), min(w, d)) for a, b, cc, d in rects]
+                changed.append((a, cc0, b, cc1))
+        return dr, dc, (r0, c0, r1, c1), changed
+
+    def _take_windows(self, previous: "Costmap", dr: int, dc: int, overlap, changed) -> None:
+        """Carries previous's collision windows over, each redilated only around what changed."""
+        h, w = self.lethal.shape
+        for padding, (r0, c0, r1, c1, stack) in previous._windows.items():
+            R0, C0, R1, C1 = r0 + dr, c0 + dc, r1 + dr, c1 + dc
+            if R0 < 0 or C0 < 0 or R1 > h or C1 > w:
+                continue
+            stack = stack.copy()
+            pad = self._kernels(padding)[0].shape[0] // 2 + 1
+            for rect in changed:
+                g0, g1, g2, g3 = self._grown(rect, pad)
+                a, b, cc, d = max(g0, R0), max(g1, C0), min(g2, R1), min(g3, C1)
+                if a < cc and b < d:
+                    stack[:, a - R0:cc - R0, b - C0:d - C0] = self._stack(a, b, cc, d, padding)
+            self._windows[padding] = (R0, C0, R1, C1, stack)
 
     def _inflate_rect(self, r0: int, c0: int, r1: int, c1: int, reach: int) -> None:
         """Recomputes distances and inflation costs of rows [r0, r1) x cols [c0, c1) from the lethal

@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""Scaling beyond one process: parallel evaluation on Ray, vector-env training, Ray's own overhead.
+
+eval: `evaluate` of the same episodes (--policies x --worlds x --seeds) with --workers 1 (serial, no
+Ray) and --workers 2 (a local Ray started by the command), each into a fresh folder; episodes per
+second of the whole command, Ray's start included, and the speedup. Ray's start (ray.init) is also
+timed alone, so the speedup after it can be read off: eval_speedup_2_after_start.
+train: `train --algo ddqn --env OffloadNav-Mixed-v0 --steps N` with --envs 1 and --envs 2; env steps
+(decisions) per wall second of the whole command.
+ray: round trip of one trivial task (submit and get, one after the other), in ms, on a local Ray.
+Both cores are used (no pinning). Run it on an otherwise idle machine.
+Usage: python bench/scale.py [--seeds 3] [--train-steps 600]
+"""
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+from _common import PKG, report
+
+EVAL_POLICIES = ["all-cloud", "heuristic", str(PKG / "models" / "offload_ddqn.pt")]
+EVAL_WORLDS = ["dead_end.yaml", "office.yaml", "open_room.yaml", "cylinders.yaml"]
+
+
+def timed(cmd: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def bench_eval(tmp: str, seeds: int) -> dict:
+    episodes = len(EVAL_POLICIES) * len(EVAL_WORLDS) * seeds
+    out = {}
+    for workers in (1, 2):
+        cmd = [sys.executable, str(PKG / "scripts" / "evaluate"), "--policies", *EVAL_POLICIES,
+               "--worlds", *EVAL_WORLDS, "--seeds", str(seeds), "--workers", str(workers),
+               "--out", os.path.join(tmp, f"eval_{workers}"), "--quiet"]
+        wall = timed(cmd)
+        out[workers] = wall
+        print(f"  evaluate --workers {workers}: {episodes} episodes in {wall:.1f} s", flush=True)
+    return {"episodes": episodes, "wall_1": out[1], "wall_2": out[2]}
+
+
+def bench_train(tmp: str, steps: int) -> dict:
+    out = {}
+    for envs in (1, 2):
+        cmd = [sys.executable, str(PKG / "scripts" / "train"), "--algo", "ddqn", "--env", "OffloadNav-Mixed-v0",
+               "--steps", str(steps), "--envs", str(envs), "--out", os.path.join(tmp, f"train_{envs}"),
+               "--no-resume", "--quiet"]
+        wall = timed(cmd)
+        out[envs] = steps / wall
+        print(f"  train --envs {envs}: {steps} steps in {wall:.1f} s", flush=True)
+    return out
+
+
+def bench_ray(tasks: int = 200) -> dict:
+    import ray
+    t0 = time.perf_counter()
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    init_s = time.perf_counter() - t0
+    try:
+        @ray.remote
+        def nothing(x):
+            return x
+
+        ray.get([nothing.remote(i) for i in range(20)])      # workers up
+        t0 = time.perf_counter()
+        for i in range(tasks):
+            ray.get(nothing.remote(i))
+        per_task_ms = (time.perf_counter() - t0) / tasks * 1e3
+    finally:
+        ray.shutdown()
+    return {"init_s": init_s, "per_task_ms": per_task_ms}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seeds", type=int, default=3, help="evaluation seeds per (policy, world)")
+    ap.add_argument("--train-steps", type=int, default=600, help="training steps per run")
+    args = ap.parse_args()
+    print(f"scaling on {os.cpu_count()} cores", flush=True)
+    ray_figures = bench_ray()
+    print(f"  ray.init {ray_figures['init_s']:.1f} s, {ray_figures['per_task_ms']:.2f} ms per task", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        ev = bench_eval(tmp, args.seeds)
+        tr = bench_train(tmp, args.train_steps)
+    n = ev["episodes"]
+    figures = {
+        "eval_episodes": n,
+        "eval_episodes_per_s_1": round(n / ev["wall_1"], 3),
+        "eval_episodes_per_s_2": round(n / ev["wall_2"], 3),
+        "eval_speedup_2": round(ev["wall_1"] / ev["wall_2"], 2),
+        "eval_speedup_2_after_start": round(ev["wall_1"] / max(1e-9, ev["wall_2"] - ray_figures["init_s"]), 2),
+        "train_steps_per_s_envs_1": round(tr[1], 2),
+        "train_steps_per_s_envs_2": round(tr[2], 2),
+        "train_speedup_envs_2": round(tr[2] / tr[1], 2),
+        "ray_init_s": round(ray_figures["init_s"], 2),
+        "ray_task_overhead_ms": round(ray_figures["per_task_ms"], 2),
+    }
+    notes = [f"evaluate: {len(EVAL_POLICIES)} policies x {len(EVAL_WORLDS)} worlds x {args.seeds} seeds, "
+             "whole command (Ray's start included in --workers 2)",
+             f"train: ddqn on OffloadNav-Mixed-v0, {args.train_steps} steps, whole command"]
+    report("scale", figures, notes)
+
+
+if __name__ == "__main__":
+    main()
