@@ -70,7 +70,8 @@ def start(workers: int, address: Optional[str]):
             raise RayError(f"cannot connect to the Ray cluster at {address}: {exc}") from None
     else:
         _package_on_worker_path()
-        ray.init(num_cpus=workers, object_store_memory=OBJECT_STORE_BYTES, **quiet)
+        # "local": a Ray of our own; with no address ray.init would join any Ray running on this machine
+        ray.init(address="local", num_cpus=workers, object_store_memory=OBJECT_STORE_BYTES, **quiet)
     return ray, True
 
 
