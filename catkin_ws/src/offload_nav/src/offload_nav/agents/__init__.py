@@ -1,6 +1,8 @@
 """Learning agents for the offloading decision: DQN / Double DQN, PPO, policy files.
 
-They work with any gymnasium env with a 1-D Box observation and a Discrete action space. The one
+They work with any gymnasium env with a 1-D Box observation and a Discrete action space, or with N
+of them stepped together in their own processes (:func:`offload_nav.core.vector_env.make_vector_env`,
+``train --envs N``). The one
 policy interface is ``act(observation, info=None) -> action`` (:class:`offload_nav.core.policy.Policy`). Train with
 :func:`offload_nav.agents.dqn.train` / :func:`offload_nav.agents.ppo.train` (per-episode callback:
 :class:`EpisodeInfo`; resumable checkpoints: :mod:`.checkpoint`), save the result with
