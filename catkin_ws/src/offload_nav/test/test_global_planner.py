@@ -171,3 +171,16 @@ def test_potential_is_the_local_planners_goal_distance():
     assert d[0] < 0.2 and d[1] == pytest.approx(2.5, abs=0.15) and d[2] == pytest.approx(5.0, abs=0.15)
     assert plan.distance_to_path(3.0, 3.0) == pytest.approx(1.0, abs=0.15)
     assert np.isinf(plan.distance_to_goal(-50.0, 0.0))
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+def test_coarse_cells_take_the_highest_cost_of_their_fine_cells(k):
+    from offload_nav.nav.global_planner import _pool_max
+    rng = np.random.default_rng(k)
+    for shape in ((7, 9), (40, 64), (1, 1), (5, 2)):
+        a = rng.integers(0, 255, shape).astype(np.uint8)
+        h, w = shape
+        padded = np.zeros((-(-h // k) * k, -(-w // k) * k), dtype=np.uint8)
+        padded[:h, :w] = a
+        expected = padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).max(axis=(1, 3))
+        assert np.array_equal(_pool_max(a, k), expected)

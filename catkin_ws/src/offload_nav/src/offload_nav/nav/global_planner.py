@@ -131,7 +131,13 @@ def _pool_max(a: np.ndarray, k: int) -> np.ndarray:
         pad = np.zeros((hp, wp), dtype=a.dtype)
         pad[:h, :w] = a
         a = pad
-    return a.reshape(hp // k, k, wp // k, k).max(axis=(1, 3))
+    # the max of the k x k strided views: numpy's max over two axes of a reshape is ~10x slower
+    out = a[0::k, 0::k].copy()
+    for i in range(k):
+        for j in range(k):
+            if i or j:
+                np.maximum(out, a[i::k, j::k], out=out)
+    return out
 
 
 def _extend_into(potential: np.ndarray, cells: np.ndarray, passes: int, penalty: float) -> None:
