@@ -76,11 +76,15 @@ class NavOutput:
     reason: str = ""
     mode: str = ""                                    # idle, plan, follow, stop, rotate_to_goal, recovery:<kind>, done
     plan: Optional[np.ndarray] = None                 # (K, 2) global plan, map frame
-    local_plan: Optional[np.ndarray] = None           # (T, 3) chosen trajectory
     dwa: Optional[DWAResult] = None                   # all scored trajectories of this cycle
     replanned: bool = False
     distance_to_goal: float = math.inf                # straight-line metres
     recoveries: int = 0
+
+    @property
+    def local_plan(self) -> Optional[np.ndarray]:
+        """(T, 3) the chosen trajectory (rolled out on demand: the node publishes it, the env does not)."""
+        return self.dwa.best_trajectory if self.dwa is not None else None
 
 
 class GoalError(ValueError):
@@ -488,6 +492,5 @@ class Navigator:
     def _out(self, vx: float, wz: float, mode: str, reason: str = "", dist: float = math.inf,
              dwa: Optional[DWAResult] = None, replanned: bool = False) -> NavOutput:
         plan = self.plan.path[self._path_index:] if self.plan is not None and self.plan.ok else None
-        local = dwa.best_trajectory if dwa is not None else None
-        return NavOutput(float(vx), float(wz), self.status, reason or self.reason, mode, plan, local, dwa,
+        return NavOutput(float(vx), float(wz), self.status, reason or self.reason, mode, plan, dwa,
                          replanned, dist, self._recoveries)

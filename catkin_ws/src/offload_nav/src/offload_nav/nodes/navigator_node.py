@@ -308,6 +308,7 @@ class NavigatorNode:
 
     def trajectory_markers(self, out: NavOutput, stamp, frame: str) -> MarkerArray:
         res = out.dwa
+        trajectories = res.trajectories          # rolled out on demand: once here
         n = len(res.costs)
         idx = np.unique(np.linspace(0, n - 1, min(n, self.cfg.marker_trajectories)).astype(int))
         finite = res.costs[np.isfinite(res.costs)]
@@ -327,7 +328,7 @@ class NavigatorNode:
                 m.color = ColorRGBA(float(q), float(1.0 - q), 0.2, 0.6)
             else:
                 m.color = ColorRGBA(0.5, 0.5, 0.5, 0.3)
-            m.points = [Point(float(x), float(y), 0.02) for x, y in res.trajectories[i, ::2, :2]]
+            m.points = [Point(float(x), float(y), 0.02) for x, y in trajectories[i, ::2, :2]]
             arr.markers.append(m)
         return arr
 
