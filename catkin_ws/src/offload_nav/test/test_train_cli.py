@@ -81,3 +81,28 @@ def test_one_env_training_is_the_single_env_run_of_before(tmp_path, monkeypatch)
     before = run(tmp_path / "before")
     assert now[0].keys() == before[0].keys() and all(torch.equal(now[0][k], before[0][k]) for k in now[0])
     assert now[1] == before[1] and len(now[1]) >= 5
+
+
+def test_an_interrupted_two_env_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+    from offload_nav.cli import train as train_cli
+    out = tmp_path / "run"
+    args = ["--algo", "ddqn", "--env", "OffloadNav-OpenRoom-v0", "--steps", "60", "--warm-start", "1",
+            "--max-episode-time", "6", "--envs", "2", "--checkpoint-interval", "10", "--out", str(out), "--quiet"]
+    update = train_cli.Progress.update
+
+    def interrupted(self, info):
+        update(self, info)
+        if info.global_step >= 40:
+            raise KeyboardInterrupt   # as a Ctrl-C would, after the periodic checkpoints
+    monkeypatch.setattr(train_cli.Progress, "update", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        main(args)
+    done = load_checkpoint(out / "checkpoint.pt")["counters"]["global_step"]
+    assert 10 <= done < 50 and done % 2 == 0     # at a vector step
+    monkeypatch.setattr(train_cli.Progress, "update", update)
+    assert main(args) == 0
+    rows = [r for r in csv.DictReader(open(out / "episodes.csv")) if r["phase"] == "train"]
+    assert [int(r["episode"]) for r in rows] == list(range(len(rows)))   # each episode once
+    steps = [int(r["global_step"]) for r in rows]
+    assert steps == sorted(steps) and any(done < s for s in steps)
+    assert torch.load(out / "policy.pt", weights_only=True)["metadata"]["trained_steps"] == 60
