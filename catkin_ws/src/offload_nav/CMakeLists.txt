@@ -12,8 +12,8 @@ generate_messages(DEPENDENCIES geometry_msgs nav_msgs sensor_msgs std_msgs)
 
 catkin_package(CATKIN_DEPENDS geometry_msgs message_runtime nav_msgs sensor_msgs std_msgs)
 
-# C++ parts: the MRPT SLAM core and the planner's Dijkstra, exposed to Python with pybind11
-# (offload_nav._slam_core, offload_nav._planner_core).
+# C++ parts: the MRPT SLAM core, the planner's Dijkstra, the DWA's trajectory scoring and the lidar's
+# ray caster, exposed to Python with pybind11 (offload_nav._slam_core, _planner_core, _nav_core, _sim_core).
 include_directories(${catkin_INCLUDE_DIRS})
 include(cpp/python_modules.cmake)
 
