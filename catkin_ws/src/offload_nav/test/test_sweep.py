@@ -196,3 +196,9 @@ def test_a_failed_trial_is_named_by_its_own_exception():
     assert sweep.failure(TaskError(RuntimeError("train --algo dqn exited 2"))) == \
         "RuntimeError: train --algo dqn exited 2"
     assert sweep.failure(ValueError("worker died\nmore")) == "ValueError: worker died"
+
+
+def test_an_unreachable_cluster_exits_2_naming_it(tmp_path, capsys):
+    assert sweep.main(GRID + ["--out", str(tmp_path), "--address", "127.0.0.1:1", "--quiet"]) == 2
+    assert "cannot reach the Ray cluster at 127.0.0.1:1" in capsys.readouterr().err
+    assert not list(tmp_path.glob("trials/*/result.json"))
