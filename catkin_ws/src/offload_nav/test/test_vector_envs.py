@@ -102,7 +102,7 @@ def test_two_envs_dqn_learns_the_bandit(bandits, double):
     returns = evaluate_policy(env, agent, 100, seed=5)
     np.testing.assert_allclose(returns, evaluate_policy(env, Oracle(env.optimal_q()), 100, seed=5))
     q = np.array([agent.q_values(np.r_[np.eye(3)[c], np.zeros(3)].astype(np.float32)) for c in range(3)])
-    np.testing.assert_allclose(q, env.optimal_q(), atol=0.15)
+    np.testing.assert_allclose(q, env.optimal_q(), atol=0.1)
     # every step is an episode here: all 601 reported, both envs in each full vector step, env 0 alone
     # in the last one (cut at total_steps)
     assert [i.global_step for i in infos] == [2 * (k // 2 + 1) for k in range(600)] + [601]
