@@ -98,7 +98,9 @@ def make_vector_env(env_fns: Sequence[Callable[[], gym.Env]], asynchronous: bool
     ``env_fns``: picklable zero-argument factories (top-level functions or ``functools.partial`` of
     them); with ``asynchronous`` each runs in its own process, started with ``spawn`` (a fresh
     interpreter: no copy of the trainer's torch threads, locks or open files, as ``fork`` would make)
-    and one BLAS thread. ``asynchronous=False``: all in this process (gymnasium's SyncVectorEnv)."""
+    and one BLAS thread; ``spawn`` runs the calling script's top level again in each, so a script building
+    one needs the ``if __name__ == "__main__":`` guard. ``asynchronous=False``: all in this process
+    (gymnasium's SyncVectorEnv)."""
     if not 1 <= len(env_fns) <= MAX_ENVS:
         raise ValueError(f"make_vector_env: {len(env_fns)} envs, expected 1 to {MAX_ENVS}")
     fns = [functools.partial(_whole_info_env, fn) for fn in env_fns]
