@@ -5,8 +5,8 @@ env: OffloadNavEnv in the dead-end world on one core, episodes of the all-cloud 
 the link, the fusion, the planner and DWA all running) and of the heuristic; sim seconds per wall
 second and decisions per wall second.
 Components: every component's entry points are timed during the same episodes (wall seconds inside
-them), and ``env_rtf_<component>_off`` is the real-time factor with that component's time left out:
-sim seconds / (wall seconds - the component's seconds). It says what each part costs; leaving a part
+them, in a second pass over the same episodes), and ``env_rtf_<component>_off`` is that pass's
+real-time factor with the component's time left out: sim seconds / (wall seconds - its seconds). It says what each part costs; leaving a part
 out for real (no lidar, no SLAM) would not be the same episode. ``share_<component>`` is its fraction
 of the wall time.
 Inference: a saved policy file loaded as the offload node loads it, per decision. Training: the
@@ -95,9 +95,9 @@ def timed_components(timer: ComponentTimer, env):
             setattr(owner, attr, original)
 
 
-def bench_env(episodes: int):
-    env = make_env("OffloadNav-DeadEnd-v0")
-    timer = ComponentTimer()
+def play(env, episodes: int, timer=None):
+    """Episodes of all-cloud and of the heuristic; returns sim s, wall s, decisions, rtf per policy.
+    With ``timer`` the components' entry points are timed (the wrappers cost a few per cent)."""
     sim_s = wall_s = 0.0
     steps = 0
     per_policy = {}
@@ -107,7 +107,7 @@ def bench_env(episodes: int):
             t0 = time.perf_counter()
             obs, info = env.reset(seed=ep)
             n = 0
-            with timed_components(timer, env):
+            with timed_components(timer, env) if timer is not None else contextlib.nullcontext():
                 while True:
                     obs, r, term, trunc, info = env.step(policy.act(obs, info))
                     n += 1
@@ -118,12 +118,22 @@ def bench_env(episodes: int):
             wall_s += dt
             steps += n
             per_policy.setdefault(name, []).append(env.t / dt)
-            print(f"  {name} episode {ep}: {env.t:.0f} sim s in {dt:.2f} s wall ({env.t / dt:.1f}x), "
-                  f"{n} decisions, success {info['episode']['success']}", flush=True)
+            print(f"  {name} episode {ep}{' (timed components)' if timer else ''}: {env.t:.0f} sim s in "
+                  f"{dt:.2f} s wall ({env.t / dt:.1f}x), {n} decisions, success {info['episode']['success']}",
+                  flush=True)
+    return sim_s, wall_s, steps, per_policy
+
+
+def bench_env(episodes: int):
+    """The real-time factor (plain episodes), then the same episodes with the components timed."""
+    env = make_env("OffloadNav-DeadEnd-v0")
+    sim_s, wall_s, steps, per_policy = play(env, episodes)
+    timer = ComponentTimer()
+    t_sim, t_wall, _, _ = play(env, episodes, timer)
     env.close()
-    components = {name: (sim_s / (wall_s - sec), sec / wall_s) for name, sec in sorted(timer.seconds.items())}
-    rest = wall_s - sum(timer.seconds.values())    # navigator logic, MDP state, reward, the env's loop
-    components["other"] = (sim_s / (wall_s - rest), rest / wall_s)
+    components = {name: (t_sim / (t_wall - sec), sec / t_wall) for name, sec in sorted(timer.seconds.items())}
+    rest = t_wall - sum(timer.seconds.values())    # navigator logic, MDP state, reward, the env's loop
+    components["other"] = (t_sim / (t_wall - rest), rest / t_wall)
     return sim_s / wall_s, steps / wall_s, {k: float(np.mean(v)) for k, v in per_policy.items()}, components
 
 

@@ -5,11 +5,12 @@ eval: `evaluate` of the same episodes (--policies x --worlds x --seeds) with --w
 Ray) and --workers 2 (a local Ray started by the command), each into a fresh folder; episodes per
 second of the whole command, Ray's start included, and the speedup. Ray's start (ray.init) is also
 timed alone, so the speedup after it can be read off: eval_speedup_2_after_start.
-train: `train --algo ddqn --env OffloadNav-Mixed-v0 --steps N` with --envs 1 and --envs 2; env steps
-(decisions) per wall second of the whole command.
+train: `train --algo ddqn --env OffloadNav-Mixed-v0 --steps N --warm-start 0` with --envs 1 and --envs 2;
+env steps (decisions) per wall second of the whole command (imports and starting the env processes
+included: a few seconds, so N should be well above learning_starts, 1000).
 ray: round trip of one trivial task (submit and get, one after the other), in ms, on a local Ray.
 Both cores are used (no pinning). Run it on an otherwise idle machine.
-Usage: python bench/scale.py [--seeds 3] [--train-steps 600]
+Usage: python bench/scale.py [--seeds 6] [--train-steps 1500]
 """
 import argparse
 import os
@@ -47,7 +48,8 @@ def bench_train(tmp: str, steps: int) -> dict:
     out = {}
     for envs in (1, 2):
         cmd = [sys.executable, str(PKG / "scripts" / "train"), "--algo", "ddqn", "--env", "OffloadNav-Mixed-v0",
-               "--steps", str(steps), "--envs", str(envs), "--out", os.path.join(tmp, f"train_{envs}"),
+               "--steps", str(steps), "--envs", str(envs), "--warm-start", "0",
+               "--out", os.path.join(tmp, f"train_{envs}"),
                "--no-resume", "--quiet"]
         wall = timed(cmd)
         out[envs] = steps / wall
@@ -77,8 +79,8 @@ def bench_ray(tasks: int = 200) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--seeds", type=int, default=3, help="evaluation seeds per (policy, world)")
-    ap.add_argument("--train-steps", type=int, default=600, help="training steps per run")
+    ap.add_argument("--seeds", type=int, default=6, help="evaluation seeds per (policy, world)")
+    ap.add_argument("--train-steps", type=int, default=1500, help="training steps per run")
     args = ap.parse_args()
     print(f"scaling on {os.cpu_count()} cores", flush=True)
     ray_figures = bench_ray()

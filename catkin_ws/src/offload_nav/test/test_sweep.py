@@ -21,7 +21,7 @@ GRID = ["--algos", "dqn", "ppo", "--priorities", "balance", "--seeds", "2", "--w
 
 
 @pytest.mark.parametrize("flag,value", [("--algos", "sac"), ("--priorities", "speed"), ("--worlds", "nowhere.yaml"),
-                                        ("--envs", "OffloadNav-Nowhere-v0"), ("--seeds", "-1"),
+                                        ("--env", "OffloadNav-Nowhere-v0"), ("--seeds", "-1"),
                                         ("--steps", "0")])
 def test_bad_grid_input_exits_2_naming_it(tmp_path, capsys, flag, value):
     with pytest.raises(SystemExit) as exc:

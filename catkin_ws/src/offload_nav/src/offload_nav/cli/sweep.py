@@ -5,7 +5,7 @@ seeds as Ray tasks, on this machine or a Ray cluster, and tabulates it.
           office.yaml --steps 3000 --eval-seeds 3 --out results/sweep
 
 A trial is one (algo, priority, world, seed): ``train`` (in-process, ``--out DIR/trials/<trial>``) on the
-world (or on the worlds of an ``--envs`` id), then its policy played on those worlds for
+world (or on the worlds of an ``--env`` id), then its policy played on those worlds for
 ``--eval-seeds`` episodes each, in fresh envs built as ``evaluate`` builds them (returns under the
 trial's own priority). Each trial is a Ray task; Ray retries a trial whose worker or node dies
 (``--retries``), and the retry resumes the training from its checkpoint in the trial's folder.
@@ -61,8 +61,8 @@ def parse_args(argv=None):
     p.add_argument("--seeds", nargs="+", type=int, default=[3], help="one number N: seeds 0..N-1; several: "
                    "those seeds")
     p.add_argument("--worlds", nargs="+", default=None, help="world files, one configuration each "
-                   "(default: dead_end.yaml unless --envs is given)")
-    p.add_argument("--envs", nargs="+", choices=tuple(ENV_IDS), default=None,
+                   "(default: dead_end.yaml unless --env is given)")
+    p.add_argument("--env", dest="env_ids", nargs="+", choices=tuple(ENV_IDS), default=None,
                    help="registered env ids, one configuration each (trained and evaluated on its worlds)")
     p.add_argument("--steps", type=int, default=3000, help="training steps per trial")
     p.add_argument("--eval-seeds", type=int, default=3, help="evaluation episodes per trial and world")
@@ -87,15 +87,15 @@ def parse_args(argv=None):
     args.seeds = list(range(args.seeds[0])) if len(args.seeds) == 1 else unique(args.seeds)
     if not args.seeds:
         p.error("--seeds 0: no seeds")
-    if args.worlds is None and args.envs is None:
+    if args.worlds is None and args.env_ids is None:
         args.worlds = ["dead_end.yaml"]
     for w in args.worlds or []:
         problem = world_problem(w)
         if problem:
             p.error(f"--worlds: {problem}")
     args.algos, args.priorities = unique(args.algos), unique(args.priorities)
-    args.worlds, args.envs = unique(args.worlds or []), unique(args.envs or [])
-    stems = [trial_stem(t) for t in args.worlds + args.envs]
+    args.worlds, args.env_ids = unique(args.worlds or []), unique(args.env_ids or [])
+    stems = [trial_stem(t) for t in args.worlds + args.env_ids]
     clash = sorted({s for s in stems if stems.count(s) > 1})
     if clash:
         p.error(f"--worlds: two worlds named {clash[0]!r}: their trials would share a folder")
@@ -144,7 +144,7 @@ class Trial:
 
 def plan_trials(args) -> list[Trial]:
     """Every trial of the grid, configuration by configuration (algos, then priorities, then worlds)."""
-    return [Trial(a, p, w, s) for a in args.algos for p in args.priorities for w in args.worlds + args.envs
+    return [Trial(a, p, w, s) for a in args.algos for p in args.priorities for w in args.worlds + args.env_ids
             for s in args.seeds]
 
 
