@@ -183,6 +183,33 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
   return py::make_tuple(collides_out, occ_out, path_end_out, goal_end_out, path_front_out, goal_front_out);
 }
 
+// The dynamic window's samples, as nav/dwa.py built them with numpy: np.linspace's values (i * step +
+// start, the last exactly stop), vth = 0 added when the window holds it and no sample is 0, and the
+// (v, w) grid in meshgrid(indexing="ij") order, v major.
+py::array_t<double> dwa_samples(double lo_v, double hi_v, double lo_w, double hi_w, int nv, int nw) {
+  if (nv < 1 || nw < 1) throw std::invalid_argument("dwa_samples: need at least one sample per axis");
+  auto linspace = [](double lo, double hi, int n) {
+    std::vector<double> out(n);
+    if (n == 1) {
+      out[0] = 0.5 * (lo + hi);
+      return out;
+    }
+    const double step = (hi - lo) / static_cast<double>(n - 1);
+    for (int i = 0; i < n; ++i) out[i] = static_cast<double>(i) * step + lo;
+    out[n - 1] = hi;
+    return out;
+  };
+  const std::vector<double> vs = linspace(lo_v, hi_v, nv);
+  std::vector<double> ws = linspace(lo_w, hi_w, nw);
+  if (lo_w <= 0.0 && 0.0 <= hi_w && std::find(ws.begin(), ws.end(), 0.0) == ws.end()) ws.push_back(0.0);
+  const py::ssize_t n = static_cast<py::ssize_t>(vs.size() * ws.size());
+  py::array_t<double> out(std::vector<py::ssize_t>{n, 2});
+  double* o = out.mutable_data();
+  for (double v : vs)
+    for (double w : ws) *o++ = v, *o++ = w;
+  return out;
+}
+
 // dwa_local_planner's critics over the scored samples, with numpy's arithmetic of the Python version:
 // the path critic in float32 (the planner's path distances are float32 and numpy keeps that type for
 // float32 array * Python float), the others in float64, summed path + goal + occ + extra.
@@ -268,6 +295,10 @@ PYBIND11_MODULE(_nav_core, m) {
         "`steps` poses; the plan terms at the end pose (index steps - 1) and the point "
         "forward_point_distance ahead of it (= the end's when score_front is false); path_far: the path "
         "distance of points outside the plan's grid (its largest).");
+  m.def("dwa_samples", &dwa_samples, py::arg("lo_v"), py::arg("hi_v"), py::arg("lo_w"), py::arg("hi_w"),
+        py::arg("nv"), py::arg("nw"),
+        "(N, 2) samples (v, w) of the window [lo_v, hi_v] x [lo_w, hi_w]: nv x nw evenly spaced (plus w = 0 "
+        "when the window holds it), v major.");
   m.def("dwa_critics", &dwa_critics, py::arg("v"), py::arg("w"), py::arg("collides"), py::arg("occ"),
         py::arg("path_end"), py::arg("goal_end"), py::arg("path_front"), py::arg("goal_front"),
         py::arg("path_distance_bias"), py::arg("goal_distance_bias"), py::arg("occdist_scale"),

@@ -131,3 +131,26 @@ def test_the_core_refuses_a_window_that_misses_the_trajectories():
     with pytest.raises(ValueError, match="steps"):
         dwa_score(0.0, 0.0, 0.0, np.array([1.0]), np.array([0.0]), np.array([0.1]), 2, 0.3, True,
                   cost, 0.0, 0.0, 0.05, 20, 1, stack, 0, 0, None, None, 0.0, 0.0, 0.0, 1.0)
+
+
+def test_the_window_samples_are_numpys_linspace_grid():
+    from offload_nav._nav_core import dwa_samples
+
+    def numpy_samples(lo_v, hi_v, lo_w, hi_w, nv, nw):
+        vs = np.linspace(lo_v, hi_v, nv) if nv > 1 else np.array([0.5 * (lo_v + hi_v)])
+        ws = np.linspace(lo_w, hi_w, nw) if nw > 1 else np.array([0.5 * (lo_w + hi_w)])
+        if lo_w <= 0.0 <= hi_w and not np.any(ws == 0.0):
+            ws = np.append(ws, 0.0)
+        V, W = np.meshgrid(vs, ws, indexing="ij")
+        return np.column_stack([V.ravel(), W.ravel()])
+
+    rng = np.random.default_rng(5)
+    cases = [(0.0, 0.125, -0.16, 0.16, 20, 20), (0.4, 0.5, 0.0, 0.0, 20, 20), (0.1, 0.1, -1.0, 1.0, 1, 21),
+             (0.0, 0.5, -0.3, 0.2, 3, 2)]
+    cases += [tuple(np.sort(rng.uniform(-1, 1, 2))) + tuple(np.sort(rng.uniform(-2, 2, 2))) +
+              (int(rng.integers(1, 30)), int(rng.integers(1, 30))) for _ in range(200)]
+    for lo_v, hi_v, lo_w, hi_w, nv, nw in cases:
+        assert np.array_equal(dwa_samples(lo_v, hi_v, lo_w, hi_w, nv, nw),
+                              numpy_samples(lo_v, hi_v, lo_w, hi_w, nv, nw)), (lo_v, hi_v, lo_w, hi_w, nv, nw)
+    with pytest.raises(ValueError, match="at least one"):
+        dwa_samples(0.0, 1.0, 0.0, 1.0, 0, 3)

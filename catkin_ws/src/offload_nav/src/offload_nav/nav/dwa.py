@@ -39,10 +39,10 @@ from offload_nav.nav.costmap import Costmap
 from offload_nav.nav.global_planner import Plan
 
 try:
-    from offload_nav._nav_core import dwa_critics, dwa_score
+    from offload_nav._nav_core import dwa_critics, dwa_samples, dwa_score
     _CORE_ERROR: Optional[ImportError] = None
 except ImportError as _exc:  # pragma: no cover - depends on the build
-    dwa_score = dwa_critics = None
+    dwa_score = dwa_critics = dwa_samples = None
     _CORE_ERROR = _exc
 
 _NO_STACK = np.zeros((1, 1, 1), dtype=bool)
@@ -172,12 +172,8 @@ class DWAPlanner:
             lo_v = hi_v = min(max(0.0, bottom), top)
         if lo_w > hi_w:
             lo_w = hi_w = 0.0
-        vs = np.linspace(lo_v, hi_v, c.vx_samples) if c.vx_samples > 1 else np.array([0.5 * (lo_v + hi_v)])
-        ws = np.linspace(lo_w, hi_w, c.vth_samples) if c.vth_samples > 1 else np.array([0.5 * (lo_w + hi_w)])
-        if lo_w <= 0.0 <= hi_w and not np.any(ws == 0.0):
-            ws = np.append(ws, 0.0)
-        V, Wm = np.meshgrid(vs, ws, indexing="ij")
-        return np.column_stack([V.ravel(), Wm.ravel()])
+        # evenly spaced (np.linspace's values), w = 0 added when the window holds it, v major
+        return dwa_samples(lo_v, hi_v, lo_w, hi_w, c.vx_samples, c.vth_samples)
 
     def compute(self, pose: tuple[float, float, float], velocity: tuple[float, float], costmap: Costmap,
                 plan: Plan, dt: Optional[float] = None, near_goal: bool = False) -> DWAResult:
