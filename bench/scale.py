@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
 """Scaling beyond one process: parallel evaluation on Ray, vector-env training, Ray's own overhead.
 
-eval: `evaluate` of the same episodes (--policies x --worlds x --seeds) with --workers 1 (serial, no
-Ray) and --workers 2 (a local Ray started by the command), each into a fresh folder; episodes per
-second of the whole command, Ray's start included, and the speedup. Ray's start (ray.init) is also
-timed alone, so the speedup after it can be read off: eval_speedup_2_after_start.
+eval: the README's evaluation, `evaluate --seeds 3 --held-out` (every default policy, 168 episodes),
+with --workers 1 (serial, no Ray) and --workers 2 (a local Ray started by the command), each into a
+fresh folder; episodes per second of the whole command, Ray's start included, and the speedup. Ray's
+start (ray.init) is also timed alone, so the speedup after it can be read off:
+eval_speedup_2_after_start. eval_small: 3 policies x 4 worlds x --seeds, where Ray's fixed start and
+stop (about 7 s) weigh more.
 train: `train --algo ddqn --env OffloadNav-Mixed-v0 --steps N --warm-start 0` with --envs 1 and --envs 2;
 env steps (decisions) per wall second of the whole command (imports and starting the env processes
 included: a few seconds, so N should be well above learning_starts, 1000).
@@ -86,23 +88,30 @@ def main() -> None:
     ray_figures = bench_ray()
     print(f"  ray.init {ray_figures['init_s']:.1f} s, {ray_figures['per_task_ms']:.2f} ms per task", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        ev = bench_eval(tmp, args.seeds)
+        # the README's evaluation (every default policy, the training and held-out worlds), then a
+        # smaller one, where Ray's fixed start weighs more
+        ev = bench_eval(tmp, "standard", ["--seeds", "3", "--held-out"])
+        small = bench_eval(tmp, "small", ["--policies", *EVAL_POLICIES, "--worlds", *EVAL_WORLDS,
+                                          "--seeds", str(args.seeds)])
         tr = bench_train(tmp, args.train_steps)
-    n = ev["episodes"]
+    n, m = ev["episodes"], small["episodes"]
     figures = {
         "eval_episodes": n,
         "eval_episodes_per_s_1": round(n / ev["wall_1"], 3),
         "eval_episodes_per_s_2": round(n / ev["wall_2"], 3),
         "eval_speedup_2": round(ev["wall_1"] / ev["wall_2"], 2),
         "eval_speedup_2_after_start": round(ev["wall_1"] / max(1e-9, ev["wall_2"] - ray_figures["init_s"]), 2),
+        "eval_small_episodes": m,
+        "eval_small_speedup_2": round(small["wall_1"] / small["wall_2"], 2),
         "train_steps_per_s_envs_1": round(tr[1], 2),
         "train_steps_per_s_envs_2": round(tr[2], 2),
         "train_speedup_envs_2": round(tr[2] / tr[1], 2),
         "ray_init_s": round(ray_figures["init_s"], 2),
         "ray_task_overhead_ms": round(ray_figures["per_task_ms"], 2),
     }
-    notes = [f"evaluate: {len(EVAL_POLICIES)} policies x {len(EVAL_WORLDS)} worlds x {args.seeds} seeds, "
-             "whole command (Ray's start included in --workers 2)",
+    notes = ["eval: `evaluate --seeds 3 --held-out` (every default policy), whole command (Ray's start "
+             "included in --workers 2)",
+             f"eval_small: {len(EVAL_POLICIES)} policies x {len(EVAL_WORLDS)} worlds x {args.seeds} seeds",
              f"train: ddqn on OffloadNav-Mixed-v0, {args.train_steps} steps, whole command"]
     report("scale", figures, notes)
 
