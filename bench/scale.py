@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Scaling beyond one process: parallel evaluation on Ray, vector-env training, Ray's own overhead.
 
-eval: the README's evaluation, `evaluate --seeds 3 --held-out` (every default policy, 168 episodes),
+eval: the README's evaluation, `evaluate --seeds 3 --held-out` (every default policy: 189 episodes with the shipped models),
 with --workers 1 (serial, no Ray) and --workers 2 (a local Ray started by the command), each into a
 fresh folder; episodes per second of the whole command, Ray's start included, and the speedup. Ray's
 start (ray.init) is also timed alone, so the speedup after it can be read off:
@@ -33,17 +33,21 @@ def timed(cmd: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def bench_eval(tmp: str, seeds: int) -> dict:
-    episodes = len(EVAL_POLICIES) * len(EVAL_WORLDS) * seeds
+def bench_eval(tmp: str, name: str, eval_args: list[str]) -> dict:
+    """The same `evaluate` with --workers 1 and 2, each into a fresh folder: wall seconds and episodes."""
     out = {}
     for workers in (1, 2):
-        cmd = [sys.executable, str(PKG / "scripts" / "evaluate"), "--policies", *EVAL_POLICIES,
-               "--worlds", *EVAL_WORLDS, "--seeds", str(seeds), "--workers", str(workers),
-               "--out", os.path.join(tmp, f"eval_{workers}"), "--quiet"]
+        folder = os.path.join(tmp, f"{name}_{workers}")
+        cmd = [sys.executable, str(PKG / "scripts" / "evaluate"), *eval_args, "--workers", str(workers),
+               "--out", folder, "--quiet"]
         wall = timed(cmd)
-        out[workers] = wall
-        print(f"  evaluate --workers {workers}: {episodes} episodes in {wall:.1f} s", flush=True)
-    return {"episodes": episodes, "wall_1": out[1], "wall_2": out[2]}
+        with open(os.path.join(folder, "episodes.csv")) as f:
+            episodes = sum(1 for _ in f) - 1
+        out[workers] = (wall, episodes)
+        print(f"  evaluate ({name}) --workers {workers}: {episodes} episodes in {wall:.1f} s", flush=True)
+    if out[1][1] != out[2][1]:
+        raise SystemExit(f"{name}: {out[1][1]} episodes serial, {out[2][1]} with 2 workers")
+    return {"episodes": out[1][1], "wall_1": out[1][0], "wall_2": out[2][0]}
 
 
 def bench_train(tmp: str, steps: int) -> dict:
