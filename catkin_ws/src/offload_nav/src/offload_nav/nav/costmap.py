@@ -364,14 +364,15 @@ class Costmap:
         y1) that lies in the costmap: what the local planner's C++ core checks trajectories against."""
         padding = self.config.footprint_padding if padding is None else float(padding)
         x0, y0, x1, y1 = box
-        r_lo, c_lo = self._cell(x0, y0)
-        r_hi, c_hi = self._cell(x1, y1)
+        (r_lo, c_lo), (r_hi, c_hi) = self._clipped(*self._cell(x0, y0)), self._clipped(*self._cell(x1, y1))
         return self._window(r_lo, r_hi + 1, c_lo, c_hi + 1, padding)
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
-        """:meth:`cells` of one point, clipped into the grid, without numpy's per-call overhead."""
-        col = math.floor((float(x) - self.origin_x) / self.resolution)
-        row = math.floor((float(y) - self.origin_y) / self.resolution)
+        """(row, col) of one point as :meth:`cells` computes it (unclipped), without numpy's overhead."""
+        return (math.floor((float(y) - self.origin_y) / self.resolution),
+                math.floor((float(x) - self.origin_x) / self.resolution))
+
+    def _clipped(self, row: int, col: int) -> tuple[int, int]:
         return min(max(row, 0), self.height - 1), min(max(col, 0), self.width - 1)
 
     def pose_collides(self, x: float, y: float, yaw: float) -> bool:
@@ -379,8 +380,7 @@ class Costmap:
         every cycle; scalar arithmetic, the same cells and heading bin)."""
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
             return bool(self.footprint_collides(x, y, yaw))
-        col = math.floor((float(x) - self.origin_x) / self.resolution)
-        row = math.floor((float(y) - self.origin_y) / self.resolution)
+        row, col = self._cell(x, y)
         if not (0 <= row < self.height and 0 <= col < self.width):
             return False
         n = self.config.heading_bins

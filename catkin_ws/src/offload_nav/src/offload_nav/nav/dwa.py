@@ -184,13 +184,12 @@ class DWAPlanner:
         v, w = samp[:, 0], samp[:, 1]
         vmax = max(float(np.abs(v).max()), 1e-9)
         wmax = max(float(np.abs(w).max()), 1e-9)
-        horizon = c.sim_time + c.stop_time_buffer
         steps = int(math.ceil(max(c.sim_time * vmax / c.sim_granularity,
                                   c.sim_time * wmax / c.angular_sim_granularity, 1.0)))
         dt_sim = c.sim_time / steps
         extra = int(math.ceil(c.stop_time_buffer / dt_sim - 1e-9)) if c.stop_time_buffer > 0 else 0
         times = dt_sim * np.arange(1, steps + extra + 1)
-        scored = self._score(costmap, plan, x, y, yaw, v, w, times, steps, near_goal)
+        scored = self._score(costmap, plan, x, y, yaw, v, w, vmax, times, steps, near_goal)
         collides = scored[0]
         costs, valid, best, path_cost, goal_cost, occ_cost, extra_cost = dwa_critics(
             v, w, *scored, c.path_distance_bias, c.goal_distance_bias, c.occdist_scale, c.twirling_scale,
@@ -203,12 +202,12 @@ class DWAPlanner:
                          terms)
 
     def _score(self, costmap: Costmap, plan: Plan, x: float, y: float, yaw: float, v: np.ndarray,
-               w: np.ndarray, times: np.ndarray, steps: int, near_goal: bool):
+               w: np.ndarray, vmax: float, times: np.ndarray, steps: int, near_goal: bool):
         """(collides, occ, path_end, goal_end, path_front, goal_front) of every sample, by the C++ core:
         collision of the padded footprint over all ``times``; if the robot already touches an obstacle,
         by the centre only (so it can leave); if every motion grazes the padding, by the escape padding."""
         c = self.config
-        reach = float(np.abs(v).max()) * float(times[-1]) + 2.0 * costmap.resolution
+        reach = vmax * float(times[-1]) + 2.0 * costmap.resolution   # no pose lies farther
         box = (x - reach, y - reach, x + reach, y + reach)
         score_front = not (near_goal or c.forward_point_distance == 0.0)
         have_plan = plan.potential is not None and plan.path_distance is not None
