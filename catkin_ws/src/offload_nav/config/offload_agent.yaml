@@ -25,3 +25,9 @@ trajectory_points: 5000
 warn_period: 5.0
 # link_state older than this, s (sim time), counts as the link down: the robot action is taken, as when the link is down or the cloud unavailable [>= 0.1; <= 3600.0]
 link_timeout: 3.0
+# Longest operator override a command may ask for, s (sim time); a longer one is refused (0 = until released is always allowed) [>= 1.0; <= 1000000.0]
+max_override: 3600.0
+# JSONL log of the decisions an operator override held on and disagreed with the policy, and their outcomes; a relative path is under ROS_HOME (~/.ros); '' = not recorded
+corrections_log: offload_nav/corrections.jsonl
+# Within this of the goal, m (the robot's estimate), a corrected step ends the episode in its outcome and earns the goal reward (the env's goal_tolerance) [>= 0.05; <= 10.0]
+goal_tolerance: 0.5

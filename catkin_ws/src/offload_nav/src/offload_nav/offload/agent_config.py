@@ -31,6 +31,14 @@ class OffloadAgentConfig:
     link_timeout: float = param(3.0, "link_state older than this, s (sim time), counts as the link down: "
                                 "the robot action is taken, as when the link is down or the cloud unavailable",
                                 lo=0.1, hi=3600.0)
+    max_override: float = param(3600.0, "Longest operator override a command may ask for, s (sim time); a "
+                                "longer one is refused (0 = until released is always allowed)", lo=1.0, hi=1.0e6)
+    corrections_log: str = param("offload_nav/corrections.jsonl", "JSONL log of the decisions an operator "
+                                 "override held on and disagreed with the policy, and their outcomes; a "
+                                 "relative path is under ROS_HOME (~/.ros); '' = not recorded")
+    goal_tolerance: float = param(0.5, "Within this of the goal, m (the robot's estimate), a corrected step "
+                                  "ends the episode in its outcome and earns the goal reward (the env's "
+                                  "goal_tolerance)", lo=0.05, hi=10.0)
 
     def __post_init__(self):
         validate(self, "OffloadAgentConfig")
