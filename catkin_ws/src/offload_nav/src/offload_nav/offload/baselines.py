@@ -27,13 +27,11 @@ import os
 from dataclasses import dataclass
 from typing import Optional
 
-import numpy as np
-
 from offload_nav.core.params import param, validate
 from offload_nav.core.paths import resolve
 from offload_nav.core.policy import Policy
-from offload_nav.offload.actions import ActionSet, ScanRange
-from offload_nav.offload.mdp import CLOUD, ROBOT, STATE_NAMES
+from offload_nav.offload.actions import ScanRange
+from offload_nav.offload.mdp import CLOUD, ROBOT, STATE_NAMES, StateConfig
 
 _S6 = STATE_NAMES.index("s6_network_edge")
 _STALE = STATE_NAMES.index("cloud_staleness")
@@ -150,6 +148,7 @@ class LearnedPolicy(Policy):
         self.path = path
         self.model = load_policy(path, expected_obs_size=expected_state_size)
         self.name = os.path.splitext(os.path.basename(path))[0]
+        self.state_config = StateConfig()     # the node sets its own: the explanations' units
         ranges = (self.model.metadata.get("extra") or {}).get("ranges")
         if ranges:
             self.ranges = tuple(float(r) for r in ranges)
@@ -162,17 +161,15 @@ class LearnedPolicy(Policy):
         return int(self.model.act(observation))
 
     def explain(self, observation, info=None):
-        """Q-values (DQN, Double DQN) or action probabilities (PPO)."""
-        algo = str(self.model.metadata.get("algorithm", "learned"))
-        if self.model.metadata.get("output") == "logits" or algo == "ppo":
-            scores = [float(v) for v in self.model.probabilities(observation)]
-            kind = "p"
-        else:
-            scores = [float(v) for v in self.model.q_values(observation)]
-            kind = "Q"
-        a = int(np.argmax(scores))
-        names = ActionSet(self.ranges or ()).names()
-        return scores, f"{algo}: {names[a]} ({kind} {scores[a]:.3f})"
+        """Q-values (DQN, Double DQN) or action probabilities (PPO), and the decision explained by
+        :func:`offload_nav.offload.explain.explain_decision`: the action, the features that pushed it
+        most and the margin ("cloud: goal 9.8 m ahead, ... (ddqn, margin 0.21)"; a PPO margin is in
+        logits). ``state_config``: the normalisations its phrases denormalise with."""
+        from offload_nav.offload.explain import explain_decision
+        e = explain_decision(self, observation, info, config=self.state_config)
+        if self.model.output == "logits":
+            return [float(v) for v in self.model.probabilities(observation)], e.text
+        return e.scores, e.text
 
 
 def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[HeuristicConfig] = None,

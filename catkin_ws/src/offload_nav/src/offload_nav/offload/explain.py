@@ -73,9 +73,9 @@ class Explanation:
     the margin (chosen minus best other; NaN without scores), the features that pushed most, and
     the whole as one line of ``text``."""
     action_name: str
-    scores: list = field(default_factory=list)
+    scores: list[float] = field(default_factory=list)
     margin: float = math.nan
-    features: list = field(default_factory=list)
+    features: list[FeatureAttribution] = field(default_factory=list)
     text: str = ""
 
 
@@ -277,14 +277,20 @@ def _explain_rule(policy, state, info, action_names, config) -> Explanation:
 
 
 def explain_decision(policy, state, info: Optional[dict] = None, action_names: Optional[Sequence[str]] = None,
-                     top: int = 3, config: StateConfig = StateConfig(),
-                     scan_ranges: Sequence[float] = DEFAULT_SCAN_RANGES) -> Explanation:
+                     top: int = 3, config: Optional[StateConfig] = None,
+                     scan_ranges: Optional[Sequence[float]] = None) -> Explanation:
     """Why ``policy`` chooses its action in ``state`` (see the module docstring).
 
     A learned policy: the argmax of its scores (Q-values or PPO logits), the margin, the ``top``
     features that pushed it most and a line such as "cloud: goal 9.8 m ahead, ... (ddqn, margin 0.21)".
     A rule-based policy: its rule (``policy.explain``), no scores, margin NaN. ``action_names``:
-    default the policy's ranges' names ("robot", "cloud"); ``config``: the state's normalisations."""
+    default the policy's ranges' names ("robot", "cloud"); ``config``: the state's normalisations
+    (default the policy's ``state_config``, else StateConfig()); ``scan_ranges``: the ranges a
+    no-return s1 stands for (default the thesis' two and the policy's ranges)."""
+    if config is None:
+        config = getattr(policy, "state_config", None) or StateConfig()
+    if scan_ranges is None:
+        scan_ranges = tuple(DEFAULT_SCAN_RANGES) + tuple(getattr(policy, "ranges", None) or ())
     layers = network_layers(policy)
     if layers is None:
         return _explain_rule(policy, state, info, action_names, config)
