@@ -15,6 +15,12 @@ norm clipped to ``max_grad_norm``. The target net follows the online one by a so
 ``total_steps``. Before learning, ``warm_start_episodes`` episodes of an optional heuristic policy
 fill the buffer (they are not counted in ``total_steps``); learning starts once the buffer holds
 ``learning_starts`` transitions, warm-start ones included.
+
+With an operator's corrections (``feedback``) each gradient step adds DQfD's large-margin loss on a
+batch of the corrected states to the TD loss, and the corrected steps with a logged outcome make up a
+fixed share of every TD batch; ``init_policy`` starts from a policy file's weights with little
+exploration and no warm start. See :mod:`.feedback`. Without either the loop is the one of before,
+draw for draw.
 """
 from __future__ import annotations
 
@@ -27,6 +33,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from offload_nav.agents import feedback as fb
 from offload_nav.agents.checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
 from offload_nav.agents.common import (Callback, EpisodeInfo, Running, callback_says_stop, check_hidden,
                                       check_observation, deterministic_torch, episode_seed, mean_or_none,
@@ -102,6 +109,7 @@ class DQNAgent(Policy):
         self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=self.config.learning_rate)
         self.trained_steps = 0
         self.last_q_mean: Optional[float] = None
+        self.last_margin_loss: Optional[float] = None
         self._obs = torch.zeros(1, self.obs_size)
 
     @property
@@ -131,17 +139,28 @@ class DQNAgent(Policy):
                 next_value = q_next.max(dim=1).values
             return batch.rewards + self.config.gamma * (1.0 - batch.dones) * next_value
 
-    def train_step(self, batch: Batch) -> float:
-        """One gradient step on ``batch``; returns the TD loss."""
-        target = self.td_target(batch)
-        q = self.q_net(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
-        loss = F.smooth_l1_loss(q, target) if self.config.huber else F.mse_loss(q, target)
+    def train_step(self, batch: Optional[Batch], demo: Optional[tuple[torch.Tensor, torch.Tensor]] = None,
+                   margin: float = 0.8, weight: float = 1.0) -> float:
+        """One gradient step on ``batch``; returns the loss (TD, plus ``weight`` x DQfD's margin loss on
+        ``demo`` = (corrected states, the operator's actions) when given; ``batch`` None: that term alone)."""
+        loss = None
+        if batch is not None:
+            target = self.td_target(batch)
+            q = self.q_net(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+            loss = F.smooth_l1_loss(q, target) if self.config.huber else F.mse_loss(q, target)
+        if demo is not None:
+            j_e = fb.margin_loss(self.q_net(demo[0]), demo[1], margin)
+            self.last_margin_loss = float(j_e.detach())
+            loss = weight * j_e if loss is None else loss + weight * j_e
+        if loss is None:
+            raise ValueError("train_step needs a batch or corrections")
         self.optimizer.zero_grad()
         loss.backward()
         if self.config.max_grad_norm > 0:
             torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), self.config.max_grad_norm)
         self.optimizer.step()
-        self.last_q_mean = float(q.detach().mean())
+        if batch is not None:
+            self.last_q_mean = float(q.detach().mean())
         return float(loss.detach())
 
     def update_target(self) -> None:
@@ -195,7 +214,8 @@ def _check_action(action, n_actions: int, who: str) -> int:
 
 def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback: Optional[Callback] = None,
           checkpoint_dir=None, warm_start_policy: Optional[Policy] = None, resume: bool = True,
-          warm_start_env=None) -> DQNAgent:
+          warm_start_env=None, feedback: Optional[Sequence[fb.Feedback]] = None,
+          feedback_config: Optional[fb.FeedbackConfig] = None, init_policy=None) -> DQNAgent:
     """Trains a (Double) DQN agent on ``env`` for ``total_steps`` env steps and returns it.
 
     ``env``: any gymnasium env with a 1-D Box observation and a Discrete action space; it is reset
@@ -219,6 +239,14 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
     checkpoint), played in ``warm_start_env`` (default ``env``; a single env, needed with a vector
     env). Training runs single-threaded with
     deterministic torch: the same config and env give bit-identical weights.
+    ``feedback``: an operator's corrections (:func:`offload_nav.offload.corrections.read_corrections`);
+    each gradient step adds ``feedback_config.weight`` x DQfD's margin loss on up to
+    ``feedback_config.demo_batch_size`` of them, the ones with a logged reward and next state make up
+    ``demo_replay_fraction`` of every TD batch, and a fresh run starts with ``pretrain_steps`` gradient
+    steps on them alone. ``init_policy``: a policy file (path or :class:`~.policy_io.TorchPolicy`) whose
+    weights both nets start from (PolicyFileError when it does not fit the env or ``config.hidden``);
+    epsilon then starts at ``feedback_config.fine_tune_start_e`` and the warm start is skipped. Both go
+    into the checkpoint's config check (the corrections and the file by digest). See :mod:`.feedback`.
     """
     config = config or DQNConfig()
     validate(config, "DQNConfig")
@@ -232,10 +260,24 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
         raise ValueError("the warm start plays single-env episodes: with a vector env pass warm_start_env")
     if warm_env is not None and space_sizes(warm_env) != (obs_size, n_actions):
         raise ValueError(f"warm_start_env has spaces {space_sizes(warm_env)}, the env {(obs_size, n_actions)}")
+    fcfg = feedback_config or fb.FeedbackConfig()
+    validate(fcfg, "FeedbackConfig")
+    names = observation_names_of(env, obs_size)
+    demos = fb.DemoSet(feedback, obs_size) if feedback else None
+    init = None if init_policy is None else fb.load_init_policy(
+        init_policy, obs_size=obs_size, n_actions=n_actions, observation_names=names, output="q_values",
+        hidden=config.hidden)
     config_dict = dataclasses.asdict(config)
+    if demos is not None or init is not None:   # without them the checkpoint's config is the one of before
+        config_dict["feedback"] = fb.run_record(fcfg, demos, init)
+    start_e = fcfg.fine_tune_start_e if init is not None else config.start_e
+    n_demo_td = demos.td_count(config.batch_size, fcfg.demo_replay_fraction) if demos is not None else 0
     with deterministic_torch():
         rng = np.random.default_rng(config.seed)
-        agent = DQNAgent(obs_size, n_actions, config, observation_names_of(env, obs_size))
+        agent = DQNAgent(obs_size, n_actions, config, names)
+        if init is not None:
+            fb.copy_weights(init, agent.q_net.net)
+            fb.copy_weights(init, agent.target_net.net)
         buffer = ReplayBuffer(config.buffer_size, obs_size)
         count = {"global_step": 0, "episodes": 0, "warm_episodes": 0, "gradient_steps": 0,
                  "last_checkpoint_step": 0}
@@ -247,12 +289,23 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
         def save(finished: bool) -> None:
             run.save(agent, rng, count, finished, replay=arrays_to_tensors(buffer.state_dict()), envs=envs.n)
 
+        def demo_step(batch: Optional[Batch]) -> float:
+            """One gradient step with the corrections: ``batch`` (the agent's transitions, or None) with
+            the demo transitions' share, plus the margin loss on a batch of corrected states."""
+            demo_batch = demos.replay.sample(n_demo_td, rng) if n_demo_td else None
+            return agent.train_step(fb.mixed_batch(batch, demo_batch),
+                                    demos.sample_states(fcfg.demo_batch_size, rng), fcfg.margin, fcfg.weight)
+
         def learn() -> None:
             """CleanRL's learning at one env step (``global_step`` counts the steps of all envs)."""
             if len(buffer) < config.learning_starts:
                 return
             if count["global_step"] % config.train_frequency == 0:
-                loss = agent.train_step(buffer.sample(config.batch_size, rng))
+                if demos is None:
+                    loss = agent.train_step(buffer.sample(config.batch_size, rng))
+                else:
+                    loss = demo_step(buffer.sample(config.batch_size - n_demo_td, rng)
+                                     if n_demo_td < config.batch_size else None)
                 for r in running:
                     if r is not None:
                         r.losses.append(loss)
@@ -267,7 +320,7 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
             buffer.load_state_dict(tensors_to_arrays(ckpt["replay"]))
             if ckpt["finished"]:
                 return agent
-        elif warm_start_policy is not None:
+        elif warm_start_policy is not None and init is None:   # a fine-tune starts from its file instead
             for _ in range(config.warm_start_episodes):
                 warm_start_policy.reset()
                 obs, info = warm_env.reset(seed=episode_seed(rng))
@@ -285,12 +338,22 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
                 count["warm_episodes"] += 1
                 if stop:  # nothing learnt yet: no checkpoint, a new run starts afresh
                     return agent
+        if ckpt is None and demos is not None:
+            # DQfD's pre-training: the corrections alone (their TD share the whole batch), target updates
+            # as in the loop; a kill before the first checkpoint repeats it, as the warm start
+            n_td = demos.td_count(config.batch_size, 1.0)
+            for step in range(fcfg.pretrain_steps):
+                demo_batch = demos.replay.sample(n_td, rng) if n_td else None
+                agent.train_step(demo_batch, demos.sample_states(fcfg.demo_batch_size, rng), fcfg.margin,
+                                 fcfg.weight)
+                if (step + 1) % config.target_update_interval == 0:
+                    agent.update_target()
 
         # --- the loop: all envs step together (one env: stepped directly) ----------------------
         while count["global_step"] < total_steps:
             start_episodes(envs, running, rng, obs_size)
             # epsilon-greedy actions; env i's step is the global step + i
-            epsilons = [linear_schedule(config.start_e, config.end_e, exploration_steps, count["global_step"] + i)
+            epsilons = [linear_schedule(start_e, config.end_e, exploration_steps, count["global_step"] + i)
                         for i in range(envs.n)]
             actions = []
             for r, epsilon in zip(running, epsilons):
@@ -322,7 +385,8 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
                 stop = callback_says_stop(callback, EpisodeInfo(
                     "train", count["episodes"], r.ret, r.length, count["global_step"], total_steps,
                     terminated[i], truncated[i], epsilon=float(epsilons[i]), loss=mean_or_none(r.losses),
-                    stats={"q_mean": mean_or_none(r.q_means), "gradient_steps": count["gradient_steps"]},
+                    stats={"q_mean": mean_or_none(r.q_means), "gradient_steps": count["gradient_steps"],
+                           **({"margin_loss": agent.last_margin_loss} if demos is not None else {})},
                     info=dict(infos[i]), env=i)) or stop
                 count["episodes"] += 1
             if stop:

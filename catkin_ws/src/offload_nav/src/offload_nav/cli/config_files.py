@@ -1,5 +1,6 @@
 """Which config/*.yaml file mirrors which config dataclass."""
 from offload_nav.agents.dqn import DQNConfig
+from offload_nav.agents.feedback import FeedbackConfig
 from offload_nav.agents.ppo import PPOConfig
 from offload_nav.core.scan import ClipperConfig
 from offload_nav.nav.costmap import CostmapConfig
@@ -30,6 +31,8 @@ CONFIG_FILES = {
     "grid_slam.yaml": (GridSlamNodeConfig, "grid_slam node-level ~params (launch sets publish_tf per instance)"),
     "scan_clipper.yaml": (ClipperConfig, "scan_clipper node ~params (launch sets max_range per instance)"),
     "dqn.yaml": (DQNConfig, "DQN / Double DQN hyperparameters of the offloading agent (offload_nav.agents.dqn)"),
+    "feedback.yaml": (FeedbackConfig, "Learning from an operator's corrections and fine-tuning a policy file "
+                                      "(train --feedback / --init; offload_nav.agents.feedback)"),
     "ppo.yaml": (PPOConfig, "PPO hyperparameters of the offloading agent, for the comparison (offload_nav.agents.ppo)"),
     "navigator.yaml": (NavigatorConfig, "navigator ~params: replanning (the move_base drop-in of offload_nav.nav.navigator)"),
     "navigator_node.yaml": (NavigatorNodeConfig, "navigator node-level ~params: frames, tf, markers"),

@@ -1,0 +1,187 @@
+"""Learning from an operator's corrections (issue 16): the supervised terms and the fine-tune start.
+
+The corrections (:mod:`offload_nav.offload.corrections`, ``train --feedback LOG``) are states on which
+an operator overrode the policy, with the operator's action a_E. The trainers add a supervised term
+on a batch of them to their own loss at every gradient step (the RL loss stays):
+
+* DQN / Double DQN, DQfD's large-margin loss (Hester et al. 2018, eq. 2)::
+
+      J_E(Q) = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E),   l(a_E, a) = margin if a != a_E else 0
+
+  zero once Q(s, a_E) exceeds every other action's Q by the margin; the loss is
+  TD + ``weight`` * mean J_E. Corrected steps whose reward and next state were logged are kept in a
+  small demo buffer of their own (never overwritten by the agent's experience, as DQfD keeps its
+  demonstrations) and make up a fixed share, ``demo_replay_fraction``, of every TD batch.
+* PPO, behaviour cloning: the cross-entropy of the actor's logits on the corrected states toward a_E,
+  times ``weight``, added to each minibatch's PPO loss.
+
+Before the first env step of a fresh run, ``pretrain_steps`` gradient steps on the corrections alone
+(DQfD's pre-training phase: margin loss plus TD on the demo transitions; PPO: the BC term) move the
+policy toward the operator before it acts.
+
+``init_policy`` (``train --init POLICY.pt``) starts from a policy file's weights: DQN's online and
+target nets both get them (so the first TD targets are the file's), PPO's actor gets them and its
+critic starts fresh (a PPO policy file holds only the actor). The file must match the env's state and
+actions and the config's hidden widths, else :class:`~.policy_io.PolicyFileError` names it. A DQN
+fine-tune explores little: epsilon starts at ``fine_tune_start_e`` instead of ``start_e`` (falling to
+``end_e`` as usual) and the heuristic warm start is skipped; the file's policy is already better
+than the heuristic's random-ish first steps and would be diluted by them. PPO explores by sampling its
+own policy, so nothing changes there.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import asdict, dataclass
+from typing import Optional, Protocol, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from offload_nav.agents.policy_io import PolicyFileError, TorchPolicy, load_policy
+from offload_nav.agents.replay import Batch, ReplayBuffer
+from offload_nav.core.params import param, validate
+
+
+class Feedback(Protocol):
+    """A correction as the trainers read it: :class:`offload_nav.offload.corrections.Feedback` (not
+    imported: the agents depend on core only)."""
+    state: np.ndarray
+    operator_action: int
+    reward: Optional[float]
+    next_state: Optional[np.ndarray]
+    done: bool
+
+    @property
+    def has_transition(self) -> bool: ...
+
+
+@dataclass
+class FeedbackConfig:
+    """How the trainers learn from corrections and fine-tune a policy file; see config/feedback.yaml."""
+    margin: float = param(0.8, "DQN: Q of the operator's action must exceed the others' by this "
+                               "(DQfD's expert margin, 0.8)", lo=0.0, hi=1e6)
+    weight: float = param(1.0, "lambda: weight of the supervised term (DQN's margin loss, PPO's behaviour "
+                               "cloning) added to the RL loss", lo=0.0, hi=1e6)
+    demo_batch_size: int = param(64, "Corrected states per gradient step for the supervised term "
+                                     "(all of them when there are fewer)", lo=1, hi=65536)
+    demo_replay_fraction: float = param(0.1, "DQN: share of each TD batch drawn from the corrected steps "
+                                             "with a logged reward and next state (kept apart, never "
+                                             "overwritten; 0: TD on the agent's own experience only)",
+                                        lo=0.0, hi=1.0)
+    pretrain_steps: int = param(500, "Gradient steps on the corrections alone before the first env step "
+                                     "of a fresh run (DQfD's pre-training; 0: none)", lo=0, hi=10_000_000)
+    fine_tune_start_e: float = param(0.05, "DQN with an initial policy file: epsilon starts here instead "
+                                           "of start_e (the file's policy explores little)", lo=0.0, hi=1.0)
+
+    def __post_init__(self):
+        validate(self, "FeedbackConfig")
+
+
+def margin_loss(q: torch.Tensor, expert_actions: torch.Tensor, margin: float) -> torch.Tensor:
+    """DQfD's J_E averaged over a batch: ``q`` (B, n_actions) Q-values, ``expert_actions`` (B,) a_E."""
+    l_margin = torch.full_like(q, float(margin))
+    l_margin.scatter_(1, expert_actions.unsqueeze(1), 0.0)
+    q_expert = q.gather(1, expert_actions.unsqueeze(1)).squeeze(1)
+    return ((q + l_margin).max(dim=1).values - q_expert).mean()
+
+
+def bc_loss(logits: torch.Tensor, expert_actions: torch.Tensor) -> torch.Tensor:
+    """Behaviour cloning: the cross-entropy of the action logits (B, n_actions) toward a_E (B,)."""
+    return F.cross_entropy(logits, expert_actions)
+
+
+class DemoSet:
+    """The corrections as tensors: every corrected state with the operator's action, and the corrected
+    steps with a known reward and next state as a replay buffer of their own (sized to hold them all)."""
+
+    def __init__(self, feedback: Sequence, obs_size: int):
+        if not feedback:
+            raise ValueError("DemoSet needs at least one correction")
+        states = np.stack([np.asarray(f.state, np.float32).reshape(-1) for f in feedback])
+        if states.shape[1] != obs_size:
+            raise ValueError(f"the corrections have states of {states.shape[1]} values, the env {obs_size}")
+        self.states = torch.from_numpy(states)
+        self.actions = torch.tensor([int(f.operator_action) for f in feedback], dtype=torch.int64)
+        steps = [f for f in feedback if f.has_transition]
+        self.replay: Optional[ReplayBuffer] = None
+        if steps:
+            self.replay = ReplayBuffer(len(steps), obs_size)
+            for f in steps:   # the step the operator's action took: (s, a_E, r, s', done)
+                self.replay.add(np.asarray(f.state, np.float32), int(f.operator_action), float(f.reward),
+                                np.asarray(f.next_state, np.float32), bool(f.done))
+        self.n_corrections, self.n_transitions = len(feedback), len(steps)
+        h = hashlib.sha256(states.tobytes())
+        h.update(self.actions.numpy().tobytes())
+        if self.replay is not None:
+            for name in ("rewards", "next_obs", "dones"):
+                h.update(getattr(self.replay, name).tobytes())
+        self.digest = h.hexdigest()[:16]
+
+    def sample_states(self, batch_size: int, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """``batch_size`` corrected states and their a_E, drawn without replacement (all when fewer)."""
+        n = len(self.actions)
+        if n <= batch_size:
+            return self.states, self.actions
+        idx = torch.from_numpy(rng.choice(n, size=batch_size, replace=False))
+        return self.states[idx], self.actions[idx]
+
+    def td_count(self, batch_size: int, fraction: float) -> int:
+        """How many of a TD batch of ``batch_size`` come from the demo transitions."""
+        if self.replay is None or fraction <= 0:
+            return 0
+        return min(batch_size, max(1, int(round(fraction * batch_size))))
+
+
+def mixed_batch(agent_batch: Optional[Batch], demo_batch: Optional[Batch]) -> Batch:
+    """The agent's and the demo transitions as one TD batch."""
+    if agent_batch is None or demo_batch is None:
+        return agent_batch if demo_batch is None else demo_batch
+    return Batch(*(torch.cat([a, d]) for a, d in zip(agent_batch, demo_batch)))
+
+
+def load_init_policy(init, *, obs_size: int, n_actions: int, observation_names: Optional[Sequence[str]],
+                     output: str, hidden: Sequence[int]) -> TorchPolicy:
+    """The initial policy of a fine-tune (a path or a loaded TorchPolicy), checked against the env and the
+    network the trainer builds; PolicyFileError naming the file when it does not fit."""
+    if isinstance(init, TorchPolicy):
+        policy, path = init, init.path or "<TorchPolicy>"
+        if policy.obs_size != obs_size or policy.n_actions != n_actions:
+            raise PolicyFileError(path, f"was made for {policy.obs_size} state values and {policy.n_actions} "
+                                        f"actions, the env has {obs_size} and {n_actions}")
+    else:
+        path = os.fspath(init)
+        policy = load_policy(path, expected_obs_size=obs_size, expected_n_actions=n_actions,
+                             expected_observation_names=observation_names)
+    if policy.output != output:
+        want = "a DQN / Double DQN (Q-values)" if output == "q_values" else "a PPO (logits)"
+        raise PolicyFileError(path, f"is a {policy.algorithm} policy ({policy.output}); this trainer "
+                                    f"fine-tunes {want} policy")
+    if list(policy.hidden) != [int(h) for h in hidden]:
+        raise PolicyFileError(path, f"has hidden layers {list(policy.hidden)}, the trainer's config "
+                                    f"{[int(h) for h in hidden]} (set the config's hidden widths to the file's)")
+    return policy
+
+
+def copy_weights(policy: TorchPolicy, net: torch.nn.Sequential) -> None:
+    """The policy's weights into ``net`` (an MLP of the same shape), in place (optimizers keep working)."""
+    net.load_state_dict({k: v.detach().clone().float() for k, v in policy.module.state_dict().items()})
+
+
+def run_record(config: FeedbackConfig, demos: Optional[DemoSet], init: Optional[TorchPolicy]) -> dict:
+    """What a checkpoint's config check compares about the feedback: the config, the corrections' counts
+    and digest, the initial policy's weights digest (not its path: the same file moved still resumes),
+    so a resume with other corrections or another initial policy is refused like any config change."""
+    record = {**asdict(config), "corrections": 0, "transitions": 0, "corrections_digest": None,
+              "init_digest": None}
+    if demos is not None:
+        record.update(corrections=demos.n_corrections, transitions=demos.n_transitions,
+                      corrections_digest=demos.digest)
+    if init is not None:
+        h = hashlib.sha256()
+        for k, v in sorted(init.module.state_dict().items()):
+            h.update(k.encode())
+            h.update(v.detach().float().numpy().tobytes())
+        record["init_digest"] = h.hexdigest()[:16]
+    return record
