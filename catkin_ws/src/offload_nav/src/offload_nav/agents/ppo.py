@@ -13,6 +13,11 @@ and used for ``n_epochs`` passes of minibatches of ``batch_size``::
 which keeps a converged policy on a near-deterministic env from being thrown off by normalized noise). A transition cut by a time limit bootstraps: its reward gets gamma * V(s_final)
 added, as in stable-baselines3. Actions are sampled from pi with the run's numpy generator, so the
 whole run is reproducible from ``seed``; ``act(obs)`` of the trained agent is greedy (argmax pi).
+
+With an operator's corrections (``feedback``) each minibatch's loss also has ``weight`` x the
+cross-entropy of the actor's logits on a batch of corrected states toward the operator's actions
+(behaviour cloning); ``init_policy`` starts the actor from a PPO policy file (the critic starts
+fresh: a policy file holds only the actor). See :mod:`.feedback`.
 """
 from __future__ import annotations
 
@@ -24,6 +29,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from offload_nav.agents import feedback as fb
 from offload_nav.agents.checkpoint import CheckpointError, RunCheckpoint, arrays_to_tensors, tensors_to_arrays
 from offload_nav.agents.common import (Callback, EpisodeInfo, Running, callback_says_stop, check_hidden,
                                       check_observation, deterministic_torch, mean_or_none, seeded_init,
@@ -189,9 +195,22 @@ class PPOAgent(Policy):
         return action, float(logp[action]), value
 
     # --- learning -------------------------------------------------------------------------
-    def update(self, rollout: RolloutBuffer, last_value, rng: np.random.Generator) -> dict:
+    def bc_step(self, demos: "fb.DemoSet", feedback_config: "fb.FeedbackConfig", rng: np.random.Generator) -> float:
+        """One gradient step of the behaviour-cloning term alone (pre-training); returns it."""
+        states, actions = demos.sample_states(feedback_config.demo_batch_size, rng)
+        loss = feedback_config.weight * fb.bc_loss(self.actor(states), actions)
+        self.optimizer.zero_grad()
+        loss.backward()
+        if self.config.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.config.max_grad_norm)
+        self.optimizer.step()
+        return float(loss.detach())
+
+    def update(self, rollout: RolloutBuffer, last_value, rng: np.random.Generator,
+               demos: Optional["fb.DemoSet"] = None, feedback_config: Optional["fb.FeedbackConfig"] = None) -> dict:
         """The PPO update on a full rollout (``last_value``: V after it, per env); returns the mean losses
-        and diagnostics."""
+        and diagnostics. With ``demos``: each minibatch's loss plus ``feedback_config.weight`` x the
+        behaviour-cloning cross-entropy on a batch of the corrected states."""
         c = self.config
         adv, ret = rollout.advantages(last_value, c.gamma, c.gae_lambda)
         # every env's steps as one batch, step-major as the advantages
@@ -201,6 +220,8 @@ class PPOAgent(Policy):
         adv_t, ret_t = torch.from_numpy(adv), torch.from_numpy(ret)
         params = list(self.actor.parameters()) + list(self.critic.parameters())
         sums = dict(loss=0.0, policy_loss=0.0, value_loss=0.0, entropy=0.0, approx_kl=0.0, clip_fraction=0.0)
+        if demos is not None:
+            sums["bc_loss"] = 0.0
         n_batches, epochs, stop = 0, 0, False
         for _ in range(c.n_epochs):
             if stop:
@@ -220,6 +241,10 @@ class PPOAgent(Policy):
                 policy_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - c.clip_range, 1 + c.clip_range)).mean()
                 value_loss = 0.5 * F.mse_loss(self.critic(obs[idx]), ret_t[idx])
                 loss = policy_loss + c.vf_coef * value_loss - c.ent_coef * entropy
+                if demos is not None:
+                    states, expert = demos.sample_states(feedback_config.demo_batch_size, rng)
+                    bc = fb.bc_loss(self.actor(states), expert)
+                    loss = loss + feedback_config.weight * bc
                 with torch.no_grad():
                     approx_kl = float(((ratio - 1) - log_ratio).mean())
                 if c.target_kl > 0 and approx_kl > 1.5 * c.target_kl:
@@ -237,6 +262,8 @@ class PPOAgent(Policy):
                 sums["policy_loss"] += float(policy_loss.detach())
                 sums["value_loss"] += float(value_loss.detach())
                 sums["entropy"] += float(entropy.detach())
+                if demos is not None:
+                    sums["bc_loss"] += float(bc.detach())
                 n_batches += 1
         stats = {k: v / max(n_batches, 1) for k, v in sums.items()}
         stats["epochs"] = epochs
@@ -255,7 +282,8 @@ class PPOAgent(Policy):
 
 
 def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback: Optional[Callback] = None,
-          checkpoint_dir=None, resume: bool = True) -> PPOAgent:
+          checkpoint_dir=None, resume: bool = True, feedback: Optional[Sequence[fb.Feedback]] = None,
+          feedback_config: Optional[fb.FeedbackConfig] = None, init_policy=None) -> PPOAgent:
     """Trains a PPO agent on ``env`` for ``total_steps`` env steps and returns it.
 
     Same contract as :func:`offload_nav.agents.dqn.train` (env reseeded every episode, or a vector env
@@ -265,6 +293,11 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
     of each, so an update sees about ``n_steps`` transitions whatever N. A vector run resumed starts
     fresh episodes: the partial rollout's interrupted episodes end there as if cut by a time limit
     (bootstrapped from the critic). A partial rollout only resumes with the same number of envs.
+    ``feedback``: an operator's corrections; every minibatch adds ``feedback_config.weight`` x the
+    behaviour-cloning cross-entropy on up to ``demo_batch_size`` corrected states, and a fresh run
+    starts with ``pretrain_steps`` steps of that term alone (their logged outcomes are not used: PPO
+    learns on-policy). ``init_policy``: a PPO policy file (path or TorchPolicy) the actor starts from;
+    the critic starts fresh. Both go into the checkpoint's config check. See :mod:`.feedback`.
     """
     config = config or PPOConfig()
     validate(config, "PPOConfig")
@@ -273,10 +306,21 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
     total_steps = int(total_steps)
     envs = EnvBatch(env)
     obs_size, n_actions = space_sizes(envs)
+    fcfg = feedback_config or fb.FeedbackConfig()
+    validate(fcfg, "FeedbackConfig")
+    names = observation_names_of(env, obs_size)
+    demos = fb.DemoSet(feedback, obs_size) if feedback else None
+    init = None if init_policy is None else fb.load_init_policy(
+        init_policy, obs_size=obs_size, n_actions=n_actions, observation_names=names, output="logits",
+        hidden=config.actor_hidden)
     config_dict = dataclasses.asdict(config)
+    if demos is not None or init is not None:   # without them the checkpoint's config is the one of before
+        config_dict["feedback"] = fb.run_record(fcfg, demos, init)
     with deterministic_torch():
         rng = np.random.default_rng(config.seed)
-        agent = PPOAgent(obs_size, n_actions, config, observation_names_of(env, obs_size))
+        agent = PPOAgent(obs_size, n_actions, config, names)
+        if init is not None:
+            fb.copy_weights(init, agent.actor.net)
         rollout = RolloutBuffer(-(-config.n_steps // envs.n), obs_size, envs.n)
         count = {"global_step": 0, "episodes": 0, "updates": 0, "last_checkpoint_step": 0}
         last_stats: dict = {}
@@ -306,6 +350,9 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
                     if not rollout.dones[pos - 1, i]:
                         rollout.cut(pos - 1, i, config.gamma * agent.value(ckpt["last_obs"][i].numpy()))
             last_stats = dict(ckpt.get("last_stats", {}))
+        if ckpt is None and demos is not None:
+            for _ in range(fcfg.pretrain_steps):   # the actor toward the operator before it acts
+                agent.bc_step(demos, fcfg, rng)
 
         # --- the loop: all envs step together (one env: stepped directly) ----------------------
         while count["global_step"] < total_steps:
@@ -336,7 +383,8 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
 
             if rollout.full:
                 last_value = [0.0 if r is None else agent.value(r.obs) for r in running]
-                last_stats = agent.update(rollout, np.array(last_value), rng)
+                last_stats = (agent.update(rollout, np.array(last_value), rng) if demos is None
+                              else agent.update(rollout, np.array(last_value), rng, demos, fcfg))
                 rollout.pos = 0
                 count["updates"] += 1
                 for r in running + [r for _, r in ended]:   # the update counts for every episode it ran in
