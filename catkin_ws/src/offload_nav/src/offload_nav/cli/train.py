@@ -13,6 +13,13 @@ robot) and ``run.json`` (the arguments and the command line). TensorBoard scalar
 AsyncVectorEnv; env i seeded with --seed + i, every episode reseeded from the trainer's generator as
 with one env); the updates stay in this process. ``--envs 1`` (the default) steps one env in this
 process, exactly as before. A resumed N-env run starts fresh episodes in all its envs.
+
+``--feedback LOG [LOG ...]`` learns from an operator's corrections (the offload agent's corrections
+logs): DQN / Double DQN add DQfD's large-margin loss on the corrected states to the TD loss (and replay
+the corrected steps whose outcome was logged), PPO a behaviour-cloning term; ``--init POLICY.pt``
+starts from a policy file's weights (DQN: little exploration, no warm start; PPO: the actor, the
+critic fresh). Either works alone; config/feedback.yaml holds the parameters. A log made for another
+state or action set is refused, naming file and line.
 """
 from __future__ import annotations
 
@@ -56,6 +63,11 @@ def parse_args(argv=None):
                    "(default: dqn.yaml's warm_start_episodes, 5)")
     p.add_argument("--checkpoint-interval", type=int, default=None, help="steps between checkpoints "
                    "(default: the algorithm yaml's checkpoint_interval, 500)")
+    p.add_argument("--feedback", nargs="+", metavar="LOG", help="operator corrections logs (JSONL) to learn "
+                   "from: DQN's large-margin loss / PPO's behaviour cloning on the corrected states, added to "
+                   "the RL loss (config/feedback.yaml)")
+    p.add_argument("--init", metavar="POLICY.pt", help="start from this policy file's weights (fine-tune): DQN "
+                   "explores little and skips the warm start; PPO's critic starts fresh")
     p.add_argument("--out", default=None, help="output folder (default results/train/<algo>_<priority>_s<seed>)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -209,15 +221,55 @@ def tensorboard_writer(out: Path):
     return SummaryWriter(str(out / "tensorboard"))
 
 
-def run_trainer(args, env, out: Path, on_episode, resume: bool, envs=None):
-    """Trains --algo for --steps with the configs of config/dqn.yaml or config/ppo.yaml; returns the agent.
+def read_feedback(args, env):
+    """The corrections of --feedback, checked against the env's state and actions (None without it);
+    CorrectionLogError naming file and line when a log does not fit."""
+    if not args.feedback:
+        return None
+    from offload_nav.agents.dqn import observation_names_of
+    from offload_nav.offload.corrections import CorrectionLogError, read_corrections
+    size = int(env.observation_space.shape[0])
+    feedback = read_corrections(args.feedback, state_size=size, n_actions=int(env.action_space.n),
+                                state_names=observation_names_of(env, size) or mdp.STATE_NAMES)
+    if not feedback:
+        raise CorrectionLogError(f"--feedback {' '.join(args.feedback)}: no corrections in the log(s)")
+    return feedback
+
+
+def check_init(args, env) -> None:
+    """PolicyFileError, before anything is written, when --init does not fit the env or the algorithm's
+    config (the trainer checks it again)."""
+    if not args.init:
+        return
+    from offload_nav.agents import dqn, ppo
+    from offload_nav.agents.feedback import load_init_policy
+    from offload_nav.core.params import load_yaml
+    from offload_nav.core.paths import package_dir
+    config_dir = package_dir() / "config"
+    if args.algo == "ppo":
+        hidden, output = load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml").actor_hidden, "logits"
+    else:
+        hidden, output = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml").hidden, "q_values"
+    size = int(env.observation_space.shape[0])
+    load_init_policy(args.init, obs_size=size, n_actions=int(env.action_space.n), output=output, hidden=hidden,
+                     observation_names=dqn.observation_names_of(env, size) or mdp.STATE_NAMES)
+
+
+def run_trainer(args, env, out: Path, on_episode, resume: bool, envs=None, feedback=None):
+    """Trains --algo for --steps with the configs of config/dqn.yaml or config/ppo.yaml (and
+    config/feedback.yaml with ``feedback`` or --init); returns the agent.
     ``envs``: the vector env of --envs > 1 (``env`` then only plays DQN's warm-start episodes)."""
     from offload_nav.agents import dqn, ppo
+    from offload_nav.agents.feedback import FeedbackConfig
     from offload_nav.core.params import load_yaml
     from offload_nav.core.paths import package_dir
     from offload_nav.offload.baselines import Heuristic, HeuristicConfig
     config_dir = package_dir() / "config"
     interval = {"checkpoint_interval": args.checkpoint_interval} if args.checkpoint_interval else {}
+    # without --feedback / --init the trainers are called as before them
+    learning = {} if feedback is None and not args.init else {
+        "feedback": feedback, "init_policy": args.init,
+        "feedback_config": load_yaml(FeedbackConfig, config_dir / "feedback.yaml")}
     if args.algo in ("dqn", "ddqn"):
         cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
         cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed, **interval,
@@ -225,18 +277,30 @@ def run_trainer(args, env, out: Path, on_episode, resume: bool, envs=None):
         # several ranges: the heuristic queries the cloud at the longest
         heuristic = Heuristic(HeuristicConfig(cloud_action=int(env.action_space.n) - 1))
         return dqn.train(envs if envs is not None else env, args.steps, cfg, callback=on_episode,
-                         checkpoint_dir=out, warm_start_policy=heuristic, resume=resume, warm_start_env=env)
+                         checkpoint_dir=out, warm_start_policy=heuristic, resume=resume, warm_start_env=env,
+                         **learning)
     cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed, **interval)
     return ppo.train(envs if envs is not None else env, args.steps, cfg, callback=on_episode,
-                     checkpoint_dir=out, resume=resume)
+                     checkpoint_dir=out, resume=resume, **learning)
 
 
-def save_results(args, agent, env, out: Path, minutes: float, command: str) -> None:
+def feedback_record(args, feedback) -> dict:
+    """What run.json and the policy's metadata say about --feedback / --init (nothing without them)."""
+    if not args.feedback and not args.init:
+        return {}
+    return {"feedback": list(args.feedback or []), "feedback_corrections": len(feedback or []),
+            "feedback_transitions": sum(f.has_transition for f in feedback or []),
+            "init_policy": args.init}
+
+
+def save_results(args, agent, env, out: Path, minutes: float, command: str, learning: Optional[dict] = None) -> None:
     """policy.pt (weights-only, with the run's metadata: the env's scan ranges when it has more than the
-    thesis' two actions), policy.ts (TorchScript), reward_curve.png."""
+    thesis' two actions; the --feedback logs, their counts and the --init file when given), policy.ts
+    (TorchScript), reward_curve.png."""
     from offload_nav.agents.policy_io import export_torchscript, save_policy
     meta = {"algo": args.algo, "priority": args.priority, "env": args.env, "steps": args.steps,
-            "seed": args.seed, "envs": args.envs, "train_minutes": round(minutes, 2), "command": command}
+            "seed": args.seed, "envs": args.envs, "train_minutes": round(minutes, 2), "command": command,
+            **(learning or {})}
     actions = env.unwrapped.actions
     if not actions.is_default:
         meta["ranges"] = list(actions.ranges)
@@ -254,12 +318,27 @@ def main(argv=None) -> int:
     except ConfigError as exc:      # a bad --ranges / --worlds: say which, no traceback
         print(f"train: {exc}", file=sys.stderr)
         return 2
+    from offload_nav.agents.policy_io import PolicyFileError
+    from offload_nav.offload.corrections import CorrectionLogError
+    try:
+        feedback = read_feedback(args, env)
+        check_init(args, env)
+    except (CorrectionLogError, PolicyFileError) as exc:   # a log or --init file of another state or action
+        # set: say which (and where), no traceback
+        print(f"train: {exc}", file=sys.stderr)
+        env.close()
+        return 2
+    learning = feedback_record(args, feedback)
+    if feedback is not None:
+        print(f"train: {learning['feedback_corrections']} corrections read from {len(args.feedback)} log(s), "
+              f"{learning['feedback_transitions']} of them with a logged reward and next state (transitions)",
+              file=sys.stderr)
     resume = not args.no_resume
     log = open_episode_log(out, resume)
     progress = Progress(args.steps, args.quiet)
     writer = tensorboard_writer(out)
     command = " ".join(["rosrun offload_nav train"] + (argv if argv is not None else sys.argv[1:]))
-    write_text_atomic(out / "run.json", json.dumps({"command": command, **vars(args)}, indent=2))
+    write_text_atomic(out / "run.json", json.dumps({"command": command, **vars(args), **learning}, indent=2))
     last_plot = [time.monotonic()]
 
     def on_episode(info):
@@ -276,9 +355,9 @@ def main(argv=None) -> int:
     from offload_nav.agents.checkpoint import CheckpointError
     envs = make_training_envs(args) if args.envs > 1 else None
     try:
-        agent = run_trainer(args, env, out, on_episode, resume, envs)
-    except CheckpointError as exc:   # another run's checkpoint in --out: say so, no traceback
-        print(f"train: {exc}", file=sys.stderr)
+        agent = run_trainer(args, env, out, on_episode, resume, envs, feedback)
+    except (CheckpointError, PolicyFileError) as exc:   # another run's checkpoint in --out, an --init file
+        print(f"train: {exc}", file=sys.stderr)         # that does not fit: say so, no traceback
         if writer is not None:
             writer.close()
         env.close()
@@ -288,7 +367,7 @@ def main(argv=None) -> int:
             envs.close()
     progress.close()
     minutes = (time.monotonic() - t0) / 60.0
-    save_results(args, agent, env, out, minutes, command)
+    save_results(args, agent, env, out, minutes, command, learning)
     if writer is not None:
         writer.close()
     env.close()
