@@ -6,8 +6,8 @@ find_package(catkin REQUIRED COMPONENTS
 
 catkin_python_setup()
 
-add_message_files(FILES Collision.msg LinkState.msg MapFeatures.msg OffloadDecision.msg)
-add_service_files(FILES ResetSim.srv)
+add_message_files(FILES Collision.msg LinkState.msg MapFeatures.msg OffloadDecision.msg OperatorCommand.msg)
+add_service_files(FILES ResetSim.srv SetOperator.srv)
 generate_messages(DEPENDENCIES geometry_msgs nav_msgs sensor_msgs std_msgs)
 
 catkin_package(CATKIN_DEPENDS geometry_msgs message_runtime nav_msgs sensor_msgs std_msgs)
@@ -30,6 +30,8 @@ catkin_install_python(PROGRAMS
   scripts/mission
   scripts/navigator
   scripts/offload_agent
+  scripts/operator
+  scripts/operator_marker
   scripts/scan_clipper
   scripts/sweep
   scripts/train

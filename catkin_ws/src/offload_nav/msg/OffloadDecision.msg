@@ -10,5 +10,11 @@ string policy                 # policy name (baseline) or file stem
 string[] state_names          # offload_nav.mdp.STATE_NAMES
 float32[] state               # the state vector the decision was made on
 float32[] scores              # Q-values (DQN) or probabilities (PPO) per action; empty for rule-based policies
-string reason                 # a short human-readable explanation
+string reason                 # a short human-readable explanation ("operator: ..." while an operator override holds)
 float64 inference_ms          # wall time of the policy's decision
+float32 margin                # the policy's score margin: its choice's score minus the best other one's; NaN for rule-based policies
+string[] top_features         # the state features that pushed the policy's choice most (STATE_NAMES; gradient x input)
+float32[] top_values          # their values in the state vector
+float32[] top_attributions    # their attributions (gradient x input of the chosen score); NaN for a rule's features
+bool operator_override        # an operator override decided this step (action is the operator's)
+int16 policy_choice           # what the policy chose (an action index; -1: a range of its own); equals choice unless overridden or forced by a fault

@@ -38,6 +38,13 @@ class AgentGraph(unittest.TestCase):
         # the time is reported, not bounded here (bench/env_speed.py measures it): a loaded CI core is slow
         self.assertTrue(all(math.isfinite(x.inference_ms) and x.inference_ms > 0 for x in self.decisions))
         self.assertTrue(d.reason)
+        # the explanation: the shipped DQN's margin and the three features that pushed its choice most
+        self.assertTrue(math.isfinite(d.margin) and d.margin >= 0.0, d.margin)
+        self.assertEqual(len(d.top_features), 3)
+        self.assertTrue(set(d.top_features) <= set(mdp.STATE_NAMES), d.top_features)
+        self.assertEqual((len(d.top_values), len(d.top_attributions)), (3, 3))
+        self.assertFalse(d.operator_override)
+        self.assertTrue(all(x.policy_choice == x.choice for x in self.decisions if x.action == 1))
         rospy.sleep(0.5)
         self.assertEqual(self.requests[-1].data, self.decisions[-1].action == 1)
         self.assertEqual(self.decisions[0].state[mdp.STATE_NAMES.index("cloud_staleness")], 1.0)
@@ -47,6 +54,7 @@ class AgentGraph(unittest.TestCase):
         self.assertTrue({"trajectory", "network_range", "panel"} <= ns, ns)
         panel = [m for m in self.markers.markers if m.ns == "panel"][0]
         self.assertIn("s1_front_range", panel.text)
+        self.assertIn("why: ", panel.text)
 
     def test_bad_policy_file_stops_the_node_at_start(self):
         nodes = subprocess.run(["rosnode", "list"], capture_output=True, text=True).stdout.split()

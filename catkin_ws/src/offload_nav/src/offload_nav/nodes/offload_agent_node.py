@@ -16,21 +16,51 @@ the robot action is taken; the decision's reason starts with "link down: ..." or
 ..." and a throttled warning says so; offloading decisions resume when the cloud is back. Restarted
 mid-episode (respawn), the node picks the goal back up from the navigator's latched ``current_goal``,
 the last action from ``link_state.offloading``, and the rest of the state from the live topics.
+
+Each decision is explained (:func:`offload_nav.offload.explain.explain_decision`): the reason names the
+state features that pushed the policy's choice most, ``~decision`` carries the score margin and those
+features' names, values and attributions (gradient x input; a rule-based policy gives its rule, margin
+NaN), and the text panel shows them.
+
+The operator (:mod:`offload_nav.offload.operator`): an ``offload_nav/OperatorCommand`` on ``~operator``
+or a call of the service ``~set_operator`` (offload_nav/SetOperator, same fields, answers ``accepted``
+and ``message``) forces robot (the robot's own scan) or cloud (the longest range) for ``duration`` s of
+sim time (0: until released), or releases the override. A bad command (unknown action, a negative,
+non-finite or above ``~max_override`` duration, an overlong reason) is refused with the reason (a
+warning for the topic, the service's answer) and changes nothing. From the next decision on, while the
+override holds, the agent takes the operator's action and the decision's reason starts with
+"operator:" (the policy is still asked: its choice is in ``policy_choice`` and the reason); faults
+still win (a forced cloud with the link down or the cloud unavailable is the robot action, the reason
+says so). Expired or released, the policy decides again (logged). Every decision on which the override
+disagreed with the policy is appended to ``~corrections_log`` (JSONL, :mod:`offload_nav.offload.corrections`:
+the state, the policy's action and scores, the operator's action, sim time, world, an episode key that
+changes with the goal) and, at the next decision, its outcome: the step's reward (the env's
+:func:`offload_nav.offload.mdp.compute_reward` with the default reward and link configs, from what the
+node sees: the goal distance, the scans processed on ``scan_local`` and ``cloud/scan``, the cloud maps
+merged, the link's capacity), the collisions during it (``collision``) and the next state; a new goal
+or the node's shutdown ends a pending correction's step with its reward unknown.
 """
 from __future__ import annotations
 
 import math
+import os
+import threading
 import time
+from pathlib import Path
+from typing import Optional
 
+import numpy as np
 import rospy
 from geometry_msgs.msg import Point
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from offload_nav.agents.policy_io import PolicyFileError
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
-from offload_nav.msg import OffloadDecision
+from offload_nav.msg import Collision, OffloadDecision, OperatorCommand as OperatorCommandMsg
+from offload_nav.net.link_model import LinkConfig, effective_channel
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
 from offload_nav.nodes.offload_request import OffloadRequest
@@ -39,6 +69,12 @@ from offload_nav.offload import mdp
 from offload_nav.offload.actions import ActionSet, ScanRange
 from offload_nav.offload.agent_config import OffloadAgentConfig
 from offload_nav.offload.baselines import LearnedPolicy, make_policy
+from offload_nav.offload.corrections import CorrectionLog
+from offload_nav.offload.costs import scan_computation
+from offload_nav.offload.explain import explain_decision
+from offload_nav.offload.operator import (CorrectionRecorder, OperatorCommand, OperatorCommandError,
+                                          OperatorOverride, action_index)
+from offload_nav.srv import SetOperator, SetOperatorResponse
 from offload_nav.world import load_world
 
 COLORS = {mdp.ROBOT: ColorRGBA(0.2, 0.5, 1.0, 1.0), mdp.CLOUD: ColorRGBA(1.0, 0.55, 0.0, 1.0)}
@@ -62,9 +98,61 @@ class OffloadAgentNode:
         self.decisions = {mdp.ROBOT: 0, mdp.CLOUD: 0}
         self.adopted = False        # the last action taken over from link_state.offloading (a restart)
         self.blocked = ""           # why the cloud cannot be queried, at the last decision
+        if hasattr(self.policy, "state_config"):
+            self.policy.state_config = self.state.config     # the explanations' units
+        self.override = OperatorOverride(c.max_override)
+        self.operator_lock = threading.Lock()      # the topic and service threads vs the decision timer
+        self.log_path = self.corrections_path(c.corrections_log)
+        self.recorder = CorrectionRecorder(CorrectionLog(self.log_path) if self.log_path else None,
+                                           world=self.world.name, source="ros", state_names=mdp.STATE_NAMES)
+        self.meter = StepMeter(self.world) if self.log_path else None
+        self.goal: Optional[tuple[float, float]] = None
+        self.episode = ""
+        self.episodes = 0
+        rospy.Subscriber("~operator", OperatorCommandMsg, self.on_operator, queue_size=10)
+        rospy.Service("~set_operator", SetOperator, self.on_set_operator)
+        rospy.on_shutdown(self.on_shutdown)
         rospy.Timer(rospy.Duration(1.0 / c.decision_rate), shutdown_safe(self.decide))
-        rospy.loginfo("%s: policy %s at %.2f Hz; actions %s", name, self.policy.name, c.decision_rate,
-                      ", ".join(self.actions.names()))
+        rospy.loginfo("%s: policy %s at %.2f Hz; actions %s; operator corrections to %s", name, self.policy.name,
+                      c.decision_rate, ", ".join(self.actions.names()), self.log_path or "nowhere (not recorded)")
+
+    @staticmethod
+    def corrections_path(value: str) -> str:
+        """~corrections_log as an absolute path: a relative one under ROS_HOME (~/.ros); '' stays ''."""
+        if not value.strip():
+            return ""
+        p = Path(value).expanduser()
+        if not p.is_absolute():
+            p = Path(os.environ.get("ROS_HOME") or Path.home() / ".ros") / p
+        return str(p)
+
+    # --- the operator ------------------------------------------------------------------------
+    def take_command(self, action: str, duration: float, reason: str) -> str:
+        """The override takes the command (OperatorCommandError: refused, nothing changed); logged."""
+        with self.operator_lock:
+            text = self.override.command(OperatorCommand(action, duration, reason), rospy.Time.now().to_sec())
+        rospy.loginfo("%s: operator %s", rospy.get_name(), text)
+        return text
+
+    def on_operator(self, msg) -> None:
+        try:
+            self.take_command(msg.action, msg.duration, msg.reason)
+        except OperatorCommandError as exc:
+            rospy.logwarn("%s: operator command on %s refused: %s", rospy.get_name(),
+                          rospy.resolve_name("~operator"), exc)
+
+    def on_set_operator(self, req):
+        try:
+            return SetOperatorResponse(True, self.take_command(req.action, req.duration, req.reason))
+        except OperatorCommandError as exc:
+            rospy.logwarn("%s: operator command refused: %s", rospy.get_name(), exc)
+            return SetOperatorResponse(False, str(exc))
+
+    def on_shutdown(self) -> None:
+        # a correction whose step the shutdown cut short: its outcome is what is known of it
+        with self.operator_lock:
+            if self.recorder.pending is not None and self.meter is not None:
+                self.recorder.outcome(None, self.meter.collisions(), None, done=False)
 
     def action_set(self, c: OffloadAgentConfig) -> ActionSet:
         """~ranges, else the policy file's, else the thesis' two; a policy trained on other ranges is refused."""
@@ -97,26 +185,46 @@ class OffloadAgentNode:
                                                                                    ", ".join(missing)))
             return
         now = rospy.Time.now()
-        state, info = self.state.take_state(self.last_plan, now.to_sec())
+        t = now.to_sec()
+        state, info = self.state.take_state(self.last_plan, t)
         t0 = time.perf_counter()
+        explanation = None
         try:
             choice = self.actions.check(self.policy.act(state, info))    # ValueError: not one of the actions
             plan = self.actions.plan(choice)
-            scores, reason = self.policy.explain(state, info)
+            explanation = explain_decision(self.policy, state, info, action_names=self.actions.names(),
+                                           config=self.state.config)
+            scores, reason = explanation.scores, explanation.text
+            if getattr(getattr(self.policy, "model", None), "output", "") == "logits":
+                scores = [float(v) for v in self.policy.model.probabilities(state)]   # PPO: as documented
         except Exception as exc:  # a policy must never take the node down: fall back to the robot
             rospy.logerr_throttle(self.config.warn_period, f"{rospy.get_name()}: policy failed ({exc}); "
                                   "using robot computation")
             choice, scores, reason = self.actions.on_board(), [], f"policy error: {exc}"
             plan = self.actions.plan(choice)
         ms = (time.perf_counter() - t0) * 1e3
+        policy_choice = choice
+        with self.operator_lock:
+            self.close_step(state, info, t)         # the outcome of a corrected step that just ended
+            choice, operator = self.override.apply(policy_choice, self.actions, t)
+            ended = self.override.take_ended()
+        if ended and not ended.startswith("released"):     # a release was logged as the command came
+            rospy.loginfo("%s: operator override %s: back to the policy", rospy.get_name(), ended)
+        policy_reason = reason
+        if operator is not None:
+            reason = f"{operator} ({policy_reason})"
+            plan = self.actions.plan(choice)
         name = self.actions.name(choice)
-        blocked = self.state.cloud_blocked(now.to_sec(), self.config.link_timeout)
+        blocked = self.state.cloud_blocked(t, self.config.link_timeout)
         if blocked:
             if plan.offloading:
-                reason = f"{blocked}; robot computation (the policy chose {name}: {reason})"
+                if operator is not None:     # faults win over the operator too, and the reason says so
+                    reason = f"{operator}, but {blocked}: robot computation ({policy_reason})"
+                else:
+                    reason = f"{blocked}; robot computation (the policy chose {name}: {reason})"
                 choice = self.actions.on_board()
                 plan, name = self.actions.plan(choice), self.actions.name(choice)
-            else:
+            elif operator is None:
                 reason = f"{blocked}; robot computation ({reason})"
             rospy.logwarn_throttle(self.config.warn_period, f"{rospy.get_name()}: {blocked}: robot computation "
                                    "until the cloud is back")
@@ -124,6 +232,9 @@ class OffloadAgentNode:
             rospy.loginfo("%s: cloud reachable again (was: %s): the policy decides", rospy.get_name(), self.blocked)
         self.blocked = blocked
         self.last_plan = plan
+        if operator is not None:
+            # the action taken, not the one asked for: a forced cloud a fault made robot is no correction
+            self.record_correction(state, policy_choice, scores, choice, t, reason)
         action = plan.kind
         self.decisions[action] += 1
         self.request.publish(plan)
@@ -133,13 +244,61 @@ class OffloadAgentNode:
         msg.scan_range, msg.choice_name = plan.scan_range, name
         msg.choice = -1 if isinstance(choice, ScanRange) else int(choice)
         msg.state_names, msg.state, msg.scores = list(mdp.STATE_NAMES), [float(v) for v in state], scores
+        msg.policy_choice = -1 if isinstance(policy_choice, ScanRange) else int(policy_choice)
+        msg.operator_override = operator is not None
+        msg.margin = explanation.margin if explanation is not None else math.nan
+        features = explanation.features if explanation is not None else []
+        msg.top_features = [f.name for f in features]
+        msg.top_values = [float(f.value) for f in features]
+        msg.top_attributions = [float(f.attribution) for f in features]
         self.decision_pub.publish(msg)
         pose = info["pose"]
         self.trajectory.append((pose[0], pose[1], action))
         del self.trajectory[:-self.config.trajectory_points]
-        self.marker_pub.publish(self.markers(now, pose, state, scores, reason, action, name))
+        self.marker_pub.publish(self.markers(now, pose, state, scores, reason, action, name, explanation))
 
-    def markers(self, stamp, pose, state, scores, reason, action, name) -> MarkerArray:
+    # --- corrections -------------------------------------------------------------------------
+    def episode_key(self) -> str:
+        """A key that changes with the goal: "<world>/<node>/<pid>-<n>" (a new goal, a new episode)."""
+        goal = self.state.goal
+        if goal != self.goal:
+            self.goal, self.episodes = goal, self.episodes + 1
+            self.episode = f"{self.world.name}{rospy.get_name()}/{os.getpid()}-{self.episodes}"
+        return self.episode
+
+    def close_step(self, state, info, t: float) -> None:
+        """At a decision: the outcome of the corrected step that just ended (if one is pending), and the
+        meter started on the new step. A new goal ends the pending step's episode (reward unknown)."""
+        previous = self.episode
+        episode = self.episode_key()
+        if self.meter is None:
+            return
+        if self.recorder.pending is not None:
+            if episode != previous:
+                self.recorder.outcome(None, self.meter.collisions(), None, done=True)
+            else:
+                reward, done = self.meter.reward(self.last_plan, info["inputs"], info["pose"], t,
+                                                 self.config.goal_tolerance, self.state.cloud_stamp)
+                self.recorder.outcome(reward, self.meter.collisions(), state, done=done)
+        self.meter.start(t, info["inputs"], info["pose"], self.state)
+
+    def record_correction(self, state, policy_choice, scores, choice, t: float, reason: str) -> None:
+        p, o = action_index(policy_choice, self.actions), action_index(choice, self.actions)
+        if p is None or o is None:      # a range of its own: not an action a policy can learn
+            return
+        with self.operator_lock:
+            try:
+                cid = self.recorder.decision(state, self.policy.name, p, scores, o, self.actions.names(), t,
+                                             reason, episode=self.episode)
+            except OSError as exc:      # a full disk must not stop the robot deciding
+                rospy.logerr_throttle(self.config.warn_period, f"{rospy.get_name()}: corrections log "
+                                      f"{self.log_path}: {exc}")
+                return
+        if cid is not None:
+            rospy.loginfo_throttle(self.config.warn_period, "%s: correction %s recorded (%d so far)",
+                                   rospy.get_name(), cid, self.recorder.corrections)
+
+    def markers(self, stamp, pose, state, scores, reason, action, name, explanation=None) -> MarkerArray:
         frame = self.config.map_frame
         out = MarkerArray()
         traj = Marker(type=Marker.LINE_STRIP, action=Marker.ADD, ns="trajectory", id=0)
@@ -167,14 +326,96 @@ class OffloadAgentNode:
         text.pose.position.x, text.pose.position.y, text.pose.position.z = pose[0], pose[1], 1.5
         text.pose.orientation.w, text.scale.z = 1.0, 0.25
         text.color = COLORS[action]
-        lines = [f"{self.policy.name}: {name.upper()}  ({reason})"]
+        held, until = self.override.held, self.override.until
+        if held is not None:
+            left = until - stamp.to_sec()
+            lines = [f"OPERATOR: {name.upper()} " + ("until released" if math.isinf(left) else f"{left:.0f} s more")
+                     + (f" ({held.reason})" if held.reason else ""), f"{self.policy.name}: {reason}"]
+        else:
+            lines = [f"{self.policy.name}: {name.upper()}  ({reason})"]
         if scores:
-            lines.append("scores: " + "  ".join(f"{n}={s:.3f}" for n, s in zip(self.actions.names(), scores)))
+            margin = explanation.margin if explanation is not None else math.nan
+            lines.append("scores: " + "  ".join(f"{n}={s:.3f}" for n, s in zip(self.actions.names(), scores))
+                         + (f"  margin {margin:.3f}" if math.isfinite(margin) else ""))
+        if explanation is not None and explanation.features:
+            lines.append("why: " + ", ".join(f"{f.name} {f.attribution:+.2f}" if math.isfinite(f.attribution)
+                                             else f.name for f in explanation.features))
         lines += [f"{n} = {v:+.2f}" for n, v in zip(mdp.STATE_NAMES, state)]
         lines.append(f"decisions: robot {self.decisions[mdp.ROBOT]}, cloud {self.decisions[mdp.CLOUD]}")
         text.text = "\n".join(lines)
         out.markers.append(text)
         return out
+
+
+class StepMeter:
+    """What a decision step did, for a corrected step's reward (the env's, as far as the node sees it):
+    the scans processed on ``scan_local`` and ``cloud/scan`` (range x beams), the collisions on
+    ``collision``, the cloud maps merged (map_features' stamp of the newest one), the link's capacity
+    against the access point's (the default LinkConfig with the world's network)."""
+
+    def __init__(self, world):
+        self.lock = threading.Lock()
+        self.computation, self.beams, self.collision_count = 0.0, 720, 0
+        self.reward_config, self.state_config = mdp.RewardConfig().resolved(), mdp.StateConfig()
+        net = world.network
+        self.capacity_at_ap = effective_channel(LinkConfig(), net).capacity(0.0) if net is not None else 0.0
+        self.cloud_scan_pose = None
+        self.t0, self.inputs0, self.computation0, self.collisions0 = 0.0, None, 0.0, 0
+        self.capacity_ratio, self.cloud_stamp = 0.0, None
+        rospy.Subscriber("scan_local", LaserScan, self.on_scan, queue_size=5)
+        rospy.Subscriber("cloud/scan", LaserScan, self.on_scan, queue_size=5)
+        rospy.Subscriber("collision", Collision, self.on_collision, queue_size=10)
+
+    def on_scan(self, msg) -> None:
+        if math.isfinite(msg.range_max) and msg.ranges:
+            with self.lock:
+                self.computation += scan_computation(msg.range_max, len(msg.ranges))
+                self.beams = len(msg.ranges)
+
+    def on_collision(self, _msg) -> None:
+        with self.lock:
+            self.collision_count += 1
+
+    def start(self, t: float, inputs, pose, live: LiveState) -> None:
+        """A step starts at sim time ``t`` from ``inputs`` (mdp.StateInputs) at ``pose``."""
+        with self.lock:
+            self.t0, self.inputs0, self.computation0, self.collisions0 = t, inputs, self.computation, \
+                self.collision_count
+        link = live.link
+        self.capacity_ratio = link.capacity_bps / self.capacity_at_ap if link is not None and self.capacity_at_ap > 0 \
+            else 0.0
+        stamp = live.cloud_stamp
+        if stamp is not None and stamp != self.cloud_stamp:
+            self.cloud_scan_pose = pose         # a cloud map merged during the last step: scanned about here
+        self.cloud_stamp = stamp
+
+    def collisions(self) -> int:
+        """Collisions since the step started."""
+        with self.lock:
+            return self.collision_count - self.collisions0
+
+    def reward(self, plan, inputs, pose, t: float, goal_tolerance: float, cloud_stamp: Optional[float]
+               ) -> tuple[Optional[float], bool]:
+        """The step's reward (None before any step started) and whether it reached the goal; ``inputs``,
+        ``pose``, ``cloud_stamp``: at the step's end."""
+        if self.inputs0 is None:
+            return None, False
+        with self.lock:
+            computation = self.computation - self.computation0
+            collided = self.collision_count > self.collisions0
+        reached = inputs.goal_distance <= goal_tolerance
+        merged = cloud_stamp is not None and cloud_stamp != self.cloud_stamp     # a cloud map came in
+        from_cloud = 0.0 if merged else math.inf if self.cloud_scan_pose is None else \
+            math.hypot(pose[0] - self.cloud_scan_pose[0], pose[1] - self.cloud_scan_pose[1])
+        outcome = mdp.StepOutcome(
+            action=plan.kind, dt=t - self.t0, collided=collided, goal_distance_before=self.inputs0.goal_distance,
+            goal_distance_after=inputs.goal_distance, scan_computation=computation, beams=self.beams,
+            cloud_result_gain_m2=inputs.information_gain_m2 if merged else 0.0,
+            capacity_ratio=self.capacity_ratio, temperature=inputs.temperature,
+            optimal_temperature=inputs.optimal_temperature, cloud_staleness=inputs.cloud_staleness,
+            distance_from_cloud_scan=from_cloud, reached_goal=reached)
+        reward, _ = mdp.compute_reward(outcome, self.reward_config, self.state_config.max_laser_range)
+        return (reward if np.isfinite(reward) else None), reached
 
 
 def main() -> None:

@@ -42,3 +42,17 @@ class OffloadAgentConfig:
 
     def __post_init__(self):
         validate(self, "OffloadAgentConfig")
+
+
+@dataclass
+class OperatorMarkerConfig:
+    """``~params`` of operator_marker: the interactive marker in rviz that sends the operator's override."""
+    agent: str = param("offload_agent", "The offload agent whose ~set_operator the menu calls (relative names "
+                       "resolve in the node's namespace)")
+    base_frame: str = param("base_link", "Robot base frame the marker rides on (rviz follows it through tf)")
+    reason: str = param("rviz menu", "The reason sent with the menu's commands")
+    service_timeout: float = param(2.0, "Wall seconds to wait for ~set_operator before a menu command is "
+                                   "dropped with a warning", lo=0.1, hi=60.0)
+
+    def __post_init__(self):
+        validate(self, "OperatorMarkerConfig")
