@@ -11,7 +11,7 @@ say() { printf '[setup] %s\n' "$*"; }
 APT_PACKAGES=(
   ros-core-dev python3-rospy python3-rostest python3-tf2-ros python3-actionlib python3-move-base-msgs
   catkin rosbash ros-message-generation python3-nav-msgs python3-sensor-msgs python3-geometry-msgs
-  python3-std-srvs python3-visualization-msgs python3-tf2-msgs python3-rosgraph-msgs
+  python3-std-srvs python3-visualization-msgs python3-tf2-msgs python3-rosgraph-msgs python3-interactive-markers
   ros-nav-msgs ros-sensor-msgs ros-visualization-msgs ros-std-srvs ros-move-base-msgs
   libmrpt-slam-dev libmrpt-graphslam-dev pybind11-dev python3-dev python3-venv cmake g++ make
   ccache catkin-lint xvfb

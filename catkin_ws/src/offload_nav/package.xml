@@ -27,6 +27,7 @@
   <!-- used at run time only (no message of ours depends on them) -->
   <exec_depend>actionlib</exec_depend>
   <exec_depend>actionlib_msgs</exec_depend>
+  <exec_depend>interactive_markers</exec_depend>
   <exec_depend>move_base_msgs</exec_depend>
   <exec_depend>python3-defusedxml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -17,6 +17,7 @@
   <arg name="mission_timeout" default="240.0" doc="sim seconds"/>
   <arg name="out_dir" default="$(env PWD)/results/demo" doc="where the mission writes its report and map"/>
   <arg name="ns" default="/" doc="namespace of this robot's graph (topics are relative)"/>
+  <arg name="operator_marker" default="$(arg rviz)" doc="the operator's menu in rviz: an interactive marker on the robot that overrides the agent (force cloud / robot, release); on with rviz"/>
   <arg name="record" default="false" doc="record the mission's topics to out_dir/mission.bag (replay.launch plays it)"/>
   <arg name="record_topics" doc="what record:=true records (names relative to ns)"
        default="scan scan_local scan_cloud cloud/scan odom ground_truth/odom /tf /tf_static map robot_slam/map cloud_map map_features navigator/global_plan navigator/local_plan navigator/status navigator/current_goal move_base/goal move_base/result move_base_simple/goal cmd_vel offload_request scan_range offload_agent/decision offload_agent/markers link_state jackal_sim/world_markers collision"/>
@@ -39,6 +40,11 @@
       <param name="policy" value="$(arg policy)"/>
       <param name="world" value="$(arg world)"/>
     </node>
+
+    <!-- the operator's menu on the robot in rviz: it calls offload_agent/set_operator -->
+    <group if="$(arg agent)">
+      <node if="$(arg operator_marker)" pkg="offload_nav" type="operator_marker" name="operator_marker" output="screen"/>
+    </group>
 
     <node if="$(arg mission)" pkg="offload_nav" type="mission" name="mission" output="screen" required="true">
       <param name="world" value="$(arg world)"/>
