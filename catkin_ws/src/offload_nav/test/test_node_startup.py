@@ -24,6 +24,10 @@ BAD_STARTS = [
     ("jackal_sim", ["_world:=/nonexistent/world.yaml"], "/nonexistent/world.yaml"),
     ("cloud_link", ["_bandwidth:=-1.0"], "bandwidth"),
     ("offload_agent", ["_policy:=/nonexistent/policy.pt"], "/nonexistent/policy.pt"),
+    # (the master keeps the last start's params: policy set back)
+    ("offload_agent", ["_policy:=heuristic", "_corrections_log:=/proc/no_such_dir/corrections.jsonl"],
+     "corrections_log"),
+    ("operator_marker", ["_service_timeout:=-1.0"], "service_timeout"),
 ]
 
 

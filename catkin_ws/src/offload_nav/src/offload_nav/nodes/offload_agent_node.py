@@ -103,8 +103,11 @@ class OffloadAgentNode:
         self.override = OperatorOverride(c.max_override)
         self.operator_lock = threading.Lock()      # the topic and service threads vs the decision timer
         self.log_path = self.corrections_path(c.corrections_log)
-        self.recorder = CorrectionRecorder(CorrectionLog(self.log_path) if self.log_path else None,
-                                           world=self.world.name, source="ros", state_names=mdp.STATE_NAMES)
+        try:
+            log = CorrectionLog(self.log_path) if self.log_path else None
+        except OSError as exc:      # its folder cannot be made: say which param
+            raise ConfigError(f"{name} ~corrections_log = {self.log_path}: {exc}") from None
+        self.recorder = CorrectionRecorder(log, world=self.world.name, source="ros", state_names=mdp.STATE_NAMES)
         self.meter = StepMeter(self.world) if self.log_path else None
         self.goal: Optional[tuple[float, float]] = None
         self.episode = ""

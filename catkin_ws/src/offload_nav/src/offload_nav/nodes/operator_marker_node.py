@@ -53,7 +53,7 @@ class OperatorMarkerNode:
         m = InteractiveMarker()
         # a zero stamp makes rviz re-read base_frame's pose every frame: the marker follows the robot
         m.header.frame_id, m.header.stamp = self.config.base_frame, rospy.Time(0)
-        m.name, m.description, m.scale = MARKER, label, 1.0
+        m.name, m.description, m.scale = MARKER, label, 2.0     # the scale sizes the label
         m.pose.orientation.w = 1.0
         ring = Marker(type=Marker.CYLINDER)
         ring.pose.position.z, ring.pose.orientation.w = 0.6, 1.0
