@@ -9,7 +9,7 @@ weight: 1.0
 demo_batch_size: 64
 # DQN: share of each TD batch drawn from the corrected steps with a logged reward and next state (kept apart, never overwritten; 0: TD on the agent's own experience only) [>= 0.0; <= 1.0]
 demo_replay_fraction: 0.1
-# Gradient steps on the corrections alone before the first env step of a fresh run (DQfD's pre-training; 0: none) [>= 0; <= 10000000]
-pretrain_steps: 500
+# Gradient steps on the corrections alone before the first env step of a fresh run (DQfD's pre-training; 0: none, the default: on a few corrected states alone the network generalises the correction to every state) [>= 0; <= 10000000]
+pretrain_steps: 0
 # DQN with an initial policy file: epsilon starts here instead of start_e (the file's policy explores little) [>= 0.0; <= 1.0]
 fine_tune_start_e: 0.05

@@ -185,17 +185,19 @@ def test_a_run_with_corrections_resumes_exactly_and_refuses_other_corrections(tm
     env = ContextBanditEnv(PAYOFF)
     cfg = DQNConfig(**{**BANDIT_DQN, "checkpoint_interval": 20})
     feedback = [correction(one_hot(2), 0, reward=0.2, next_state=one_hot(2), done=True)]
-    straight = dqn.train(env, 200, cfg, feedback=feedback)
-    stopped = dqn.train(env, 200, cfg, feedback=feedback, checkpoint_dir=tmp_path, callback=lambda i: i.episode < 80)
+    fc = FeedbackConfig(pretrain_steps=50)   # pretrained once, not again on the resume
+    straight = dqn.train(env, 200, cfg, feedback=feedback, feedback_config=fc)
+    stopped = dqn.train(env, 200, cfg, feedback=feedback, feedback_config=fc, checkpoint_dir=tmp_path,
+                        callback=lambda i: i.episode < 80)
     assert stopped.trained_steps == 81
     with pytest.raises(CheckpointError, match="another config.*feedback"):
-        dqn.train(env, 200, cfg, feedback=[correction(one_hot(2), 1)], checkpoint_dir=tmp_path)
+        dqn.train(env, 200, cfg, feedback=[correction(one_hot(2), 1)], feedback_config=fc, checkpoint_dir=tmp_path)
     with pytest.raises(CheckpointError, match="another config.*feedback"):
         dqn.train(env, 200, cfg, checkpoint_dir=tmp_path)   # without the corrections
     with pytest.raises(CheckpointError, match="another config.*feedback"):
         dqn.train(env, 200, cfg, feedback=feedback, feedback_config=FeedbackConfig(margin=0.5),
                   checkpoint_dir=tmp_path)
-    resumed = dqn.train(env, 200, cfg, feedback=feedback, checkpoint_dir=tmp_path)
+    resumed = dqn.train(env, 200, cfg, feedback=feedback, feedback_config=fc, checkpoint_dir=tmp_path)
     a, b = straight.q_net.state_dict(), resumed.q_net.state_dict()
     assert resumed.trained_steps == 200 and all(torch.equal(a[k], b[k]) for k in a)
 
@@ -271,9 +273,7 @@ def test_train_cli_with_feedback_and_init_end_to_end(tmp_path, capsys):
     from offload_nav.cli.train import main
     init = tmp_path / "init.pt"
     save_policy(init, DQNAgent(mdp.STATE_SIZE, 2, DQNConfig(seed=3)), observation_names=mdp.STATE_NAMES)
-    # the operator disagrees with the initial policy on every corrected state
-    operator = [1 - load_policy(init).act(cli_state(i)) for i in range(3)]
-    log = write_log(tmp_path / "corrections.jsonl", operator=operator)
+    log = write_log(tmp_path / "corrections.jsonl")
     out = tmp_path / "run"
     args = ["--algo", "ddqn", "--env", "OffloadNav-OpenRoom-v0", "--steps", "20", "--max-episode-time", "6",
             "--feedback", str(log), "--init", str(init), "--out", str(out), "--quiet"]
@@ -288,10 +288,9 @@ def test_train_cli_with_feedback_and_init_end_to_end(tmp_path, capsys):
             extra["init_policy"]) == ([str(log)], 3, 2, str(init))
     rows = list(csv.DictReader(open(out / "episodes.csv")))
     assert rows and all(r["phase"] == "train" for r in rows)      # --init: no warm start
-    # the corrected states now prefer the operator's action (the pretraining; dqn.yaml's learning_starts
-    # is beyond this run)
-    tuned = load_policy(out / "policy.pt")
-    assert [tuned.act(cli_state(i)) for i in range(3)] == operator
+    # dqn.yaml's learning_starts is beyond this run (and feedback.yaml has no pretraining): the file's policy
+    tuned, start = load_policy(out / "policy.pt"), load_policy(init)
+    assert all(torch.equal(tuned.module.state_dict()[k], v) for k, v in start.module.state_dict().items())
     # the same command again resumes (here: the finished run); other corrections are refused
     assert main(args) == 0
     capsys.readouterr()

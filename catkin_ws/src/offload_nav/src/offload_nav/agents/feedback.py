@@ -16,8 +16,17 @@ on a batch of them to their own loss at every gradient step (the RL loss stays):
   times ``weight``, added to each minibatch's PPO loss.
 
 Before the first env step of a fresh run, ``pretrain_steps`` gradient steps on the corrections alone
-(DQfD's pre-training phase: margin loss plus TD on the demo transitions; PPO: the BC term) move the
-policy toward the operator before it acts.
+(DQfD's pre-training phase: margin loss plus TD on the demo transitions; PPO: the BC term) can move
+the policy toward the operator before it acts. Off by default: DQfD pre-trains on whole demonstrated
+trajectories, but corrections are a few states near one condition, and with nothing to contrast them
+the network learns the operator's action everywhere. Measured on the shipped Double DQN (36
+corrections of one out_of_range episode, all "robot near the network edge", then `train --init
+models/offload_ddqn.pt --feedback ... --steps 1500` on OffloadNav-Mixed-v0): with 500 pre-training
+steps the fine-tuned policy took the operator's action on all 36 corrected states but chose the cloud
+on none of the 149 states of one shipped-policy episode per training world (the shipped policy: on
+15); without pre-training all 36 again and 16 of 149 (the shipped policy's action on 89 % of them; a
+fine-tune without the corrections: 38 of 149, 81 %). The agent's own experience, gathered before
+``learning_starts``, is the contrast the margin loss needs.
 
 ``init_policy`` (``train --init POLICY.pt``) starts from a policy file's weights: DQN's online and
 target nets both get them (so the first TD targets are the file's), PPO's actor gets them and its
@@ -70,8 +79,10 @@ class FeedbackConfig:
                                              "with a logged reward and next state (kept apart, never "
                                              "overwritten; 0: TD on the agent's own experience only)",
                                         lo=0.0, hi=1.0)
-    pretrain_steps: int = param(500, "Gradient steps on the corrections alone before the first env step "
-                                     "of a fresh run (DQfD's pre-training; 0: none)", lo=0, hi=10_000_000)
+    pretrain_steps: int = param(0, "Gradient steps on the corrections alone before the first env step of a "
+                                   "fresh run (DQfD's pre-training; 0: none, the default: on a few corrected "
+                                   "states alone the network generalises the correction to every state)",
+                                lo=0, hi=10_000_000)
     fine_tune_start_e: float = param(0.05, "DQN with an initial policy file: epsilon starts here instead "
                                            "of start_e (the file's policy explores little)", lo=0.0, hi=1.0)
 
