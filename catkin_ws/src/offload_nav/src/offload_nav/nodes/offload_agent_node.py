@@ -195,11 +195,16 @@ class OffloadAgentNode:
         try:
             choice = self.actions.check(self.policy.act(state, info))    # ValueError: not one of the actions
             plan = self.actions.plan(choice)
-            explanation = explain_decision(self.policy, state, info, action_names=self.actions.names(),
-                                           config=self.state.config)
-            scores, reason = explanation.scores, explanation.text
-            if getattr(getattr(self.policy, "model", None), "output", "") == "logits":
-                scores = [float(v) for v in self.policy.model.probabilities(state)]   # PPO: as documented
+            try:
+                explanation = explain_decision(self.policy, state, info, action_names=self.actions.names(),
+                                               config=self.state.config)
+                scores, reason = explanation.scores, explanation.text
+                if getattr(getattr(self.policy, "model", None), "output", "") == "logits":
+                    scores = [float(v) for v in self.policy.model.probabilities(state)]   # PPO: as documented
+            except Exception as exc:  # an explanation that fails must not change the decision
+                rospy.logwarn_throttle(self.config.warn_period, f"{rospy.get_name()}: no explanation ({exc})")
+                explanation = None
+                scores, reason = self.policy.explain(state, info)
         except Exception as exc:  # a policy must never take the node down: fall back to the robot
             rospy.logerr_throttle(self.config.warn_period, f"{rospy.get_name()}: policy failed ({exc}); "
                                   "using robot computation")
