@@ -332,3 +332,19 @@ def test_a_ppo_run_with_corrections_resumes_and_refuses_another_init(tmp_path):
     resumed = ppo.train(env, 200, cfg, feedback=feedback, checkpoint_dir=tmp_path)
     a, b = straight.actor.state_dict(), resumed.actor.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_corrections_with_two_envs_stepped_together():
+    import functools
+    from offload_nav.core.vector_env import make_vector_env
+    from toy_envs import tagged
+    envs = make_vector_env([functools.partial(tagged, ContextBanditEnv, i, payoff=PAYOFF) for i in range(2)], False)
+    try:
+        feedback = [correction(one_hot(2), 0, reward=0.2, next_state=one_hot(2), done=True)]
+        agent = dqn.train(envs, 400, DQNConfig(**BANDIT_DQN), feedback=feedback)
+        assert [agent.act(one_hot(i)) for i in range(3)] == [0, 1, 0]
+        actor = ppo.train(envs, 128, PPOConfig(**PPO_BANDIT), feedback=feedback,
+                          feedback_config=FeedbackConfig(pretrain_steps=100))
+        assert actor.act(one_hot(2)) == 0
+    finally:
+        envs.close()
