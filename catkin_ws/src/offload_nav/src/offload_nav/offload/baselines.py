@@ -121,6 +121,8 @@ class HeuristicConfig:
 
 class Heuristic(Policy):
     name = "heuristic"
+    rule_features = ("cloud_staleness", "s6_network_edge")
+    """The state features its rule reads (explanations list them)."""
 
     def __init__(self, config: HeuristicConfig = HeuristicConfig()):
         self.config = config

@@ -244,13 +244,14 @@ def _pick(attr: np.ndarray, top: int) -> list:
 
 
 def _rule_features(policy, x: Optional[np.ndarray], config: StateConfig) -> list:
-    """The features a rule reads (the heuristic: staleness and s6), attribution NaN."""
-    from offload_nav.offload.baselines import Heuristic
-    if not isinstance(policy, Heuristic) or x is None or len(x) != len(STATE_NAMES):
+    """The features a rule says it reads (``policy.rule_features``; the heuristic: staleness and s6),
+    attribution NaN. (Read off the policy, not by type: the baselines import this module.)"""
+    names = tuple(getattr(policy, "rule_features", ()))
+    if not names or x is None or len(x) != len(STATE_NAMES):
         return []
     return [FeatureAttribution(n, float(x[STATE_NAMES.index(n)]), math.nan,
                                feature_text(n, float(x[STATE_NAMES.index(n)]), config, x))
-            for n in ("cloud_staleness", "s6_network_edge")]
+            for n in names]
 
 
 def _explain_rule(policy, state, info, action_names, config) -> Explanation:
