@@ -13,3 +13,7 @@ demo_replay_fraction: 0.1
 pretrain_steps: 0
 # DQN with an initial policy file: epsilon starts here instead of start_e (the file's policy explores little) [>= 0.0; <= 1.0]
 fine_tune_start_e: 0.05
+# With an initial policy file: weight of a penalty holding the network to the initial policy on the agent's own states (DQN: mean squared difference of Q(s, .) on each TD batch's own transitions; PPO: KL divergence from the initial actor on each minibatch), as RLHF holds a fine-tuned model to its reference: corrections change the policy where they apply, not everywhere (0: no anchor) [>= 0.0; <= 1000000.0]
+anchor_weight: 10.0
+# States within this distance of a corrected state (the largest difference of any one feature; the state's features lie in [-1, 1]) are not held by the anchor: there the operator's word counts [>= 0.0; <= 10.0]
+anchor_radius: 0.1

@@ -348,3 +348,49 @@ def test_corrections_with_two_envs_stepped_together():
         assert actor.act(one_hot(2)) == 0
     finally:
         envs.close()
+
+
+# --- the anchor: a fine-tune held to its initial policy away from the corrections --------------
+def test_anchor_mask_frees_only_the_states_near_a_correction():
+    from offload_nav.agents.feedback import anchor_mask
+    corrected = torch.tensor([[0.0, 0.0], [1.0, 1.0]])
+    obs = torch.tensor([[0.05, -0.05], [0.5, 0.5], [1.0, 0.95], [0.0, 0.2]])
+    assert anchor_mask(obs, corrected, 0.1).tolist() == [0.0, 1.0, 0.0, 1.0]
+    assert anchor_mask(obs, None, 0.1).tolist() == [1.0] * 4
+
+
+def test_the_anchor_holds_a_fine_tune_to_its_initial_policy(tmp_path):
+    """A plain fine-tune (no corrections) of a file that prefers arm 1 everywhere: unanchored, RL moves
+    context 0 to the reward's arm 0; anchored, the Q-values stay near the file's and so do the choices."""
+    path = wrong_policy_file(tmp_path / "init.pt")
+    init = load_policy(path)
+    runs = {w: dqn.train(ContextBanditEnv(PAYOFF), 300, DQNConfig(**BANDIT_DQN), init_policy=path,
+                         feedback_config=FeedbackConfig(anchor_weight=w)) for w in (0.0, 10.0)}
+    drift = {w: max(float(np.abs(a.q_values(one_hot(i)) - init.q_values(one_hot(i))).max()) for i in range(3))
+             for w, a in runs.items()}
+    assert runs[0.0].act(one_hot(0)) == 0                      # RL alone follows the reward
+    assert [runs[10.0].act(one_hot(i)) for i in range(3)] == [init.act(one_hot(i)) for i in range(3)]
+    assert drift[10.0] < 0.5 * drift[0.0]
+
+
+def test_corrected_states_are_learnt_through_the_anchor(tmp_path):
+    """The same file with a correction in context 0 (the states the agent visits are the corrected
+    ones): the anchor frees them, so the operator's arm wins there, and context 1 keeps the file's."""
+    path = wrong_policy_file(tmp_path / "init.pt")
+    feedback = [correction(one_hot(0), 0)]
+    agent = dqn.train(ContextBanditEnv(PAYOFF), 300, DQNConfig(**BANDIT_DQN), init_policy=path,
+                      feedback=feedback, feedback_config=FeedbackConfig(anchor_weight=10.0))
+    assert agent.act(one_hot(0)) == 0 and agent.act(one_hot(1)) == 1
+
+
+def test_ppos_anchor_keeps_the_actor_near_its_initial_one(tmp_path):
+    env = ContextBanditEnv(PAYOFF)
+    start = ppo.train(env, 640, PPOConfig(**PPO_BANDIT))
+    save_policy(tmp_path / "ppo.pt", start)
+    init = load_policy(tmp_path / "ppo.pt")
+    feedback = [correction(one_hot(2), 0)]
+    runs = {w: ppo.train(env, 640, PPOConfig(**{**PPO_BANDIT, "seed": 1}), init_policy=tmp_path / "ppo.pt",
+                         feedback=feedback, feedback_config=FeedbackConfig(anchor_weight=w)) for w in (0.0, 10.0)}
+    moved = {w: abs(a.probabilities(one_hot(1))[1] - init.probabilities(one_hot(1))[1]) for w, a in runs.items()}
+    assert moved[0.0] > 0.05 and moved[10.0] < 0.5 * moved[0.0]   # context 1: no correction, held
+    assert runs[10.0].act(one_hot(2)) == 0        # the corrected context still takes the operator's arm

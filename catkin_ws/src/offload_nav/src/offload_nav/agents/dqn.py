@@ -110,6 +110,10 @@ class DQNAgent(Policy):
         self.trained_steps = 0
         self.last_q_mean: Optional[float] = None
         self.last_margin_loss: Optional[float] = None
+        # a fine-tune's reference: the initial Q-network, frozen (None: no anchor; see feedback.py)
+        self.anchor_net: Optional[torch.nn.Module] = None
+        self.anchor_weight, self.anchor_radius = 0.0, 0.0
+        self.anchor_free: Optional[torch.Tensor] = None     # the corrected states: not held near them
         self._obs = torch.zeros(1, self.obs_size)
 
     @property
@@ -140,9 +144,11 @@ class DQNAgent(Policy):
             return batch.rewards + self.config.gamma * (1.0 - batch.dones) * next_value
 
     def train_step(self, batch: Optional[Batch], demo: Optional[tuple[torch.Tensor, torch.Tensor]] = None,
-                   margin: float = 0.8, weight: float = 1.0) -> float:
+                   margin: float = 0.8, weight: float = 1.0, anchor_obs: Optional[torch.Tensor] = None) -> float:
         """One gradient step on ``batch``; returns the loss (TD, plus ``weight`` x DQfD's margin loss on
-        ``demo`` = (corrected states, the operator's actions) when given; ``batch`` None: that term alone)."""
+        ``demo`` = (corrected states, the operator's actions) when given; ``batch`` None: that term alone;
+        plus ``anchor_weight`` x the mean squared difference of Q(s, .) from :attr:`anchor_net`'s on
+        ``anchor_obs``, when an anchor is set)."""
         loss = None
         if batch is not None:
             target = self.td_target(batch)
@@ -152,6 +158,13 @@ class DQNAgent(Policy):
             j_e = fb.margin_loss(self.q_net(demo[0]), demo[1], margin)
             self.last_margin_loss = float(j_e.detach())
             loss = weight * j_e if loss is None else loss + weight * j_e
+        if anchor_obs is not None and self.anchor_net is not None and self.anchor_weight > 0:
+            with torch.no_grad():
+                q_ref = self.anchor_net(anchor_obs)
+                held_rows = fb.anchor_mask(anchor_obs, self.anchor_free, self.anchor_radius)
+            drift = ((self.q_net(anchor_obs) - q_ref) ** 2).mean(dim=1)
+            held = self.anchor_weight * (held_rows * drift).mean()
+            loss = held if loss is None else loss + held
         if loss is None:
             raise ValueError("train_step needs a batch or corrections")
         self.optimizer.zero_grad()
@@ -278,6 +291,9 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
         if init is not None:
             fb.copy_weights(init, agent.q_net.net)
             fb.copy_weights(init, agent.target_net.net)
+            agent.anchor_net, agent.anchor_weight = fb.frozen_copy(agent.q_net), fcfg.anchor_weight
+            agent.anchor_radius = fcfg.anchor_radius
+            agent.anchor_free = demos.states if demos is not None else None
         buffer = ReplayBuffer(config.buffer_size, obs_size)
         count = {"global_step": 0, "episodes": 0, "warm_episodes": 0, "gradient_steps": 0,
                  "last_checkpoint_step": 0}
@@ -294,7 +310,8 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
             the demo transitions' share, plus the margin loss on a batch of corrected states."""
             demo_batch = demos.replay.sample(n_demo_td, rng) if n_demo_td else None
             return agent.train_step(fb.mixed_batch(batch, demo_batch),
-                                    demos.sample_states(fcfg.demo_batch_size, rng), fcfg.margin, fcfg.weight)
+                                    demos.sample_states(fcfg.demo_batch_size, rng), fcfg.margin, fcfg.weight,
+                                    anchor_obs=None if batch is None else batch.obs)
 
         def learn() -> None:
             """CleanRL's learning at one env step (``global_step`` counts the steps of all envs)."""
@@ -302,7 +319,8 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
                 return
             if count["global_step"] % config.train_frequency == 0:
                 if demos is None:
-                    loss = agent.train_step(buffer.sample(config.batch_size, rng))
+                    batch = buffer.sample(config.batch_size, rng)
+                    loss = agent.train_step(batch, anchor_obs=batch.obs if init is not None else None)
                 else:
                     loss = demo_step(buffer.sample(config.batch_size - n_demo_td, rng)
                                      if n_demo_td < config.batch_size else None)

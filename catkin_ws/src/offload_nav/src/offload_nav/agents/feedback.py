@@ -28,6 +28,14 @@ on none of the 149 states of one shipped-policy episode per training world (the 
 fine-tune without the corrections: 38 of 149, 81 %). The agent's own experience, gathered before
 ``learning_starts``, is the contrast the margin loss needs.
 
+A fine-tune is held to where it started (``anchor_weight``, as RLHF holds a fine-tuned model to its
+reference with a KL penalty): DQN adds the mean squared difference of Q(s, .) from the initial
+network's on each TD batch's own transitions, PPO the KL divergence from the initial actor on each
+minibatch; states within ``anchor_radius`` of a corrected state are not held, so the operator's word
+counts there and nowhere else. Without it, on the shipped Double DQN, the RL fine-tune and the margin
+loss's reach beyond the corrected states cut its training-world cloud queries from 3.8 to 2.9 an
+episode (bench/feedback.py); with it the training worlds' figures are the shipped policy's.
+
 ``init_policy`` (``train --init POLICY.pt``) starts from a policy file's weights: DQN's online and
 target nets both get them (so the first TD targets are the file's), PPO's actor gets them and its
 critic starts fresh (a PPO policy file holds only the actor). The file must match the env's state and
@@ -85,6 +93,16 @@ class FeedbackConfig:
                                 lo=0, hi=10_000_000)
     fine_tune_start_e: float = param(0.05, "DQN with an initial policy file: epsilon starts here instead "
                                            "of start_e (the file's policy explores little)", lo=0.0, hi=1.0)
+    anchor_weight: float = param(10.0, "With an initial policy file: weight of a penalty holding the network to "
+                                       "the initial policy on the agent's own states (DQN: mean squared "
+                                       "difference of Q(s, .) on each TD batch's own transitions; PPO: KL "
+                                       "divergence from the initial actor on each minibatch), as RLHF holds a "
+                                       "fine-tuned model to its reference: corrections change the policy where "
+                                       "they apply, not everywhere (0: no anchor)", lo=0.0, hi=1e6)
+    anchor_radius: float = param(0.1, "States within this distance of a corrected state (the largest "
+                                      "difference of any one feature; the state's features lie in [-1, 1]) "
+                                      "are not held by the anchor: there the operator's word counts",
+                                 lo=0.0, hi=10.0)
 
     def __post_init__(self):
         validate(self, "FeedbackConfig")
@@ -96,6 +114,30 @@ def margin_loss(q: torch.Tensor, expert_actions: torch.Tensor, margin: float) ->
     l_margin.scatter_(1, expert_actions.unsqueeze(1), 0.0)
     q_expert = q.gather(1, expert_actions.unsqueeze(1)).squeeze(1)
     return ((q + l_margin).max(dim=1).values - q_expert).mean()
+
+
+def anchor_kl(logits: torch.Tensor, reference_logits: torch.Tensor,
+              held_rows: Optional[torch.Tensor] = None) -> torch.Tensor:
+    """KL(pi || pi_ref) averaged over a batch of states (``held_rows``: 1/0 per state, see
+    :func:`anchor_mask`): how far the actor moved from the initial one."""
+    logp, logp_ref = F.log_softmax(logits, dim=1), F.log_softmax(reference_logits, dim=1)
+    kl = (logp.exp() * (logp - logp_ref)).sum(dim=1)
+    return (kl if held_rows is None else kl * held_rows).mean()
+
+
+def anchor_mask(obs: torch.Tensor, corrected: Optional[torch.Tensor], radius: float) -> torch.Tensor:
+    """1 for the states of ``obs`` (B, n) the anchor holds, 0 for those within ``radius`` (max-norm) of a
+    corrected state (``corrected`` (N, n); None: every state is held)."""
+    if corrected is None or len(corrected) == 0:
+        return torch.ones(len(obs))
+    near = torch.cdist(obs, corrected, p=float("inf")).min(dim=1).values <= radius
+    return (~near).float()
+
+
+def frozen_copy(net: torch.nn.Module) -> torch.nn.Module:
+    """The initial network as the anchor's reference: a copy that takes no gradient."""
+    import copy
+    return copy.deepcopy(net).requires_grad_(False)
 
 
 def bc_loss(logits: torch.Tensor, expert_actions: torch.Tensor) -> torch.Tensor:

@@ -160,6 +160,10 @@ class PPOAgent(Policy):
             self.critic = Critic(self.obs_size, self.config.critic_hidden)
         self.optimizer = torch.optim.Adam(list(self.actor.parameters()) + list(self.critic.parameters()),
                                           lr=self.config.learning_rate, eps=1e-5)
+        # a fine-tune's reference: the initial actor, frozen (None: no anchor; see feedback.py)
+        self.anchor_actor: Optional[torch.nn.Module] = None
+        self.anchor_weight, self.anchor_radius = 0.0, 0.0
+        self.anchor_free: Optional[torch.Tensor] = None     # the corrected states: not held near them
         self.trained_steps = 0
         self._obs = torch.zeros(1, self.obs_size)
 
@@ -230,7 +234,8 @@ class PPOAgent(Policy):
             order = rng.permutation(len(actions))
             for start in range(0, len(actions), c.batch_size):
                 idx = torch.from_numpy(order[start:start + c.batch_size])
-                logp_all = torch.log_softmax(self.actor(obs[idx]), dim=1)
+                logits = self.actor(obs[idx])
+                logp_all = torch.log_softmax(logits, dim=1)
                 logp = logp_all.gather(1, actions[idx].unsqueeze(1)).squeeze(1)
                 entropy = -(logp_all.exp() * logp_all).sum(dim=1).mean()
                 log_ratio = logp - old_logp[idx]
@@ -245,6 +250,12 @@ class PPOAgent(Policy):
                     states, expert = demos.sample_states(feedback_config.demo_batch_size, rng)
                     bc = fb.bc_loss(self.actor(states), expert)
                     loss = loss + feedback_config.weight * bc
+                if self.anchor_actor is not None and self.anchor_weight > 0:
+                    # a fine-tune held to its initial actor on the agent's own states (feedback.py)
+                    with torch.no_grad():
+                        ref = self.anchor_actor(obs[idx])
+                        held_rows = fb.anchor_mask(obs[idx], self.anchor_free, self.anchor_radius)
+                    loss = loss + self.anchor_weight * fb.anchor_kl(logits, ref, held_rows)
                 with torch.no_grad():
                     approx_kl = float(((ratio - 1) - log_ratio).mean())
                 if c.target_kl > 0 and approx_kl > 1.5 * c.target_kl:
@@ -321,6 +332,9 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
         agent = PPOAgent(obs_size, n_actions, config, names)
         if init is not None:
             fb.copy_weights(init, agent.actor.net)
+            agent.anchor_actor, agent.anchor_weight = fb.frozen_copy(agent.actor), fcfg.anchor_weight
+            agent.anchor_radius = fcfg.anchor_radius
+            agent.anchor_free = demos.states if demos is not None else None
         rollout = RolloutBuffer(-(-config.n_steps // envs.n), obs_size, envs.n)
         count = {"global_step": 0, "episodes": 0, "updates": 0, "last_checkpoint_step": 0}
         last_stats: dict = {}
