@@ -231,3 +231,20 @@ def test_learned_policy_explain_returns_its_scores_and_the_explanation():
     e = explain_decision(ppo, x)
     assert e.scores == pytest.approx(ppo.model.scores(x).tolist())
     assert abs(e.margin) == pytest.approx(abs(math.log(scores[1] / scores[0])))
+
+
+def test_distance_and_bearing_together_say_the_direction_once():
+    from offload_nav.offload.explain import explain_decision as explain
+    w1 = np.zeros((2, len(STATE_NAMES)))
+    for n in ("s4_goal_distance", "s5_goal_angle", "s6_network_edge"):
+        w1[0, STATE_NAMES.index(n)] = 1.0
+    layers = [(w1, np.zeros(2)), (np.array([[1.0, 0.0], [0.0, 0.0]]), np.zeros(2))]
+    x = np.zeros(len(STATE_NAMES))
+    x[STATE_NAMES.index("s4_goal_distance")] = 0.4      # 10 m
+    x[STATE_NAMES.index("s5_goal_angle")] = 0.25        # 45 deg to the left
+    x[STATE_NAMES.index("s6_network_edge")] = 0.7
+    e = explain(layers, x, action_names=["robot", "cloud"])
+    texts = {f.name: f.text for f in e.features}
+    assert texts["s4_goal_distance"] == "goal 10.0 m away"
+    assert "left" in texts["s5_goal_angle"]
+    assert e.text.count("left") == 1

@@ -311,6 +311,11 @@ def explain_decision(policy, state, info: Optional[dict] = None, action_names: O
     features = [FeatureAttribution(obs_names[i], float(x[i]), float(attr[i]),
                                    feature_text(obs_names[i], float(x[i]), config, x, scan_ranges))
                 for i in _pick(attr, int(top))]
+    if {"s4_goal_distance", "s5_goal_angle"} <= {f.name for f in features}:
+        # the bearing has a phrase of its own: the distance's says no direction ("goal 9.8 m away")
+        for f in features:
+            if f.name == "s4_goal_distance":
+                f.text = feature_text(f.name, f.value, config, None, scan_ranges)
     phrases = [f.text if f.attribution > 0.0 else f"despite {f.text}" for f in features]
     algo = getattr(model, "algorithm", None) or getattr(policy, "algorithm", None)
     tail = f"{algo}, margin {margin:.2f}" if algo else f"margin {margin:.2f}"
