@@ -66,8 +66,9 @@ def parse_args(argv=None):
     p.add_argument("--feedback", nargs="+", metavar="LOG", help="operator corrections logs (JSONL) to learn "
                    "from: DQN's large-margin loss / PPO's behaviour cloning on the corrected states, added to "
                    "the RL loss (config/feedback.yaml)")
-    p.add_argument("--init", metavar="POLICY.pt", help="start from this policy file's weights (fine-tune): DQN "
-                   "explores little and skips the warm start; PPO's critic starts fresh")
+    p.add_argument("--init", metavar="POLICY.pt", help="start from this policy file's weights (fine-tune; a "
+                   "shipped one by name, e.g. offload_ddqn.pt): DQN explores little and skips the warm start; "
+                   "PPO's critic starts fresh")
     p.add_argument("--out", default=None, help="output folder (default results/train/<algo>_<priority>_s<seed>)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -76,6 +77,9 @@ def parse_args(argv=None):
         p.error("--steps must be >= 1")
     if not 1 <= args.envs <= MAX_ENVS:
         p.error(f"--envs must be 1 to {MAX_ENVS} (processes collecting experience), got {args.envs}")
+    if args.init:   # a shipped policy by name (offload_ddqn.pt), as the agent node and evaluate find it
+        from offload_nav.core.paths import resolve
+        args.init = str(resolve(args.init, "models"))
     if args.out is None:
         args.out = os.path.join("results", "train", f"{args.algo}_{args.priority}_s{args.seed}")
     return args
