@@ -273,16 +273,11 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
         raise ValueError("the warm start plays single-env episodes: with a vector env pass warm_start_env")
     if warm_env is not None and space_sizes(warm_env) != (obs_size, n_actions):
         raise ValueError(f"warm_start_env has spaces {space_sizes(warm_env)}, the env {(obs_size, n_actions)}")
-    fcfg = feedback_config or fb.FeedbackConfig()
-    validate(fcfg, "FeedbackConfig")
     names = observation_names_of(env, obs_size)
-    demos = fb.DemoSet(feedback, obs_size) if feedback else None
-    init = None if init_policy is None else fb.load_init_policy(
-        init_policy, obs_size=obs_size, n_actions=n_actions, observation_names=names, output="q_values",
-        hidden=config.hidden)
     config_dict = dataclasses.asdict(config)
-    if demos is not None or init is not None:   # without them the checkpoint's config is the one of before
-        config_dict["feedback"] = fb.run_record(fcfg, demos, init)
+    learning = fb.prepare(feedback, feedback_config, init_policy, obs_size=obs_size, n_actions=n_actions,
+                          observation_names=names, output="q_values", hidden=config.hidden, config_dict=config_dict)
+    fcfg, demos, init = learning.config, learning.demos, learning.init
     start_e = fcfg.fine_tune_start_e if init is not None else config.start_e
     n_demo_td = demos.td_count(config.batch_size, fcfg.demo_replay_fraction) if demos is not None else 0
     with deterministic_torch():

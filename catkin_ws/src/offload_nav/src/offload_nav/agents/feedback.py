@@ -238,3 +238,30 @@ def run_record(config: FeedbackConfig, demos: Optional[DemoSet], init: Optional[
             h.update(v.detach().float().numpy().tobytes())
         record["init_digest"] = h.hexdigest()[:16]
     return record
+
+
+@dataclass
+class FeedbackRun:
+    """A trainer's feedback set-up: the config, the corrections as tensors and the initial policy (each
+    None when not given)."""
+    config: FeedbackConfig
+    demos: Optional[DemoSet]
+    init: Optional[TorchPolicy]
+
+
+def prepare(feedback: Optional[Sequence], feedback_config: Optional[FeedbackConfig], init_policy, *, obs_size: int,
+            n_actions: int, observation_names: Optional[Sequence[str]], output: str, hidden: Sequence[int],
+            config_dict: dict) -> FeedbackRun:
+    """The trainers' common start: the config validated, the corrections read into a :class:`DemoSet`,
+    the initial policy loaded and checked (:func:`load_init_policy`), and, when either is given, their
+    :func:`run_record` added to ``config_dict`` (the checkpoint's config; without them it stays the one of
+    before)."""
+    config = feedback_config or FeedbackConfig()
+    validate(config, "FeedbackConfig")
+    demos = DemoSet(feedback, obs_size) if feedback else None
+    init = None if init_policy is None else load_init_policy(
+        init_policy, obs_size=obs_size, n_actions=n_actions, observation_names=observation_names, output=output,
+        hidden=hidden)
+    if demos is not None or init is not None:
+        config_dict["feedback"] = run_record(config, demos, init)
+    return FeedbackRun(config, demos, init)

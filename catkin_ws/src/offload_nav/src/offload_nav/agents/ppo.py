@@ -317,16 +317,11 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
     total_steps = int(total_steps)
     envs = EnvBatch(env)
     obs_size, n_actions = space_sizes(envs)
-    fcfg = feedback_config or fb.FeedbackConfig()
-    validate(fcfg, "FeedbackConfig")
     names = observation_names_of(env, obs_size)
-    demos = fb.DemoSet(feedback, obs_size) if feedback else None
-    init = None if init_policy is None else fb.load_init_policy(
-        init_policy, obs_size=obs_size, n_actions=n_actions, observation_names=names, output="logits",
-        hidden=config.actor_hidden)
     config_dict = dataclasses.asdict(config)
-    if demos is not None or init is not None:   # without them the checkpoint's config is the one of before
-        config_dict["feedback"] = fb.run_record(fcfg, demos, init)
+    learning = fb.prepare(feedback, feedback_config, init_policy, obs_size=obs_size, n_actions=n_actions,
+                          observation_names=names, output="logits", hidden=config.actor_hidden, config_dict=config_dict)
+    fcfg, demos, init = learning.config, learning.demos, learning.init
     with deterministic_torch():
         rng = np.random.default_rng(config.seed)
         agent = PPOAgent(obs_size, n_actions, config, names)
