@@ -24,7 +24,6 @@ Prints (and writes bench/results/feedback.txt):
 Usage: python bench/feedback.py [--rounds 5] [--seeds 2] [--finetune-steps 1500] [--eval-seeds 3]
 """
 import argparse
-import math
 import os
 import shutil
 import sys
@@ -33,28 +32,29 @@ import time
 
 from _common import PKG, RESULTS, report
 
+from offload_nav.cli.evaluate import HELD_OUT, make_eval_env, mean_se
 from offload_nav.core.episode import run_episode
 from offload_nav.offload.baselines import make_policy
 from offload_nav.offload.corrections import CorrectionLog
-from offload_nav.offload.env import EnvConfig, OffloadNavEnv
+from offload_nav.offload.env import ENV_IDS
 from offload_nav.offload.simulated_operator import EdgeOperator, OperatorInTheLoop
 
 SHIPPED = str(PKG / "models" / "offload_ddqn.pt")
-CONDITION = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 8.0))  # evaluate's HELD_OUT
-TRAIN_WORLDS = ("dead_end.yaml", "office.yaml", "open_room.yaml", "cylinders.yaml")
+CONDITION = HELD_OUT                                          # evaluate --held-out's worlds and ranges
+TRAIN_WORLDS = tuple(ENV_IDS["OffloadNav-Mixed-v0"]["worlds"])  # the shipped policy's training mixture
 TRAIN_METRICS = ("success", "time_to_goal", "cloud_queries", "scan_computation", "collisions")
 
 
 class Envs:
-    """One env per (world, network range), reused across episodes."""
+    """One env per (world, network range), made as evaluate makes them, reused across episodes."""
 
     def __init__(self):
         self.envs = {}
 
-    def get(self, world: str, net_range: float) -> OffloadNavEnv:
+    def get(self, world: str, net_range: float):
         key = (world, net_range)
         if key not in self.envs:
-            self.envs[key] = OffloadNavEnv(EnvConfig(worlds=[world], network_range=net_range))
+            self.envs[key] = make_eval_env(argparse.Namespace(ros=False, max_episode_time=None), world, net_range)
         return self.envs[key]
 
     def close(self):
@@ -94,17 +94,9 @@ def alone(envs: Envs, policy, worlds, seeds: list[int]) -> list[dict]:
             for world, net_range in worlds for seed in seeds]
 
 
-def mean_se(values: list[float]) -> tuple[float, float]:
-    n = len(values)
-    m = sum(values) / n
-    if n < 2:
-        return m, 0.0
-    var = sum((v - m) ** 2 for v in values) / (n - 1)
-    return m, math.sqrt(var / n)
-
-
-def metric(summaries: list[dict], key: str) -> list[float]:
-    return [float(s.get(key) or 0.0) for s in summaries]
+def metric(summaries: list[dict], key: str) -> list:
+    """``key`` per episode (None where it has none: time to goal of a failure), as evaluate averages it."""
+    return [None if s.get(key) is None else float(s[key]) for s in summaries]
 
 
 def main() -> int:

@@ -331,9 +331,9 @@ class OffloadAgentNode:
         text.pose.position.x, text.pose.position.y, text.pose.position.z = pose[0], pose[1], 1.5
         text.pose.orientation.w, text.scale.z = 1.0, 0.25
         text.color = COLORS[action]
-        held, until = self.override.held, self.override.until
+        held = self.override.held
         if held is not None:
-            left = until - stamp.to_sec()
+            left = self.override.remaining(stamp.to_sec())
             lines = [f"OPERATOR: {name.upper()} " + ("until released" if math.isinf(left) else f"{left:.0f} s more")
                      + (f" ({held.reason})" if held.reason else ""), f"{self.policy.name}: {reason}"]
         else:

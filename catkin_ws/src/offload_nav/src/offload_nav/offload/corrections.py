@@ -98,7 +98,6 @@ class CorrectionLog:
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.written = 0
 
     def append(self, record: Correction | Outcome | dict) -> None:
         obj = record.record() if hasattr(record, "record") else dict(record)
@@ -116,7 +115,6 @@ class CorrectionLog:
             os.fsync(fd)
         finally:
             os.close(fd)
-        self.written += 1
 
 
 @dataclass
@@ -181,7 +179,7 @@ def read_corrections(paths: Sequence[str | os.PathLike], *, state_size: Optional
     in ``range(n_actions)`` raises :class:`CorrectionLogError` naming file and line: a log of another
     state or action set must not be learnt from silently. A missing file raises it too."""
     warn = warn or (lambda text: print(f"corrections: {text}", file=sys.stderr))
-    corrections: dict[str, tuple[str, dict]] = {}
+    corrections: dict[str, tuple[str, dict, np.ndarray]] = {}
     outcomes: dict[str, dict] = {}
     for p in paths:
         path = Path(p)
@@ -195,19 +193,19 @@ def read_corrections(paths: Sequence[str | os.PathLike], *, state_size: Optional
             if state_names is not None and obj.get("state_names") and list(obj["state_names"]) != list(state_names):
                 raise CorrectionLogError(f"{where}: made for the state {obj['state_names']}, the state here is "
                                          f"{list(state_names)}")
-            _vector(obj.get("state"), state_size, f"{where} state")
+            state = _vector(obj.get("state"), state_size, f"{where} state")
             for key in ("operator_action", "policy_action"):
                 a = obj.get(key)
                 if not isinstance(a, int) or isinstance(a, bool) or a < 0 or (n_actions is not None and a >= n_actions):
                     raise CorrectionLogError(f"{where}: {key} {a!r} is not one of the {n_actions or '?'} actions")
-            corrections[str(obj["id"])] = (where, obj)
+            corrections[str(obj["id"])] = (where, obj, state)
     out = []
-    for cid, (where, obj) in corrections.items():
+    for cid, (where, obj, state) in corrections.items():
         o = outcomes.get(cid, {})
         reward = o.get("reward")
         nxt = o.get("next_state")
         out.append(Feedback(
-            state=_vector(obj["state"], state_size, f"{where} state"),
+            state=state,
             operator_action=int(obj["operator_action"]), policy_action=int(obj["policy_action"]),
             reward=None if reward is None else float(reward), collisions=int(o.get("collisions") or 0),
             next_state=None if nxt is None else _vector(nxt, state_size, f"{where} next_state"),

@@ -94,11 +94,12 @@ class OperatorInTheLoop(gym.Wrapper):
             period = float(self.env.unwrapped.config.decision_period)
             self.override.command(OperatorCommand(correction, period, self.operator.reason(state)), now)
         choice, prefix = self.override.apply(action, self.actions, now)
-        scores, reason = self.policy.explain(state)
-        if self.recorder.decision(state, self.policy.name, action_index(action, self.actions), scores,
-                                  action_index(choice, self.actions) if prefix else None,
-                                  self.actions.names(), now, prefix or reason, self._episode):
-            self.corrections += 1
+        if prefix is not None:     # the override holds (this decision only): a correction if it disagrees
+            scores, _ = self.policy.explain(state)
+            if self.recorder.decision(state, self.policy.name, action_index(action, self.actions), scores,
+                                      action_index(choice, self.actions), self.actions.names(), now, prefix,
+                                      self._episode):
+                self.corrections += 1
         self.decisions += 1
         obs, reward, terminated, truncated, info = self.env.step(choice)
         collided = int((info.get("reward_terms") or {}).get("collision", 0.0) != 0.0)
