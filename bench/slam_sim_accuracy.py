@@ -9,7 +9,7 @@ graph method at the final optimised keyframes) and the true base pose, both expr
 their first pose; odometry's error is the same figure for the raw wheel odometry.
 
 Figures: <world>_odom_err_m, <world>_<method>_<range>_err_m and _ms_per_scan (range 1p2m / 12m).
---min-far-range-cells N overrides the inis' min_far_range_cells (0, the default: match every scan; 30: the
+--min-match-range-cells N overrides the inis' min_match_range_cells (0, the default: match every scan; 30: the
 far-hits rule on) to measure off / on on the same drives.
 Usage: python bench/slam_sim_accuracy.py [--worlds dead_end.yaml,office.yaml] [--scans 600]
 """
@@ -48,15 +48,15 @@ def mean_error(estimate: np.ndarray, truth: np.ndarray) -> float:
     return float(np.mean(np.linalg.norm(relative_xy(estimate) - relative_xy(truth), axis=1)))
 
 
-def ini_override(method: str, min_far_range_cells: float | None) -> str:
-    """An ini path: the package's slam_<method>.ini, with min_far_range_cells replaced if given."""
-    if min_far_range_cells is None:
+def ini_override(method: str, min_match_range_cells: float | None) -> str:
+    """An ini path: the package's slam_<method>.ini, with min_match_range_cells replaced if given."""
+    if min_match_range_cells is None:
         return ""
     path = SlamConfig(method=method).ini_path()
-    text, n = re.subn(r"^min_far_range_cells = .*$", f"min_far_range_cells = {min_far_range_cells:g}",
+    text, n = re.subn(r"^min_match_range_cells = .*$", f"min_match_range_cells = {min_match_range_cells:g}",
                       path.read_text(), flags=re.M)
     if n != 1:
-        raise SystemExit(f"{path}: expected one 'min_far_range_cells = ' line, found {n}")
+        raise SystemExit(f"{path}: expected one 'min_match_range_cells = ' line, found {n}")
     tmp = tempfile.NamedTemporaryFile("w", suffix=".ini", delete=False)
     tmp.write(text)
     tmp.close()
@@ -85,13 +85,13 @@ def main() -> None:
     ap.add_argument("--worlds", default=SCENARIO_WORLDS, help="comma-separated world files")
     ap.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated, of {METHODS}")
     ap.add_argument("--scans", type=int, default=600, help="scans per drive (10 Hz)")
-    ap.add_argument("--min-far-range-cells", type=float, default=None,
-                    help="override the inis' min_far_range_cells (0: match every scan)")
+    ap.add_argument("--min-match-range-cells", type=float, default=None,
+                    help="override the inis' min_match_range_cells (0: match every scan)")
     ap.add_argument("--name", default="slam_sim_accuracy", help="results file bench/results/<name>.txt")
     args = ap.parse_args()
     core = pin_to_one_core()
     figures, notes = {}, [f"one core ({core}); {args.scans} scans per drive at 10 Hz, 720 beams; "
-                          f"min_far_range_cells {'from the inis' if args.min_far_range_cells is None else args.min_far_range_cells}"]
+                          f"min_match_range_cells {'from the inis' if args.min_match_range_cells is None else args.min_match_range_cells}"]
     for world in args.worlds.split(","):
         say(f"{world}: recording {args.scans} scans")
         drive = record_drive(world, args.scans)
@@ -100,7 +100,7 @@ def main() -> None:
         odom = np.array([o for _, _, o, _ in drive["scans"]], dtype=float)
         figures[f"{name}_odom_err_m"] = round(mean_error(odom, truth), 4)
         for method in args.methods.split(","):
-            ini = ini_override(method, args.min_far_range_cells)
+            ini = ini_override(method, args.min_match_range_cells)
             for tag, rng in RANGES.items():
                 err, ms = run_method(drive, method, rng, ini)
                 figures[f"{name}_{method}_{tag}_err_m"] = round(err, 4)

@@ -60,13 +60,13 @@ PYBIND11_MODULE(_slam_core, m)
 	py::detail::npy_api::get();
 
 	py::class_<GridSlam>(m, "GridSlam", R"doc(
-MRPT grid SLAM fed with laser scans and wheel odometry.
+Grid SLAM (on MRPT's maps, ICP and pose-graph optimiser) fed with laser scans and wheel odometry.
 
 Frames: with origin_at_odom (the default) the map frame starts equal to the odometry frame: the pose
 of the FIRST scan after construction or reset() is its odometry pose, so instances started at
 different times (robot and cloud SLAM) share one map frame. Otherwise that first pose is the origin.
 pose is the base (not laser) pose in the map frame.
-Odometry is used as the motion prior (ICP starts from it; the RBPF samples from it).
+Odometry is used as the motion prior (every match starts from it; the RBPF samples around it).
 
 Grid: occupancy probability (not MRPT's freeness), float32, row-major with rows along y from y_min and
 columns along x from x_min (nav_msgs/OccupancyGrid order); unknown cells are exactly 0.5 and known is
@@ -74,15 +74,13 @@ False. The grid grows as the robot explores; exports give its current extent.
 )doc")
 		.def(
 			py::init([](const std::string& method, const std::string& ini_path, const std::string& section,
-						const std::string& icp_section, const std::string& motion_section, double resolution,
+						double resolution,
 						double map_size, int particles, double laser_x, double laser_y, double laser_z,
 						double laser_yaw, long seed, bool origin_at_odom) {
 				SlamCoreOptions o;
 				o.method = method;
 				o.ini_path = ini_path;
 				o.section = section;
-				o.icp_section = icp_section;
-				o.motion_section = motion_section;
 				o.resolution = resolution;
 				o.map_size = map_size;
 				o.particles = particles;
@@ -95,14 +93,12 @@ False. The grid grows as the robot explores; exports give its current extent.
 				return std::make_unique<GridSlam>(std::move(o));
 			}),
 			py::arg("method"), py::arg("ini_path"), py::arg("section") = "MappingApplication",
-			py::arg("icp_section") = "ICP", py::arg("motion_section") = "MotionModel",
 			py::arg("resolution") = 0.0, py::arg("map_size") = 0.0, py::arg("particles") = 0,
 			py::arg("laser_x") = 0.0, py::arg("laser_y") = 0.0, py::arg("laser_z") = 0.0,
 			py::arg("laser_yaw") = 0.0, py::arg("seed") = 0, py::arg("origin_at_odom") = true,
 			R"doc(method: "icp", "rbpf" or "graph". ini_path: MRPT .ini (read once). section: builder/maps section;
-icp_section: CICP options (icp only); motion_section: odometry noise model. resolution, map_size (m,
-initial square extent), particles (rbpf): overrides when > 0. laser_*: laser pose in the base frame.
-seed >= 0 reseeds MRPT's global random generator at construction and on every reset().
+resolution, map_size (m, initial square extent), particles (rbpf): overrides when > 0. laser_*: laser
+pose in the base frame. seed: of the rbpf's proposal noise, reapplied on every reset().
 origin_at_odom: see the class doc (frames).)doc")
 		.def(
 			"process",

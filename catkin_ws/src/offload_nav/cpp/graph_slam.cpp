@@ -106,10 +106,18 @@ std::vector<Point2> PoseGraphSlam::scan_points(const float* ranges, size_t n, do
 												double range_min, double range_max, const ScanGeometry& geo,
 												size_t& n_hits, std::vector<float>* spacing) const
 {
+	return offload_nav::scan_points(ranges, n, angle_min, angle_inc, range_min, range_max, geo,
+									{o_.laser_x, o_.laser_y, o_.laser_yaw}, n_hits, spacing);
+}
+
+std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min, double angle_inc, double range_min,
+								double range_max, const ScanGeometry& geo, const LaserMount& laser, size_t& n_hits,
+								std::vector<float>* spacing)
+{
 	std::vector<Point2> out;
 	out.reserve(n);
 	n_hits = 0;
-	const double cl = std::cos(o_.laser_yaw), sl = std::sin(o_.laser_yaw);
+	const double cl = std::cos(laser.yaw), sl = std::sin(laser.yaw);
 	double lx = std::numeric_limits<double>::quiet_NaN(), ly = lx;
 	const double d2min = geo.point_spacing * geo.point_spacing;
 	for (size_t i = 0; i < n; ++i)
@@ -119,7 +127,7 @@ std::vector<Point2> PoseGraphSlam::scan_points(const float* ranges, size_t n, do
 		++n_hits;
 		const double a = angle_min + i * angle_inc;
 		const double px = r * std::cos(a), py = r * std::sin(a);
-		const double bx = o_.laser_x + cl * px - sl * py, by = o_.laser_y + sl * px + cl * py;
+		const double bx = laser.x + cl * px - sl * py, by = laser.y + sl * px + cl * py;
 		if (!std::isnan(lx) && (bx - lx) * (bx - lx) + (by - ly) * (by - ly) < d2min) continue;
 		out.push_back({static_cast<float>(bx), static_cast<float>(by)});
 		// Expected distance to the next point on a surface: the beam gap at this range, or the thinning.
@@ -213,9 +221,7 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	// How far the scanner sees here (median of the hits; no hits: its range) sets every spacing, so
 	// consecutive keyframes and the local map overlap alike for a 1 m and a 40 m scan.
 	const double reach = hit_range_quantile(ranges, n, range_min, range_max, 0.5, range_max);
-	const bool sees_far = !(o_.min_far_range_cells > 0) ||
-						  hit_range_quantile(ranges, n, range_min, range_max, kFarHitQuantile, range_max) >=
-							  o_.min_far_range_cells * o_.resolution;
+	const bool sees_far = reaches_far_enough(range_max, o_.resolution, o_.min_match_range_cells);
 
 	// --- front-end: scan to the local map of the last keyframes
 	last_unmatched_ = true;
@@ -540,15 +546,28 @@ void PoseGraphSlam::optimise()
 
 void PoseGraphSlam::render_keyframe(COccupancyGridMap2D& g, const Keyframe& kf, const CPose2D& pose) const
 {
+	render_scan(g, kf.ranges, kf.angle_min, kf.angle_inc, kf.range_min, kf.range_max, o_.resolution,
+				o_.beam_gap_cells, {o_.laser_x, o_.laser_y, o_.laser_yaw}, pose);
+}
+
+void render_scan(COccupancyGridMap2D& g, const std::vector<float>& ranges, double angle_min, double angle_inc,
+				 double range_min, double range_max, double resolution, double beam_gap_cells,
+				 const LaserMount& laser, const CPose2D& pose)
+{
+	struct
+	{
+		const std::vector<float>& ranges;
+		double angle_min, angle_inc, range_min, range_max;
+	} kf{ranges, angle_min, angle_inc, range_min, range_max};
 	const size_t n = kf.ranges.size();
-	const ScanGeometry geo = ScanGeometry::derive(kf.angle_inc, kf.range_max, o_.resolution, o_.beam_gap_cells);
+	const ScanGeometry geo = ScanGeometry::derive(kf.angle_inc, kf.range_max, resolution, beam_gap_cells);
 	// Beams at exact ROS angles (see slam_core.cpp): the grid's ray caster steps aperture / N.
 	CObservation2DRangeScan s;
 	s.resizeScan(n);
 	s.rightToLeft = kf.angle_inc > 0;
 	s.aperture = static_cast<float>(n * std::abs(kf.angle_inc));
 	s.maxRange = static_cast<float>(kf.range_max);
-	s.sensorPose = CPose3D(o_.laser_x, o_.laser_y, 0, o_.laser_yaw + kf.angle_min + 0.5 * n * kf.angle_inc, 0, 0);
+	s.sensorPose = CPose3D(laser.x, laser.y, 0, laser.yaw + kf.angle_min + 0.5 * n * kf.angle_inc, 0, 0);
 	const float clear = static_cast<float>(geo.insertion_range);
 	for (size_t i = 0; i < n; ++i)
 	{
@@ -562,21 +581,28 @@ void PoseGraphSlam::render_keyframe(COccupancyGridMap2D& g, const Keyframe& kf, 
 	g.insertionOptions.maxDistanceInsertion = clear;
 	g.insertObservation(s, CPose3D(pose));
 	fill_wall_gaps(g, kf.ranges.data(), n, kf.angle_min, kf.angle_inc, kf.range_min, kf.range_max, clear,
-				   pose + CPose2D(o_.laser_x, o_.laser_y, o_.laser_yaw));
+				   pose + CPose2D(laser.x, laser.y, laser.yaw));
+}
+
+std::unique_ptr<COccupancyGridMap2D> new_render_grid(double resolution, double extent)
+{
+	const float h = static_cast<float>(0.5 * extent);
+	auto g = std::make_unique<COccupancyGridMap2D>(-h, h, -h, h, static_cast<float>(resolution));
+	auto& io = g->insertionOptions;
+	io.maxOccupancyUpdateCertainty = 0.65f;
+	io.maxFreenessUpdateCertainty = 0;
+	io.considerInvalidRangesAsFreeSpace = false;
+	io.wideningBeamsWithDistance = false;
+	io.decimation = 1;
+	io.useMapAltitude = false;
+	return g;
 }
 
 const COccupancyGridMap2D& PoseGraphSlam::grid()
 {
 	if (!grid_ || grid_stale_)
 	{
-		grid_ = std::make_unique<COccupancyGridMap2D>(-10, 10, -10, 10, static_cast<float>(o_.resolution));
-		auto& io = grid_->insertionOptions;
-		io.maxOccupancyUpdateCertainty = 0.65f;
-		io.maxFreenessUpdateCertainty = 0;
-		io.considerInvalidRangesAsFreeSpace = false;
-		io.wideningBeamsWithDistance = false;
-		io.decimation = 1;
-		io.useMapAltitude = false;
+		grid_ = new_render_grid(o_.resolution, o_.initial_extent);
 		rendered_ = 0;
 		grid_stale_ = false;
 	}

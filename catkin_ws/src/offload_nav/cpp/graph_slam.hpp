@@ -48,9 +48,16 @@ inline bool is_hit(float r, double rmin, double rmax) { return std::isfinite(r) 
 // typically sees here.
 double hit_range_quantile(const float* ranges, size_t n, double rmin, double rmax, double q, double none);
 
-// A scan's far hits: this quantile of its hit ranges. A scan clipped to 1.2 m has all of them within
-// 1.2 m; a real laser in a narrow room still sees a door or a corridor.
-constexpr double kFarHitQuantile = 0.9;
+// Whether a scan is matched at all: a scanner whose range_max is within `min_cells` grid cells (a
+// scan clipped to 1.2 m at 5 cm cells, with min_cells 30) sees no wall far enough to pin its heading
+// on (a lever of about a metre) nor any wall's end: matching such scans pulled the pose back along
+// every corridor (0.4-1.8 m in 60 s where odometry stayed within 0.05-0.2 m), so they are mapped at
+// the odometry pose. A property of the scanner, not of the place: a real laser facing a near wall is
+// still matched. min_cells <= 0: every scan is matched.
+inline bool reaches_far_enough(double range_max, double resolution, double min_cells)
+{
+	return !(min_cells > 0) || range_max > min_cells * resolution;
+}
 inline bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) || r >= rmax); }
 
 // Thin rays from a laser whose beams are more than a cell apart at the range they hit leave holes in
@@ -66,9 +73,35 @@ void fill_wall_gaps(mrpt::maps::COccupancyGridMap2D& g, const float* ranges, siz
 					double angle_inc, double range_min, double range_max, double ray_limit,
 					const mrpt::poses::CPose2D& laser);
 
+// The laser's pose on the base.
+struct LaserMount
+{
+	double x = 0, y = 0, yaw = 0;
+};
+
+// A scan's hits as points in the base frame, thinned to geo.point_spacing (beam order); n_hits counts
+// every hit; `spacing` gets each point's expected distance to the next on a surface.
+std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min, double angle_inc, double range_min,
+								double range_max, const ScanGeometry& geo, const LaserMount& laser, size_t& n_hits,
+								std::vector<float>* spacing);
+
+// An empty grid (a square of `extent` m about the origin; it grows as keyframes need) with the insertion
+// options every keyframe renderer uses.
+std::unique_ptr<mrpt::maps::COccupancyGridMap2D> new_render_grid(double resolution, double extent);
+
+// Writes one scan into `g` with the base at `pose`: rays up to the insertion range (ScanGeometry),
+// "no return" and farther hits clear up to it, gaps along walls filled (fill_wall_gaps).
+void render_scan(mrpt::maps::COccupancyGridMap2D& g, const std::vector<float>& ranges, double angle_min,
+				 double angle_inc, double range_min, double range_max, double resolution, double beam_gap_cells,
+				 const LaserMount& laser, const mrpt::poses::CPose2D& pose);
+
+// The translational std (m) of a PL-ICP match in its weakest direction (see graph_slam.cpp).
+double weakest_constraint(const PlIcpResult& r);
+
 struct GraphSlamOptions
 {
 	double resolution = 0.05;
+	double initial_extent = 20;	 // m, the grid's first square (it grows)
 	// Keyframe when the pose moved this far / turned this much since the last keyframe (0 = derived:
 	// a fraction of the median hit range, so short scans get dense keyframes and long scans sparse).
 	double keyframe_distance = 0;
@@ -83,9 +116,9 @@ struct GraphSlamOptions
 	double beam_gap_cells = 4;
 	// Scans whose share of hits is below this (of their beams) are not matched: odometry only.
 	double min_hit_fraction = 0.05;
-	// Scans whose far hits (kFarHitQuantile of the hit ranges) lie within this many grid cells are
-	// not matched: odometry only (see slam_graph.ini).
-	double min_far_range_cells = 0;
+	// Scans whose range_max lies within this many grid cells are not matched: odometry only
+	// (reaches_far_enough).
+	double min_match_range_cells = 0;
 	// ICP matches accepted when at least this fraction of the scan's points pair up.
 	double min_goodness = 0.5;
 	// Loop closures: candidates within radius + growth * path length since them.

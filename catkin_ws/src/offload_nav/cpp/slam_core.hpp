@@ -8,62 +8,29 @@
 // The same object serves the ROS node and the in-process RL training environment, so it is built for
 // many cheap process() calls, fast numpy export of the grid and resets that free everything.
 //
-// Two MRPT back-ends, chosen at construction:
-//   "icp"  mrpt::slam::CMetricMapBuilderICP   (scan-to-map ICP starting from the odometry prior; fast)
-//   "rbpf" mrpt::slam::CMetricMapBuilderRBPF  (Rao-Blackwellised PF; the shipped ini selects
-//          PF_algorithm = pfOptimalProposal, i.e. gmapping-like ICP-refined proposals)
-// Options come from an MRPT .ini file loaded the way MRPT's icp-slam / rbpf-slam apps load theirs.
-//
-// Who writes what:
-//   * The MRPT builders own localisation and their point maps (ICP reference, RBPF proposals); they see a
-//     scan in which only real hits are valid.
-//   * The occupancy grids are written by this class, never by the builders (their
-//     genericMapParams.enableObservationInsertion is forced off). Right after a builder inserts a keyframe,
-//     the same scan is inserted into the grid(s) at the pose(s) the builder used, with two fixes:
-//       1. "no return within range_max" beams (+inf or >= range_max) are made valid rays of length
-//          range_max, with the grid's maxDistanceInsertion lowered to min(ini value, range_max) for that
-//          insertion: MRPT then clears free space up to range_max and, since the ray is not shorter than
-//          maxDistanceInsertion, marks no occupied end cell. (MRPT's own considerInvalidRangesAsFreeSpace
-//          only clears an invalid ray up to half of the previous valid range, which is not what a clipped
-//          ray means; it is forced off, so NaN / -inf / < range_min beams are not free space at all.)
-//       2. exact beam angles: COccupancyGridMap2D's ray caster steps aperture/N between beams while MRPT's
-//          point clouds step aperture/(N-1). The builder's scan uses aperture=(N-1)*inc (points exact),
-//          the grid's scan uses aperture=N*inc with the sensor yaw shifted accordingly (rays exact), so
-//          beam i is at angle_min + i*angle_increment in both; otherwise grid rays drift by up to one beam
-//          (0.5 deg: 10 cm at 12 m) across a 360-degree scan.
+// Back-ends, chosen at construction by method (the same scan geometry rules in all of them):
+//   "icp"   ParticleSlam with one particle and no proposal noise: scan-to-map point-to-line ICP against
+//           the recent keyframes and the old ones near the pose (particle_slam.hpp); fast
+//   "rbpf"  ParticleSlam with many particles: gmapping's Rao-Blackwellised particle filter
+//   "graph" PoseGraphSlam: keyframes in an MRPT pose graph with loop closures (graph_slam.hpp)
+// Options come from an .ini file (config/slam_<method>.ini), read once with MRPT's config parser.
 #pragma once
 
 #include <mrpt/version.h>
 
 #include "graph_slam.hpp"
+#include "particle_slam.hpp"
 
-#include <mrpt/bayes/CParticleFilter.h>
 #include <mrpt/config/CConfigFileMemory.h>
-#include <mrpt/maps/CMultiMetricMap.h>
-#include <mrpt/maps/CMultiMetricMapPDF.h>
 #include <mrpt/maps/COccupancyGridMap2D.h>
-#include <mrpt/maps/CSimpleMap.h>
-#include <mrpt/maps/CSimplePointsMap.h>
-#include <mrpt/obs/CActionCollection.h>
-#include <mrpt/obs/CActionRobotMovement2D.h>
 #include <mrpt/obs/CObservation2DRangeScan.h>
-#include <mrpt/obs/CSensoryFrame.h>
 #include <mrpt/poses/CPose2D.h>
 #include <mrpt/poses/CPose3D.h>
-#include <mrpt/poses/CPose3DPDF.h>
-#include <mrpt/poses/CPose3DPDFParticles.h>
-#include <mrpt/poses/CPosePDFGaussian.h>
-#include <mrpt/random/RandomGenerators.h>
-#include <mrpt/slam/CICP.h>
-#include <mrpt/slam/CMetricMapBuilderICP.h>
-#include <mrpt/slam/CMetricMapBuilderRBPF.h>
 
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
-#include <deque>
-#include <fstream>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -76,9 +43,7 @@
 #error "offload_nav._slam_core needs MRPT >= 2.5 (Debian 12 ships 2.5.8, Debian 13 ships 2.14)"
 #endif
 
-using mrpt::maps::CMultiMetricMap;
 using mrpt::maps::COccupancyGridMap2D;
-using mrpt::maps::TSetOfMetricMapInitializers;
 using mrpt::obs::CObservation2DRangeScan;
 using mrpt::poses::CPose2D;
 using mrpt::poses::CPose3D;
@@ -107,18 +72,6 @@ struct OccLut
 };
 
 
-// All occupancy grids in a multi-metric map (normally exactly one).
-inline std::vector<COccupancyGridMap2D::Ptr> grids_of(const CMultiMetricMap& mm)
-{
-	std::vector<COccupancyGridMap2D::Ptr> out;
-	for (size_t i = 0;; ++i)
-	{
-		auto g = mm.mapByClass<COccupancyGridMap2D>(i);
-		if (!g) break;
-		out.push_back(g);
-	}
-	return out;
-}
 }  // namespace slam_core_detail
 using namespace slam_core_detail;
 
@@ -127,13 +80,11 @@ struct SlamCoreOptions
 	std::string method = "icp";
 	std::string ini_path;
 	std::string section = "MappingApplication";
-	std::string icp_section = "ICP";
-	std::string motion_section = "MotionModel";
 	double resolution = 0;	// <= 0: keep the ini value
-	double map_size = 0;  // <= 0: keep the ini extent; else initial square extent (m), grows anyway
-	int particles = 0;	// <= 0: keep the ini sampleSize (rbpf only)
+	double map_size = 0;  // <= 0: 20 m; else initial square extent (m), grows anyway
+	int particles = 0;	// <= 0: keep the ini's particles (rbpf only)
 	double laser_x = 0, laser_y = 0, laser_z = 0, laser_yaw = 0;
-	long seed = 0;	// < 0: do not reseed MRPT's global RNG (rbpf sampling)
+	long seed = 0;	// seed of the rbpf's proposal noise, reapplied on every reset (< 0: 0)
 	// true: the map frame is the odometry frame (the first scan's pose is its odometry pose), so SLAM
 	// instances started at different times share one frame; false: the first pose is the origin.
 	bool origin_at_odom = true;
@@ -200,82 +151,25 @@ class GridSlam
 	std::string method() const { return opts_.method; }
 
    private:
-	static bool is_no_return(float r, float rmax) { return offload_nav::is_no_return(r, rmax); }
-
-	static CPose2D to_pose2d(const std::array<double, 3>& p) { return CPose2D(p[0], p[1], p[2]); }
-
-	// Laser pose on the robot with its x axis rotated by yaw_in_laser (MRPT scans are symmetric about
-	// the sensor's x axis, so the scan centre goes into the sensor yaw).
-	CPose3D laser_pose3d(double yaw_in_laser) const
-	{
-		return CPose3D(opts_.laser_x, opts_.laser_y, opts_.laser_z, opts_.laser_yaw + yaw_in_laser, 0, 0);
-	}
-
-	// Clears match[i] for hits that, seen from the robot pose `robot`, have no occupied cell of the
-	// current best grid within overlap_radius_.
-	void overlap_filter(const CPose2D& robot, const float* ranges, size_t n, double angle_min,
-						double angle_inc, std::vector<uint8_t>& match) const;
-
-	// Weakest translational direction (unit (vx, vy), laser frame) of the matched hits, and how much
-	// they constrain it: lambda_min of sum(n n^T) over their local line normals, i.e. roughly "how many
-	// points" face that direction. Normals come from a line fit over +-4 neighbouring beams.
-	struct Normals
-	{
-		std::vector<double> px, py, nx, ny;	 // hit points and their unit normals, laser frame
-		std::vector<uint8_t> ok;  // normal available (point on a locally straight surface)
-	};
-
-	static void weakest_direction(const float* ranges, const std::vector<uint8_t>& hit,
-								  const std::vector<uint8_t>& match, size_t n, double angle_min,
-								  double angle_inc, double& lambda_min, double& vx, double& vy, Normals& out);
-
-	// Point-to-line alignment of the matched hits to the occupied cells of the best grid, solving only
-	// for the heading and the translation across (ux, uy) (robot frame); the translation along the
-	// weak direction stays at the prior. Point-to-line residuals cost nothing for sliding along a
-	// wall, so unlike point-to-point ICP they are not biased by how the scan samples the walls.
-	// Returns the correction prior^-1 (+) result (robot frame), identity if too few points match.
-	CPose2D constrained_match(const CPose2D& prior, double ux, double uy, const Normals& nm,
-							  const std::vector<uint8_t>& match) const;
-
-	void load_motion_model();
-
-	// The graph back-end's options: keys of the builder section, defaults of GraphSlamOptions.
+	// The back-ends' options: keys of the ini section, defaults of their option structs.
 	offload_nav::GraphSlamOptions graph_options() const;
-
-	// Applies our overrides and the grid ownership rules to every occupancy-grid definition.
-	void patch_initializers(TSetOfMetricMapInitializers& inits) const;
+	offload_nav::ParticleSlamOptions particle_options() const;
 
 	// x0: the initial pose (nullptr: the origin).
 	void build(const CPose2D* x0 = nullptr);
-
-	void insert_into_grid(COccupancyGridMap2D& g, const CObservation2DRangeScan& gscan, const CPose3D& pose,
-						  float rmax);
 
 	const COccupancyGridMap2D& best_grid() const;
 
 	SlamCoreOptions opts_;
 	mrpt::config::CConfigFileMemory cfg_;
-	mrpt::obs::CActionRobotMovement2D::TMotionModelOptions motion_;
-	std::unique_ptr<mrpt::slam::CMetricMapBuilderICP> icp_;
-	std::unique_ptr<mrpt::slam::CMetricMapBuilderRBPF> rbpf_;
 	std::unique_ptr<offload_nav::PoseGraphSlam> graph_;
-	std::vector<std::array<double, 4>> track_;	// icp / rbpf: (stamp, x, y, yaw) of every scan
+	std::unique_ptr<offload_nav::ParticleSlam> particle_;
 	mutable std::mutex mtx_;
 
 	CPose2D prev_odo_;
 	bool have_prev_odo_ = false;
-	double prev_stamp_ = 0;
-	double stamp_offset_ = 0;
-	bool have_prev_stamp_ = false;
 	size_t n_updates_ = 0, n_keyframes_ = 0;
 	double last_update_ms_ = 0;
 	bool last_inserted_ = false;
-	double overlap_radius_ = 0.15;
-	double min_constraint_ = 8.0;
-	size_t min_match_points_ = 0;
-	double min_match_fraction_ = -1;  // < 0: min_match_points
-	int match_points_ = 0;			  // > 0: ICP decimation derived from the beam count
-	double beam_gap_cells_ = 4;
-	double min_far_range_cells_ = 0;  // scans whose far hits are nearer are not matched (0: off)
 	bool last_degenerate_ = false;
 };

@@ -261,13 +261,13 @@ def test_short_scans_are_not_worse_than_odometry(method):
 
 @pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
 def test_scans_that_see_nothing_far_follow_odometry(method, tmp_path):
-    """With ini min_far_range_cells = 30 (off by default), scans clipped to 1.2 m have no far hits: they are mapped but not
+    """With ini min_match_range_cells = 30 (off by default), scans clipped to 1.2 m have no far hits: they are mapped but not
     matched, so the pose is the odometry's (rbpf: up to its particles' motion noise, ~4 cm here); in
     the simulator's worlds matching them drifted 0.3-1.9 m in 60 s (bench/slam_sim_accuracy.py)."""
     ini = tmp_path / f"slam_{method}.ini"
     text = slam.SlamConfig(method=method).ini_path().read_text()
-    ini.write_text(text.replace("min_far_range_cells = 0\n", "min_far_range_cells = 30\n"))
-    assert "min_far_range_cells = 30" in ini.read_text()
+    ini.write_text(text.replace("min_match_range_cells = 0\n", "min_match_range_cells = 30\n"))
+    assert "min_match_range_cells = 30" in ini.read_text()
     sl = make(method, ini=str(ini))
     path, odom = drive(sl, range_max=1.2, x_end=6.0, step=0.1)
     start = path[0]

@@ -111,6 +111,49 @@ def test_graph_grid_has_walls_and_free_space(aces_graph):
     assert np.all(g.probability[~g.known] == 0.5)
 
 
+# --- icp and rbpf on the same slice: scan matching beats odometry, the particle filter closes the loop ---
+# Measured (seed 0; rbpf with RBPF_PARTICLES): see the assertions' messages for the figures of a run.
+RBPF_PARTICLES = 10
+
+
+@pytest.fixture(scope="module", params=["icp", "rbpf"])
+def aces_matched(request, aces_graph_slice):
+    log = aces_graph_slice
+    lx, ly, lyaw = log.laser_in_base
+    kw = dict(particles=RBPF_PARTICLES) if request.param == "rbpf" else {}
+    s = GridSlam(SlamConfig(method=request.param, laser_x=lx, laser_y=ly, laser_yaw=lyaw, **kw))
+    for sc in log.scans:
+        s.process(sc.ranges, sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max, sc.odom, sc.stamp)
+    return request.param, s
+
+
+def test_icp_and_rbpf_beat_odometry_on_aces_relations(aces_graph_slice, aces_relations, aces_matched):
+    method, slam = aces_matched
+    scans = aces_graph_slice.scans
+    rel = inside(aces_relations, scans)
+    odo = score({s.stamp: s.odom for s in scans}, rel)
+    got = score(as_mapping(slam.trajectory()), rel)
+    assert got.n == len(rel) and got.missing == 0
+    assert got.trans_mean <= MAX_TRANS_RATIO * odo.trans_mean, (
+        f"{method} {got.trans_mean:.4f} m vs odometry {odo.trans_mean:.4f} m over {got.n} relations "
+        f"(bound {MAX_TRANS_RATIO}x)")
+    assert got.rot_mean_deg <= MAX_ROT_RATIO * odo.rot_mean_deg, (
+        f"{method} {got.rot_mean_deg:.3f} deg vs odometry {odo.rot_mean_deg:.3f} deg (bound {MAX_ROT_RATIO}x)")
+
+
+def test_rbpf_is_seeded(aces_graph_slice):
+    """The particle filter draws its proposal noise from SlamConfig.seed: the same seed, the same run."""
+    scans = aces_graph_slice.scans[:400]
+    runs = []
+    for seed in (0, 0, 1):
+        s = GridSlam(SlamConfig(method="rbpf", particles=4, seed=seed))
+        for sc in scans:
+            s.process(sc.ranges, sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max, sc.odom, sc.stamp)
+        runs.append(s.trajectory())
+    assert np.array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+
+
 # --- every method on ACES' first 1500 scans -------------------------------------------------------------
 @pytest.mark.parametrize("method", METHODS)
 def test_every_method_takes_the_aces_scans(method, aces_slice):

@@ -42,24 +42,21 @@ METHODS = ("icp", "rbpf", "graph")
 
 @dataclass
 class SlamConfig:
-    method: str = param("icp", "SLAM back-end: icp (MRPT ICP-SLAM, fast), rbpf (gmapping-like RBPF) or graph "
-                               "(pose graph with loop closures, MRPT's optimiser; the accurate one on real logs)",
+    method: str = param("icp", "SLAM back-end: icp (scan-to-map ICP, fast), rbpf (gmapping-like particle filter, "
+                               "closes loops) or graph (pose graph with loop closures, MRPT's optimiser)",
                         choices=METHODS)
-    ini: str = param("", "MRPT .ini file; empty = config/slam_<method>.ini; relative paths are from the "
-                         "package directory")
-    section: str = param("MappingApplication", "ini section of the map builder and of the map list")
-    icp_section: str = param("ICP", "ini section of the ICP scan matcher (icp method only)")
-    motion_section: str = param("MotionModel", "ini section of the odometry noise model")
+    ini: str = param("", "Options .ini file (MRPT's format); empty = config/slam_<method>.ini; relative paths "
+                         "are from the package directory")
+    section: str = param("MappingApplication", "ini section of the options")
     resolution: float = param(0.05, "Grid cell size, m; 0 keeps the ini value", lo=0.0, hi=1.0)
-    map_size: float = param(0.0, "Initial square grid extent, m (the grid grows anyway); 0 keeps the ini",
+    map_size: float = param(0.0, "Initial square grid extent, m (the grid grows anyway); 0 = 20 m",
                             lo=0.0, hi=10000.0)
-    particles: int = param(0, "rbpf: number of particles; 0 keeps the ini sampleSize", lo=0, hi=10000)
+    particles: int = param(0, "rbpf: number of particles; 0 keeps the ini's", lo=0, hi=10000)
     laser_x: float = param(0.0, "Laser position in the base frame, x, m", lo=-10.0, hi=10.0)
     laser_y: float = param(0.0, "Laser position in the base frame, y, m", lo=-10.0, hi=10.0)
     laser_z: float = param(0.0, "Laser height in the base frame, m (not used by 2D mapping)", lo=-10.0, hi=10.0)
     laser_yaw: float = param(0.0, "Laser yaw in the base frame, rad", lo=-math.pi, hi=math.pi)
-    seed: int = param(0, "Seed of MRPT's random generator, reapplied on every reset (rbpf sampling); "
-                         "-1 leaves it alone", lo=-1)
+    seed: int = param(0, "Seed of the rbpf's proposal noise, reapplied on every reset", lo=0)
     origin_at_odom: bool = param(True, "The map frame starts equal to the odom frame (robot and cloud SLAM "
                                        "share it); false: the first scan's pose is the map origin")
 
@@ -134,11 +131,10 @@ class GridSlam:
         validate(config, "SlamConfig")
         ini = config.ini_path()
         if not ini.is_file():
-            raise ConfigError(f"SlamConfig: parameter 'ini': MRPT ini file {ini} does not exist")
+            raise ConfigError(f"SlamConfig: parameter 'ini': ini file {ini} does not exist")
         self.config = config
         self._slam = _core.GridSlam(
-            config.method, str(ini), section=config.section, icp_section=config.icp_section,
-            motion_section=config.motion_section, resolution=config.resolution, map_size=config.map_size,
+            config.method, str(ini), section=config.section, resolution=config.resolution, map_size=config.map_size,
             particles=config.particles, laser_x=config.laser_x, laser_y=config.laser_y,
             laser_z=config.laser_z, laser_yaw=config.laser_yaw, seed=config.seed,
             origin_at_odom=config.origin_at_odom)
@@ -192,7 +188,7 @@ class GridSlam:
 
     @property
     def last_update_ms(self) -> float:
-        """Wall time of the MRPT work in the last :meth:`process` call, ms."""
+        """Wall time of the C++ core's work in the last :meth:`process` call, ms."""
         return float(self._slam.last_update_ms)
 
     def trajectory(self) -> np.ndarray:
