@@ -26,8 +26,11 @@ def unpin() -> None:
 
 
 def pin_to_one_core() -> int:
-    """Runs this process on a single core, as the targets say; returns the core."""
-    core = sorted(ALL_CORES)[0]
+    """Runs this process on a single core, as the targets say; returns the core ($OFFLOAD_NAV_BENCH_CORE,
+    else the first: two benches at once each take a core of their own)."""
+    core = int(os.environ.get("OFFLOAD_NAV_BENCH_CORE", sorted(ALL_CORES)[0]))
+    if core not in ALL_CORES:
+        raise SystemExit(f"OFFLOAD_NAV_BENCH_CORE={core}: not one of this process's cores {sorted(ALL_CORES)}")
     os.sched_setaffinity(0, {core})
     return core
 

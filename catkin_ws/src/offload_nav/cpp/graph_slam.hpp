@@ -64,11 +64,8 @@ inline bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) 
 // the walls (0.5-degree beams at 9.5 m, 5 cm cells: 22 of a wall's 36 rows after one scan). This
 // marks the cells between consecutive hits on one surface (no farther apart than 2.5 beam gaps) as
 // occupied, with the weight of a hit; hits within a cell of each other need nothing. `laser` is the
-// laser's pose in the grid's frame; hits beyond `ray_limit` are not walls the grid shows. The graph
-// method renders its keyframes so. (Not used by icp / rbpf: in the dead-end world, applied to every
-// keyframe the 12 m navigation runs took 75-106 s with 2-3 bumper stops against 47-59 s and none
-// without; applied to the first keyframe only, fresh-clone suite runs failed the dead-end test once
-// and system.test's cloud_slam-killed run twice. Not adopted until that is understood.)
+// laser's pose in the grid's frame; hits beyond `ray_limit` are not walls the grid shows. Every
+// method renders its keyframes so (render_scan).
 void fill_wall_gaps(mrpt::maps::COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min,
 					double angle_inc, double range_min, double range_max, double ray_limit,
 					const mrpt::poses::CPose2D& laser);

@@ -219,8 +219,13 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 		kf.angle_inc = angle_inc;
 		kf.range_min = range_min;
 		kf.range_max = range_max;
-		line_normals(pts, spacing, 3, kf.nrm, kf.nok);
-		kf.pts = std::move(pts);
+		// A scan too short to be matched is no reference either (its points would be all the map a
+		// robot with that scanner has, and none of its scans is matched): it keeps no points.
+		if (sees_far)
+		{
+			line_normals(pts, spacing, 3, kf.nrm, kf.nok);
+			kf.pts = std::move(pts);
+		}
 		kf.path = path_;
 		kf.reach = reach;
 		kfs_.push_back(std::move(kf));
@@ -230,6 +235,8 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 			build_local(p);
 		}
 		last_kf_pose_ = particles_[best_].pose;
+		// One particle: its keyframes are rendered once, now, and their ranges freed (see grid()).
+		if (particles_.size() == 1) grid();
 	}
 	const size_t kf = kfs_.size() - 1;
 	track_.push_back({stamp, kf});
@@ -252,10 +259,13 @@ const COccupancyGridMap2D& ParticleSlam::grid()
 	}
 	for (size_t i = rendered_.size(); i < kf.size(); ++i)
 	{
-		const Keyframe& k = kfs_[i];
+		Keyframe& k = kfs_[i];
 		render_scan(*grid_, k.ranges, k.angle_min, k.angle_inc, k.range_min, k.range_max, o_.resolution,
 					o_.beam_gap_cells, o_.laser, kf[i]);
 		rendered_.push_back(kf[i]);
+		// One particle: its history never changes, so the grid is never re-rendered and the ranges
+		// are not needed again (a 720-beam keyframe keeps 3 kB fewer; matching uses the points).
+		if (particles_.size() == 1) std::vector<float>().swap(kfs_[i].ranges);
 	}
 	return *grid_;
 }

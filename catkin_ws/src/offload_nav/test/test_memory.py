@@ -48,21 +48,27 @@ def sim():
     s.close()
 
 
+KEYFRAME_BYTES = 32e3
+
+
 @pytest.mark.reliability
 def test_growth_over_minutes_is_the_maps_and_their_keyframes(sim):
     """2 sim minutes of 40 Hz x 1440 scans through robot (1.2 m) and cloud (12 m) ICP SLAM: RSS grows by
-    at most the grids' new cells (1 B each) plus 8 MB. (MRPT's ICP builder used to keep every keyframe's
-    scan, ~16 kB each: 12 MB here; slam_core empties that store.)"""
+    at most the grids' new cells (1 B each), what the cloud's keyframes keep to be matched against (their
+    thinned points and normals: measured ~20 kB per 12 m office keyframe, KEYFRAME_BYTES allowed) and
+    8 MB. The robot's 1.2 m keyframes keep nothing once rendered (their scans are never matched), and no
+    scan is kept: a leak of one 1440-beam scan per scan (5.8 kB, 4800 per SLAM here) would exceed it."""
     lx, ly, lz, lyaw = sim.laser_offset
     cfg = SlamConfig(laser_x=lx, laser_y=ly, laser_z=lz, laser_yaw=lyaw)
     robot, cloud = GridSlam(cfg), GridSlam(cfg)
     slams = [(robot, 1.2), (cloud, 12.0)]
     drive(sim, slams, 10.0)
-    r0, c0, k0 = rss_bytes(trim=True), cells(robot) + cells(cloud), robot.n_keyframes + cloud.n_keyframes
+    r0, c0, k0 = rss_bytes(trim=True), cells(robot) + cells(cloud), cloud.n_keyframes
     drive(sim, slams, 110.0)
-    r1, c1, k1 = rss_bytes(trim=True), cells(robot) + cells(cloud), robot.n_keyframes + cloud.n_keyframes
-    allowed = (c1 - c0) + 8e6
-    print(f"rss +{(r1 - r0) / 1e6:.1f} MB; cells +{c1 - c0}; keyframes +{k1 - k0}; allowed {allowed / 1e6:.1f} MB")
+    r1, c1, k1 = rss_bytes(trim=True), cells(robot) + cells(cloud), cloud.n_keyframes
+    allowed = (c1 - c0) + KEYFRAME_BYTES * (k1 - k0) + 8e6
+    print(f"rss +{(r1 - r0) / 1e6:.1f} MB; cells +{c1 - c0}; cloud keyframes +{k1 - k0}; "
+          f"allowed {allowed / 1e6:.1f} MB")
     record("memory_minutes_of_load", runs=1, crashes=0, faults=0, lost=0)
     assert r1 - r0 <= allowed
     robot.reset()
@@ -105,7 +111,7 @@ def test_robot_standing_in_open_space_does_not_grow(sim):
     drive(sim, [(robot, 1.2)], 10.0, command=(0.0, 0.0))
     r1, k1 = rss_bytes(trim=True), robot.n_keyframes
     print(f"standing 10 s: keyframes +{k1 - k0}, rss {(r1 - r0) / 1e6:+.1f} MB")
-    # with nothing within 1.2 m MRPT's empty points map takes every scan as a keyframe (free space
-    # only); they must cost no memory (400 x 17 kB = 6.8 MB when the builder kept them)
-    assert k1 - k0 >= 100
+    # A standing robot adds no keyframe (MRPT's ICP builder, with an empty points map, took every one of
+    # these 400 scans as a keyframe), and its scans cost no memory beyond their poses.
+    assert k1 == k0
     assert r1 - r0 < 2e6

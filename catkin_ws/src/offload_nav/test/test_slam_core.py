@@ -260,23 +260,28 @@ def test_short_scans_are_not_worse_than_odometry(method):
 
 
 @pytest.mark.parametrize("method", ["icp", "rbpf", "graph"])
-def test_scans_that_see_nothing_far_follow_odometry(method, tmp_path):
-    """With ini min_match_range_cells = 30 (off by default), scans clipped to 1.2 m have no far hits: they are mapped but not
-    matched, so the pose is the odometry's (rbpf: up to its particles' motion noise, ~4 cm here); in
-    the simulator's worlds matching them drifted 0.3-1.9 m in 60 s (bench/slam_sim_accuracy.py)."""
-    ini = tmp_path / f"slam_{method}.ini"
-    text = slam.SlamConfig(method=method).ini_path().read_text()
-    ini.write_text(text.replace("min_match_range_cells = 0\n", "min_match_range_cells = 30\n"))
-    assert "min_match_range_cells = 30" in ini.read_text()
-    sl = make(method, ini=str(ini))
+def test_short_range_scans_follow_odometry(method, tmp_path):
+    """Scans whose range_max is within min_match_range_cells (30, the default: 1.5 m at 5 cm) are mapped but
+    not matched, so the pose is the odometry's exactly: in the simulator's worlds matching 1.2 m scans
+    drifted 0.4-1.8 m in 60 s (bench/slam_sim_accuracy.py). With the rule off (0) the same scans are
+    matched and the pose leaves the odometry (the synthetic corridor's walls pull it)."""
+    sl = make(method)
     path, odom = drive(sl, range_max=1.2, x_end=6.0, step=0.1)
     start = path[0]
     est = compose(start, sl.pose)
     odo_est = compose(start, compose(inverse(odom[0]), odom[-1]))
-    tol_xy, tol_yaw = (0.08, 0.03) if method == "rbpf" else (0.005, 1e-3)
-    assert math.hypot(est[0] - odo_est[0], est[1] - odo_est[1]) < tol_xy
-    assert abs(wrap(est[2] - odo_est[2])) < tol_yaw
+    assert math.hypot(est[0] - odo_est[0], est[1] - odo_est[1]) < 1e-6
+    assert abs(wrap(est[2] - odo_est[2])) < 1e-6
     assert sl.n_keyframes > 5                    # mapped all the same
+
+    ini = tmp_path / f"slam_{method}.ini"
+    text = slam.SlamConfig(method=method).ini_path().read_text()
+    ini.write_text(text.replace("min_match_range_cells = 30\n", "min_match_range_cells = 0\n"))
+    assert "min_match_range_cells = 0\n" in ini.read_text()
+    matched = make(method, ini=str(ini))
+    path, odom = drive(matched, range_max=1.2, x_end=6.0, step=0.1)
+    est = compose(start, matched.pose)
+    assert math.hypot(est[0] - odo_est[0], est[1] - odo_est[1]) > 1e-4 or abs(wrap(est[2] - odo_est[2])) > 1e-5
 
 
 # --------------------------------------------------------------------------------------------------

@@ -111,8 +111,9 @@ def test_graph_grid_has_walls_and_free_space(aces_graph):
     assert np.all(g.probability[~g.known] == 0.5)
 
 
-# --- icp and rbpf on the same slice: scan matching beats odometry, the particle filter closes the loop ---
-# Measured (seed 0; rbpf with RBPF_PARTICLES): see the assertions' messages for the figures of a run.
+# --- icp and rbpf on the same slice: both beat odometry by far ------------------------------------------
+# Measured (seed 0; rbpf with RBPF_PARTICLES, fewer than the ini's 30 to keep the test short): icp 0.040 m
+# and 0.42 degrees, rbpf 0.053 m and 0.38 degrees, against odometry's 0.269 m and 1.53 degrees.
 RBPF_PARTICLES = 10
 
 
