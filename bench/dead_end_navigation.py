@@ -3,7 +3,7 @@
 against the robot's 1.2 m scans (link off), each a full navigation.launch under its own master at 2x.
 
 Runs test/graph_bench/navigation_dead_end.test with rostest: the checks (the 1.2 m robot enters the dead
-end and takes longer, the 12 m one stays out of it, retried once) and the figures, which the checks
+end and takes longer, the 12 m one stays out of it, with no retry) and the figures, which the checks
 write to bench/results/dead_end_navigation.txt (time to goal, distance, corridor depth, collisions).
 Exits with rostest's status. Not in `make test`: see the launch file for why.
 Usage: python bench/dead_end_navigation.py

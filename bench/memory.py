@@ -10,9 +10,10 @@ sim seconds; the start is taken after ``--warmup`` sim seconds (first keyframes,
 
 The maps' own bytes: both SLAM grids (MRPT 8-bit cells) and the Python copies the loop holds (the
 two grid snapshots and the fused grid, int8): 1 byte per cell each. ``growth_beyond_map`` is RSS
-growth minus their growth. ``keyframes_*`` counts the scans MRPT inserted meanwhile: its
-CMetricMapBuilderICP keeps each one's observation (~16 kB at 1440 beams) unless emptied, which
-slam_core does after every scan (``growth_beyond_map_kb_per_keyframe`` shows it stays near 0).
+growth minus their growth. ``keyframes_*`` counts the keyframes the SLAMs inserted meanwhile: the
+cloud's keep their thinned points and normals (what later scans are matched against, revisits included),
+the robot's 1.2 m ones keep nothing once rendered (their scans are never matched);
+``growth_beyond_map_kb_per_keyframe`` is what a keyframe costs.
 ``--env-resets N`` also runs N short OffloadNavEnv episodes (reset + 10 decisions) of the four-world
 mixture and reports the RSS growth across them, after one episode in each world (the env keeps one
 simulator per world, a pybullet world of ~27 MB each, built on first use); each reset frees the SLAM
@@ -176,8 +177,8 @@ def main() -> None:
         f"1 s; start sample after {args.warmup:g} sim s; pinned to core {core}; RSS after malloc_trim",
         "map bytes: both SLAM grids (MRPT, 1 B/cell) + the loop's snapshots of both and the fused grid (int8); "
         "growth_beyond_map = RSS growth - map growth",
-        "keyframes_*: scans MRPT inserted as keyframes meanwhile (slam_core empties CMetricMapBuilderICP's "
-        "store of their observations after every scan)",
+        "keyframes_*: keyframes the SLAMs inserted meanwhile (the cloud's keep their thinned points and "
+        "normals to be matched against; the robot's 1.2 m ones keep nothing once rendered)",
         "env_reset_*: RSS across --env-resets OffloadNavEnv episodes of OffloadNav-Mixed-v0 (all-cloud, 10 decisions each)"])
 
 

@@ -141,17 +141,6 @@ class DeadEnd(unittest.TestCase):
         from actionlib_msgs.msg import GoalStatus
         tmp = Path(tempfile.mkdtemp(prefix="dead_end_"))
         long_ = run("on", tmp)
-        # One retry of the 12 m run, reported. On 2 loaded cores the ROS navigator occasionally wedges at
-        # the enclosure's corner (seen in 2 of ~10 full-suite runs, never when run alone). And now and
-        # then the 12 m robot drives 1-5 m into the corridor before turning back: when the goal is sent
-        # the robot has not moved, so the cloud map holds one keyframe (keyframes are inserted on
-        # motion). At 9.5 m the 0.5-degree beams leave the end wall gappy (22 of its 36 5-cm rows
-        # lethal), and the corridor's side walls, seen at 5-10 degrees, get one hit every 0.4-0.7 m
-        # beyond x = 9: gaps a plan can leave the corridor through. The claim tested is the 1.2 m vs
-        # 12 m difference; a second 12 m run that also fails, or also enters the dead end, fails the test.
-        first_attempt = long_
-        if long_["state"] != GoalStatus.SUCCEEDED or long_["corridor_depth_x"] >= DEEP_X:
-            long_ = run("on", tmp)
         short = run("off", tmp)
         lines = [f"# dead_end world, goal {WORLD_GOAL} (world frame), max_vel_x 0.5, sim at {RTF:g}x; "
                  "time = sim seconds from sending the goal to the result"]
@@ -163,12 +152,6 @@ class DeadEnd(unittest.TestCase):
                       f"dead_end_{name}_corridor_depth_x: {r['corridor_depth_x']:.1f}",
                       f"dead_end_{name}_time_beyond_x{DEEP_X:g}_s: {r['dead_end_s']:.1f}",
                       f"dead_end_{name}_collisions: {r['collisions']}"]
-        if first_attempt is not long_:
-            ok = first_attempt["state"] == GoalStatus.SUCCEEDED
-            outcome = "SUCCEEDED" if ok else f"FAILED {first_attempt['text']}"
-            lines.append(f"dead_end_12m_first_attempt: {outcome} after {first_attempt['sim_s']:.1f} s, corridor "
-                         f"depth x {first_attempt['corridor_depth_x']:.1f}, {first_attempt['collisions']} "
-                         "collisions (retried)")
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "dead_end_navigation.txt").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
