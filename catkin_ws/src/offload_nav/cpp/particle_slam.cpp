@@ -156,6 +156,17 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 		!first && n_hits >= std::max<size_t>(10, static_cast<size_t>(o_.min_hit_fraction * n)) && sees_far;
 	const bool moved = norm_xy(odom_increment) > 1e-6 || std::abs(odom_increment.phi()) > 1e-6;
 
+	// The points the proposals match: every k-th of the thinned hits, at most max_match_points.
+	std::vector<Point2> sparse;
+	const std::vector<Point2>* mp = &pts;
+	if (o_.max_match_points > 0 && pts.size() > size_t(o_.max_match_points))
+	{
+		const size_t step = (pts.size() + o_.max_match_points - 1) / o_.max_match_points;
+		for (size_t i = 0; i < pts.size(); i += step) sparse.push_back(pts[i]);
+		mp = &sparse;
+	}
+	const std::vector<Point2>& match_pts = *mp;
+
 	// --- proposal: an odometry sample, then the scan matched against the particle's own map
 	for (auto& p : particles_)
 	{
@@ -176,13 +187,13 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 		po.huber = o_.resolution;
 		po.prior_std_xy = 0.1;
 		po.prior_std_phi = mrpt::DEG2RAD(5.0);
-		PlIcpResult r = pl_icp(*p.local, pts, prior, prior, po);
+		PlIcpResult r = pl_icp(*p.local, match_pts, prior, prior, po);
 		if (r.paired < 10 || r.goodness < o_.min_goodness)
 		{
 			// Farther off (a wheel slip, a fast turn): MRPT's CICP brings the guess within reach.
 			CSimplePointsMap scan;
 			scan.reserve(pts.size());
-			for (const auto& q : pts) scan.insertPointFast(q[0], q[1], 0);
+			for (const auto& q : match_pts) scan.insertPointFast(q[0], q[1], 0);
 			scan.mark_as_modified();
 			auto& icp = const_cast<mrpt::slam::CICP&>(icp_);
 			icp.options.thresholdDist = 0.3;
@@ -192,7 +203,7 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 			const auto pdf = icp.Align(&p.local->map, &scan, prior, info);
 			if (!pdf || info.goodness < 0.5 * o_.min_goodness) continue;
 			po.max_pair_dist = 4 * o_.resolution;
-			r = pl_icp(*p.local, pts, pdf->getMeanVal(), prior, po);
+			r = pl_icp(*p.local, match_pts, pdf->getMeanVal(), prior, po);
 			if (r.paired < 10 || r.goodness < o_.min_goodness) continue;
 		}
 		if (!std::isfinite(r.pose.x()) || !std::isfinite(r.pose.y()) || !std::isfinite(r.pose.phi())) continue;
@@ -212,7 +223,7 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 	}
 	if (inserted)
 	{
-		if (!first && matchable) weigh_and_resample(pts);
+		if (!first && matchable) weigh_and_resample(match_pts);
 		Keyframe kf;
 		kf.ranges.assign(ranges, ranges + n);
 		kf.angle_min = angle_min;

@@ -48,6 +48,8 @@ struct ParticleSlamOptions
 	double min_hit_fraction = 0.05;
 	double min_match_range_cells = 0;  // see reaches_far_enough
 	double min_goodness = 0.5;
+	// Scan points a match uses, at most (every k-th of the thinned hits; 0 = all).
+	int max_match_points = 0;
 	// Odometry noise of the proposal per scan: std of translation per metre driven, of rotation per
 	// radian turned and per metre driven.
 	double noise_xy_per_m = 0.1;

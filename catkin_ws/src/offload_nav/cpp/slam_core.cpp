@@ -145,6 +145,7 @@ offload_nav::ParticleSlamOptions GridSlam::particle_options() const
 	g.likelihood_sigma_cells = cfg_.read_double(s, "likelihood_sigma_cells", g.likelihood_sigma_cells);
 	g.likelihood_points = cfg_.read_double(s, "likelihood_points", g.likelihood_points);
 	g.resample_threshold = cfg_.read_double(s, "resample_threshold", g.resample_threshold);
+	g.max_match_points = cfg_.read_int(s, "max_match_points", g.max_match_points);
 	g.seed = static_cast<uint32_t>(opts_.seed >= 0 ? opts_.seed : 0);
 	g.laser = {opts_.laser_x, opts_.laser_y, opts_.laser_yaw};
 	if (opts_.map_size > 0) g.initial_extent = opts_.map_size;
