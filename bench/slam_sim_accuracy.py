@@ -9,8 +9,8 @@ graph method at the final optimised keyframes) and the true base pose, both expr
 their first pose; odometry's error is the same figure for the raw wheel odometry.
 
 Figures: <world>_odom_err_m, <world>_<method>_<range>_err_m and _ms_per_scan (range 1p2m / 12m).
---min-match-range-cells N overrides the inis' min_match_range_cells (0, the default: match every scan; 30: the
-far-hits rule on) to measure off / on on the same drives.
+--min-match-range-cells N overrides the inis' min_match_range_cells (30, the default: scans whose range_max is
+within 30 cells are not matched; 0: match every scan) to measure off / on on the same drives.
 Usage: python bench/slam_sim_accuracy.py [--worlds dead_end.yaml,office.yaml] [--scans 600]
 """
 import argparse

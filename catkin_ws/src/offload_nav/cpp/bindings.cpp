@@ -51,7 +51,7 @@ py::dict grid_dict(const GridSlam& s)
 PYBIND11_MODULE(_slam_core, m)
 {
 	m.doc() =
-		"2D grid SLAM over MRPT (CMetricMapBuilderICP or CMetricMapBuilderRBPF), for offload_nav.\n"
+		"2D grid SLAM over MRPT (scan-to-map ICP, a particle filter or a pose graph), for offload_nav.\n"
 		"Use offload_nav.slam.grid_slam (the Python facade) rather than this module directly.";
 	m.attr("MRPT_VERSION") = py::str(MRPT_version_str);
 	// pybind11 < 2.12 looks numpy's C API up in a function-local static on first use, importing numpy

@@ -1,7 +1,9 @@
-// offload_nav._slam_core: the GridSlam class (MRPT ICP / RBPF builders and the graph back-end behind
-// one interface). Its parts live in files by job:
-//   slam_core.cpp       construction, the ICP / RBPF builders, scan processing, grid insertion
-//   corridor_match.cpp  matching that holds a scan along directions it leaves free (corridors)
+// offload_nav._slam_core: the GridSlam class (the scan-to-map / particle-filter and pose-graph back-ends
+// behind one interface). Its parts live in files by job:
+//   slam_core.cpp       construction, the back-ends' options, scan processing
+//   particle_slam.cpp   icp and rbpf: scan-to-map matching against keyframes, one or many particles
+//   graph_slam.cpp      graph: keyframes in an MRPT pose graph with loop closures; keyframe rendering
+//   pl_icp.cpp          point-to-line ICP;  correlative.cpp  the loop-closure search
 //   grid_export.cpp     the grid's export (occupancy probabilities) and entropy
 //   bindings.cpp        the Python module
 //
