@@ -19,11 +19,6 @@ using mrpt::obs::CObservation2DRangeScan;
 using mrpt::poses::CPose2D;
 using mrpt::poses::CPose3D;
 
-namespace
-{
-double norm_xy(const CPose2D& p) { return std::hypot(p.x(), p.y()); }
-}  // namespace
-
 void fill_wall_gaps(COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min, double angle_inc,
 					double range_min, double range_max, double ray_limit, const CPose2D& laser)
 {
@@ -61,6 +56,19 @@ void fill_wall_gaps(COccupancyGridMap2D& g, const float* ranges, size_t n, doubl
 	}
 }
 
+void configure_coarse_icp(mrpt::slam::CICP& icp)
+{
+	auto& io = icp.options;
+	io.ICP_algorithm = mrpt::slam::icpClassic;
+	io.maxIterations = 60;
+	io.ALFA = 0.5;
+	io.onlyUniqueRobust = false;
+	io.corresponding_points_decimation = 1;	 // points are thinned already
+	io.skip_cov_calculation = true;
+	io.skip_quality_calculation = true;
+	io.doRANSAC = false;
+}
+
 ScanGeometry ScanGeometry::derive(double angle_increment, double range_max, double resolution,
 								  double beam_gap_cells)
 {
@@ -79,15 +87,7 @@ PoseGraphSlam::PoseGraphSlam(GraphSlamOptions o) : o_(o)
 {
 	if (!(o_.resolution > 0)) throw std::invalid_argument("graph SLAM: resolution must be > 0");
 	graph_.root = 0;
-	auto& io = icp_.options;
-	io.ICP_algorithm = mrpt::slam::icpClassic;
-	io.maxIterations = 60;
-	io.ALFA = 0.5;
-	io.onlyUniqueRobust = false;
-	io.corresponding_points_decimation = 1;	 // points are thinned already
-	io.skip_cov_calculation = true;
-	io.skip_quality_calculation = true;
-	io.doRANSAC = false;
+	configure_coarse_icp(icp_);
 }
 
 double hit_range_quantile(const float* ranges, size_t n, double rmin, double rmax, double q, double none)
@@ -250,10 +250,8 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	if (!first)
 	{
 		const CPose2D d = pose_ - last_kf_pose_;
-		const double kf_dist = o_.keyframe_distance > 0
-								   ? o_.keyframe_distance
-								   : std::clamp(o_.keyframe_range_fraction * reach, 2 * o_.resolution, 1.0);
-		inserted = norm_xy(d) >= kf_dist || std::abs(d.phi()) >= mrpt::DEG2RAD(o_.keyframe_angle_deg);
+		inserted = keyframe_due(d, o_.keyframe_distance, o_.keyframe_range_fraction, reach, o_.resolution,
+							   o_.keyframe_angle_deg);
 	}
 	if (inserted)
 	{

@@ -18,6 +18,7 @@
 #include "correlative.hpp"
 #include "pl_icp.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -94,6 +95,21 @@ void render_scan(mrpt::maps::COccupancyGridMap2D& g, const std::vector<float>& r
 
 // The translational std (m) of a PL-ICP match in its weakest direction (see graph_slam.cpp).
 double weakest_constraint(const PlIcpResult& r);
+
+inline double norm_xy(const mrpt::poses::CPose2D& p) { return std::hypot(p.x(), p.y()); }
+
+// MRPT's point-to-point CICP as the back-ends' coarse stage: brings a guess that is far off within
+// PL-ICP's reach (the points are thinned already: no decimation, no covariance, no RANSAC).
+void configure_coarse_icp(mrpt::slam::CICP& icp);
+
+// Whether the pose moved far enough from the last keyframe for a new one: `distance` m (0: `fraction`
+// of the scan's median hit range `reach`, clamped to [2 cells, 1 m]) or `angle_deg`.
+inline bool keyframe_due(const mrpt::poses::CPose2D& since_last, double distance, double fraction, double reach,
+						 double resolution, double angle_deg)
+{
+	const double d = distance > 0 ? distance : std::clamp(fraction * reach, 2 * resolution, 1.0);
+	return norm_xy(since_last) >= d || std::abs(since_last.phi()) >= mrpt::DEG2RAD(angle_deg);
+}
 
 struct GraphSlamOptions
 {

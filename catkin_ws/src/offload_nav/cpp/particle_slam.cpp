@@ -13,25 +13,12 @@ using mrpt::maps::COccupancyGridMap2D;
 using mrpt::maps::CSimplePointsMap;
 using mrpt::poses::CPose2D;
 
-namespace
-{
-double norm_xy(const CPose2D& p) { return std::hypot(p.x(), p.y()); }
-}  // namespace
-
 ParticleSlam::ParticleSlam(ParticleSlamOptions o) : o_(o), rng_(o.seed)
 {
 	if (!(o_.resolution > 0)) throw std::invalid_argument("rbpf SLAM: resolution must be > 0");
 	if (o_.particles < 1) throw std::invalid_argument("rbpf SLAM: particles must be >= 1");
 	particles_.resize(static_cast<size_t>(o_.particles));
-	auto& io = icp_.options;
-	io.ICP_algorithm = mrpt::slam::icpClassic;
-	io.maxIterations = 60;
-	io.ALFA = 0.5;
-	io.onlyUniqueRobust = false;
-	io.corresponding_points_decimation = 1;
-	io.skip_cov_calculation = true;
-	io.skip_quality_calculation = true;
-	io.doRANSAC = false;
+	configure_coarse_icp(icp_);
 }
 
 CPose2D ParticleSlam::sample_motion(const CPose2D& incr)
@@ -216,10 +203,8 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 	if (!first)
 	{
 		const CPose2D d = particles_[best_].pose - last_kf_pose_;
-		const double kf_dist = o_.keyframe_distance > 0
-								   ? o_.keyframe_distance
-								   : std::clamp(o_.keyframe_range_fraction * reach, 2 * o_.resolution, 1.0);
-		inserted = norm_xy(d) >= kf_dist || std::abs(d.phi()) >= mrpt::DEG2RAD(o_.keyframe_angle_deg);
+		inserted = keyframe_due(d, o_.keyframe_distance, o_.keyframe_range_fraction, reach, o_.resolution,
+							   o_.keyframe_angle_deg);
 	}
 	if (inserted)
 	{
