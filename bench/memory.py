@@ -28,7 +28,8 @@ from _common import pin_to_one_core, report
 from offload_nav.core.paths import resolve
 from offload_nav.nav.fusion import fuse
 from offload_nav.offload.baselines import make_policy
-from offload_nav.offload.env import make_env, slam_grid
+from offload_nav.offload.env import make_env
+from offload_nav.offload.graph import slam_grid
 from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 from proc_memory import rss_bytes
 from offload_nav.core.scan import clip_ranges, front_clearance

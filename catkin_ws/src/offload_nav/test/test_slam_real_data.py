@@ -32,6 +32,11 @@ METHOD_SCANS = 1500
 MAX_TRANS_RATIO = 0.5
 MAX_ROT_RATIO = 0.75
 OCCUPIED, FREE = 0.65, 0.35
+# rbpf runs with fewer particles than the ini's 30 to keep these tests short. Measured on the 4500 scans
+# (seed 0): icp 0.040 m and 0.42 degrees, rbpf 0.038 m and 0.39 degrees (0.053 and 0.38 with 10
+# particles, 0.064 and 0.41 with 6: without many particles the filter's loop closing is luck), odometry
+# 0.269 m and 1.53.
+RBPF_PARTICLES = 4
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +64,8 @@ def aces_slice(aces_graph_slice):
 
 def run(method: str, scans, laser=(0.0, 0.0, 0.0)) -> GridSlam:
     lx, ly, lyaw = laser
-    s = GridSlam(SlamConfig(method=method, laser_x=lx, laser_y=ly, laser_yaw=lyaw))
+    kw = dict(particles=RBPF_PARTICLES) if method == "rbpf" else {}
+    s = GridSlam(SlamConfig(method=method, laser_x=lx, laser_y=ly, laser_yaw=lyaw, **kw))
     for sc in scans:
         s.process(sc.ranges, sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max, sc.odom, sc.stamp)
     return s
@@ -112,9 +118,6 @@ def test_graph_grid_has_walls_and_free_space(aces_graph):
 
 
 # --- icp and rbpf on the same slice: both beat odometry by far ------------------------------------------
-# Measured (seed 0; rbpf with RBPF_PARTICLES, fewer than the ini's 30 to keep the test short): icp 0.040 m
-# and 0.42 degrees, rbpf 0.053 m and 0.38 degrees, against odometry's 0.269 m and 1.53 degrees.
-RBPF_PARTICLES = 10
 
 
 @pytest.fixture(scope="module", params=["icp", "rbpf"])
