@@ -263,6 +263,7 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 		kf.range_max = range_max;
 		line_normals(pts, spacing, 3, kf.nrm, kf.nok);
 		kf.pts = std::move(pts);
+		kf.pts.shrink_to_fit();	// scan_points reserved one per beam: 11.5 kB at 1440 beams
 		kf.path = path_;
 		kf.reach = reach;
 		const size_t k = kfs_.size();

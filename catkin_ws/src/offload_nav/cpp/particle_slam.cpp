@@ -221,6 +221,7 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 		{
 			line_normals(pts, spacing, 3, kf.nrm, kf.nok);
 			kf.pts = std::move(pts);
+			kf.pts.shrink_to_fit();	// scan_points reserved one per beam: 11.5 kB at 1440 beams
 		}
 		kf.path = path_;
 		kf.reach = reach;
