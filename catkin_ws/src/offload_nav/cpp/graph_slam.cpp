@@ -448,11 +448,7 @@ int PoseGraphSlam::confirm_pending(size_t k)
 
 size_t PoseGraphSlam::local_map_start(size_t last) const
 {
-	const double len = o_.local_map_reach * kfs_[last].reach;
-	size_t i = last;
-	while (i > 0 && last - i + 1 < size_t(o_.local_map_max_keyframes) && kfs_[last].path - kfs_[i - 1].path <= len)
-		--i;
-	return i;
+	return recent_keyframes_start(kfs_, last, o_.local_map_reach, o_.local_map_max_keyframes);
 }
 
 void PoseGraphSlam::submap_span(size_t j, double half, size_t k, size_t& first, size_t& last) const

@@ -111,6 +111,18 @@ inline bool keyframe_due(const mrpt::poses::CPose2D& since_last, double distance
 	return norm_xy(since_last) >= d || std::abs(since_last.phi()) >= mrpt::DEG2RAD(angle_deg);
 }
 
+// First of the keyframes (each with .path, the path length at it, and .reach, its median hit range) that
+// end at `last` and span at most reach_factor x (last's reach) metres of path, at most max_keyframes of
+// them: the recent stretch a scan is matched against.
+template <class Keyframes>
+size_t recent_keyframes_start(const Keyframes& kfs, size_t last, double reach_factor, int max_keyframes)
+{
+	const double len = reach_factor * kfs[last].reach;
+	size_t i = last;
+	while (i > 0 && last - i + 1 < size_t(max_keyframes) && kfs[last].path - kfs[i - 1].path <= len) --i;
+	return i;
+}
+
 struct GraphSlamOptions
 {
 	double resolution = 0.05;

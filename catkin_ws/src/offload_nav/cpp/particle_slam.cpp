@@ -34,11 +34,7 @@ void ParticleSlam::build_local(Particle& p) const
 {
 	auto cloud = std::make_shared<NormalCloud>();
 	const size_t last = kfs_.size() - 1;
-	const double len = o_.local_map_reach * kfs_[last].reach;
-	size_t first = last;
-	while (first > 0 && last - first + 1 < size_t(o_.local_map_max_keyframes) &&
-		   kfs_[last].path - kfs_[first - 1].path <= len)
-		--first;
+	const size_t first = recent_keyframes_start(kfs_, last, o_.local_map_reach, o_.local_map_max_keyframes);
 	for (size_t k = first; k <= last; ++k) cloud->add(kfs_[k].pts, kfs_[k].nrm, kfs_[k].nok, p.kf[k]);
 	// Revisits: older keyframes near this particle's pose, nearest first.
 	const double radius = o_.revisit_reach * kfs_[last].reach;
@@ -120,7 +116,6 @@ void ParticleSlam::weigh_and_resample(const std::vector<Point2>& pts)
 			next.back().logw = 0;
 		}
 		particles_ = std::move(next);
-		++n_resamples_;
 	}
 	best_ = 0;
 	for (size_t i = 1; i < n; ++i)

@@ -82,9 +82,6 @@ class ParticleSlam
 	std::vector<std::array<double, 4>> trajectory() const;
 
 	size_t n_keyframes() const { return kfs_.size(); }
-	size_t n_particles() const { return particles_.size(); }
-	size_t n_resamples() const { return n_resamples_; }
-	double effective_sample_size() const;
 	bool last_degenerate() const { return particles_[best_].unmatched; }
 
    private:
@@ -110,6 +107,7 @@ class ParticleSlam
 	double log_likelihood(const NormalCloud& ref, const std::vector<Point2>& pts,
 						  const mrpt::poses::CPose2D& pose) const;
 	void weigh_and_resample(const std::vector<Point2>& pts);
+	double effective_sample_size() const;
 	mrpt::poses::CPose2D sample_motion(const mrpt::poses::CPose2D& incr);
 
 	ParticleSlamOptions o_;
@@ -126,7 +124,6 @@ class ParticleSlam
 	mrpt::poses::CPose2D last_kf_pose_{0, 0, 0};  // the best particle's, for the keyframe decision
 	double path_ = 0;
 	bool have_scan_ = false;
-	size_t n_resamples_ = 0;
 	std::mt19937 rng_;
 	mrpt::slam::CICP icp_;
 	// The rendered grid: which keyframe poses it holds (the best particle's when rendered).

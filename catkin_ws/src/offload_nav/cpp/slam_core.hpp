@@ -111,10 +111,6 @@ class GridSlam
 
 	std::array<double, 3> pose() const;
 
-   private:
-	bool finish_update(bool inserted, std::chrono::steady_clock::time_point t0, double stamp);
-
-	std::array<double, 3> current_pose() const;
 
    public:
 	struct GridSnapshot
