@@ -53,10 +53,12 @@ def reference_lattice_cost(cm, start, goal, k=2):
     return reference_dijkstra(step, cell(goal))[cell(start)] * res
 
 
+# lowest step 1: the C++ core's bucket queue (every edge costs >= 1); 0.25: its binary heap
+@pytest.mark.parametrize("lowest", [1.0, 0.25])
 @pytest.mark.parametrize("shape, goal", [((40, 50), (3, 3)), ((1, 7), (0, 6)), ((33, 1), (0, 0))])
-def test_cost_to_go_equals_reference_dijkstra(shape, goal):
+def test_cost_to_go_equals_reference_dijkstra(shape, goal, lowest):
     rng = np.random.default_rng(0)
-    step = 1.0 + rng.random(shape) * 2.0
+    step = lowest + rng.random(shape) * 2.0
     if shape == (40, 50):
         step[5:35, 20] = BLOCKED
         step[20, 25:50] = BLOCKED
@@ -66,8 +68,7 @@ def test_cost_to_go_equals_reference_dijkstra(shape, goal):
     ref = reference_dijkstra(step, goal)
     assert np.array_equal(np.isfinite(pot), np.isfinite(ref))
     assert np.isinf(pot).any() or shape != (40, 50)       # the random blocks do cut cells off
-    fin = np.isfinite(ref)
-    assert np.max(np.abs(pot[fin] - ref[fin])) < 1e-9
+    assert np.array_equal(pot, ref)           # the same sums: bit for bit
 
 
 def test_cost_to_go_blocked_goal_and_bad_input():
