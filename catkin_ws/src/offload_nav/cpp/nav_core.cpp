@@ -275,10 +275,80 @@ void fuse_block(py::array_t<int8_t> out, int64_t row0, int64_t col0, Array<int8_
   }
 }
 
+
+// The footprint's configuration-space stack over rows [r0, r1) x cols [c0, c1) of the costmap: for each
+// heading bin k, whether some lethal cell lies under kernel k centred on the cell, which is cv2.dilate's
+// result (anchor at the centre, nothing lethal beyond the grid) that nav/costmap.py computed one bin at
+// a time. Here each lethal cell near a window row is visited once: every kernel offset carries the bits
+// of the kernels holding it, OR-ed into the cells the lethal cell reaches. With an even bin count only
+// the first half is given (a rectangle is symmetric under a half turn) and bin k >= n/2 copies k - n/2.
+py::array_t<bool> footprint_stack(Array<bool> lethal_in, int64_t r0, int64_t c0, int64_t r1, int64_t c1,
+                                  Array<uint8_t> kernels_in, int64_t bins) {
+  if (lethal_in.ndim() != 2) throw std::invalid_argument("footprint_stack: lethal must be 2-D");
+  if (kernels_in.ndim() != 3 || kernels_in.shape(1) != kernels_in.shape(2) || kernels_in.shape(1) % 2 != 1)
+    throw std::invalid_argument("footprint_stack: kernels must be (k, 2R+1, 2R+1)");
+  const int64_t H = lethal_in.shape(0), W = lethal_in.shape(1);
+  const int64_t nk = kernels_in.shape(0), K = kernels_in.shape(1), R = K / 2;
+  if (bins < 1 || !(nk == bins || (bins % 2 == 0 && nk == bins / 2)))
+    throw std::invalid_argument("footprint_stack: give one kernel per bin, or the first half of an even count");
+  if (r0 < 0 || c0 < 0 || r1 > H || c1 > W || r0 > r1 || c0 > c1)
+    throw std::invalid_argument("footprint_stack: window outside the grid");
+  const int64_t h = r1 - r0, w = c1 - c0;
+  py::array_t<bool> out(std::vector<py::ssize_t>{static_cast<py::ssize_t>(bins), static_cast<py::ssize_t>(h),
+                                                  static_cast<py::ssize_t>(w)});
+  bool* o = out.mutable_data();
+  const bool* L = lethal_in.data();
+  const uint8_t* ker = kernels_in.data();
+  {
+    py::gil_scoped_release release;
+    const int64_t words = (nk + 63) / 64;
+    // bits[(dy * K + dx) * words + j]: the kernels (64 per word) holding offset (dy - R, dx - R)
+    std::vector<uint64_t> bits(static_cast<size_t>(K * K * words), 0);
+    for (int64_t k = 0; k < nk; ++k)
+      for (int64_t i = 0; i < K * K; ++i)
+        if (ker[k * K * K + i]) bits[i * words + k / 64] |= uint64_t(1) << (k % 64);
+    std::vector<uint64_t> acc(static_cast<size_t>(w * words));
+    const int64_t lo = std::max<int64_t>(0, c0 - R), hi = std::min<int64_t>(W, c1 + R);
+    for (int64_t y = r0; y < r1; ++y) {
+      std::fill(acc.begin(), acc.end(), 0);
+      bool any = false;
+      for (int64_t dy = -R; dy <= R; ++dy) {
+        const int64_t yy = y + dy;
+        if (yy < 0 || yy >= H) continue;
+        const bool* row = L + yy * W;
+        for (int64_t xx = lo; xx < hi; ++xx) {
+          if (!row[xx]) continue;
+          any = true;
+          // the window cells x with |xx - x| <= R: offset dx = xx - x
+          const int64_t x_lo = std::max(c0, xx - R), x_hi = std::min(c1 - 1, xx + R);
+          const uint64_t* brow = bits.data() + ((dy + R) * K) * words;
+          for (int64_t x = x_lo; x <= x_hi; ++x) {
+            const uint64_t* b = brow + (xx - x + R) * words;
+            uint64_t* a = acc.data() + (x - c0) * words;
+            for (int64_t j = 0; j < words; ++j) a[j] |= b[j];
+          }
+        }
+      }
+      for (int64_t k = 0; k < bins; ++k) {
+        bool* dst = o + (k * h + (y - r0)) * w;
+        const int64_t kk = k < nk ? k : k - nk;
+        if (!any) {
+          std::fill(dst, dst + w, false);
+          continue;
+        }
+        const uint64_t bit = uint64_t(1) << (kk % 64);
+        const uint64_t* a = acc.data() + kk / 64;
+        for (int64_t x = 0; x < w; ++x) dst[x] = (a[x * words] & bit) != 0;
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_nav_core, m) {
-  m.doc() = "DWA trajectory scoring (offload_nav's local planner)";
+  m.doc() = "DWA trajectory scoring, the footprint stack and the map fusion rule (offload_nav's navigation)";
   py::detail::npy_api::get();  // numpy's C API at import, not lazily from a thread (see slam_core)
   m.def("dwa_score", &dwa_score, py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("v"), py::arg("w"),
         py::arg("times"), py::arg("steps"), py::arg("forward_point_distance"), py::arg("score_front"),
@@ -309,4 +379,10 @@ PYBIND11_MODULE(_nav_core, m) {
   m.def("fuse_block", &fuse_block, py::arg("out"), py::arg("row0"), py::arg("col0"), py::arg("cloud"),
         "In place: out[row0:row0+h, col0:col0+w] takes cloud's value where cloud is known and the robot's "
         "is not, or cloud's is farther from 50 (the map fusion's rule).");
+  m.def("footprint_stack", &footprint_stack, py::arg("lethal"), py::arg("row0"), py::arg("col0"), py::arg("row1"),
+        py::arg("col1"), py::arg("kernels"), py::arg("bins"),
+        "bool (bins, row1 - row0, col1 - col0): whether a lethal cell of `lethal` (H, W) lies under the kernel "
+        "of each heading bin centred on each window cell (cv2.dilate with the kernel, anchor at its centre). "
+        "kernels: uint8 (bins, 2R+1, 2R+1), or the first bins / 2 of an even count (bin k >= bins / 2 is "
+        "then bin k - bins / 2's).");
 }

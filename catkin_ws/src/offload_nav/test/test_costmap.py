@@ -200,3 +200,28 @@ def test_the_scalar_pose_check_equals_the_vectorised_one():
     expected = cm.footprint_collides(xs, ys, yaws)
     got = np.array([cm.pose_collides(x, y, t) for x, y, t in zip(xs, ys, yaws)])
     assert np.array_equal(got, expected) and expected.any() and not expected.all()
+
+
+@pytest.mark.parametrize("bins, padding", [(32, 0.1), (32, 0.05), (7, 0.1), (130, 0.0)])
+def test_footprint_stack_equals_each_bins_dilation(bins, padding):
+    """The C++ stack (all bins in one pass) is cv2.dilate of the lethal cells by each bin's kernel,
+    window by window, with lethal cells at the grid's edges and more than 64 bins (several bit words)."""
+    import cv2
+    from offload_nav._nav_core import footprint_stack
+    from offload_nav.nav.costmap import _heading_kernels, _kernel_array
+    rng = np.random.default_rng(bins)
+    lethal = rng.random((70, 90)) < 0.01
+    lethal[0, 5] = lethal[69, 89] = lethal[30, 0] = True
+    lethal[40:42, 20:60] = True
+    a, b = CostmapConfig(footprint_padding=padding).half_extents
+    kernels = _heading_kernels(a, b, 0.05, bins)
+    for r0, c0, r1, c1 in [(0, 0, 70, 90), (10, 13, 37, 80), (69, 0, 70, 1), (5, 5, 5, 9)]:
+        got = footprint_stack(lethal, r0, c0, r1, c1, _kernel_array(a, b, 0.05, bins), bins)
+        assert got.shape == (bins, r1 - r0, c1 - c0)
+        for k in range(bins):
+            want = cv2.dilate(lethal.astype(np.uint8), kernels[k], borderType=cv2.BORDER_CONSTANT, borderValue=0)
+            assert np.array_equal(got[k], want[r0:r1, c0:c1] > 0), (k, (r0, c0, r1, c1))
+    with pytest.raises(ValueError, match="window outside the grid"):
+        footprint_stack(lethal, 0, 0, 71, 90, _kernel_array(a, b, 0.05, bins), bins)
+    with pytest.raises(ValueError, match="one kernel per bin"):
+        footprint_stack(lethal, 0, 0, 5, 5, _kernel_array(a, b, 0.05, bins)[:1], bins + 2)

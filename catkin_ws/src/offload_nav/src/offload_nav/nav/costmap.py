@@ -12,10 +12,10 @@ Cell costs follow costmap_2d (uint8):
 The costmap covers the grid enlarged on the same lattice to include given points (robot, goal) with
 ``unknown_margin`` around them, so a goal beyond the mapped area can be planned to through unknown space.
 
-Footprint collision is exact up to the cell size and a heading bin: the lethal cells are dilated
-(``cv2.dilate``) with the rasterised, rotated padded rectangle for each of ``heading_bins`` headings (each
-kernel is the union over its bin's range), giving a configuration-space obstacle stack queried with one
-gather per pose. Everything is vectorised (numpy + OpenCV); no Python loop over cells.
+Footprint collision is exact up to the cell size and a heading bin: the lethal cells are dilated with
+the rasterised, rotated padded rectangle for each of ``heading_bins`` headings (each kernel is the union
+over its bin's range; C++ ``_nav_core.footprint_stack``, all bins in one pass), giving a
+configuration-space obstacle stack queried with one gather per pose. No Python loop over cells.
 """
 from __future__ import annotations
 
@@ -28,6 +28,13 @@ import cv2
 import numpy as np
 
 from offload_nav.core.grid import Grid
+
+try:
+    from offload_nav._nav_core import footprint_stack
+    _CORE_ERROR: Optional[ImportError] = None
+except ImportError as _exc:  # pragma: no cover - an unbuilt workspace: Costmap says how to build it
+    footprint_stack = None
+    _CORE_ERROR = _exc
 from offload_nav.core.params import param, validate
 
 
@@ -116,6 +123,14 @@ def _heading_kernels(a: float, b: float, res: float, bins: int) -> tuple[np.ndar
                  for k in range(bins))
 
 
+@functools.lru_cache(maxsize=16)
+def _kernel_array(a: float, b: float, res: float, bins: int) -> np.ndarray:
+    """The heading kernels as footprint_stack takes them: (bins, 2R+1, 2R+1), only the first half of an
+    even count (a rectangle is symmetric under a half turn: bin k + n/2 is bin k)."""
+    kernels = _heading_kernels(a, b, res, bins)
+    return np.ascontiguousarray(np.stack(kernels[: bins // 2] if bins % 2 == 0 else kernels))
+
+
 class Costmap:
     """Inflated costs and footprint collision on a grid's lattice (see the module docstring)."""
 
@@ -149,6 +164,9 @@ class Costmap:
         self.occupancy = occ
         self.lethal = occ >= c.lethal_threshold
         self.unknown = occ < 0
+        if footprint_stack is None:
+            raise ImportError("offload_nav._nav_core is not built: run `make setup` "
+                              f"(import failed: {_CORE_ERROR})") from _CORE_ERROR
         reuse = self._reuse(previous) if previous is not None else None
         self.cost = self._inflate(previous, reuse)
         self._cspace: Optional[np.ndarray] = None
@@ -309,24 +327,15 @@ class Costmap:
     def _stack(self, r0: int, c0: int, r1: int, c1: int, padding: Optional[float] = None) -> np.ndarray:
         """bool (heading_bins, r1 - r0, c1 - c0): configuration-space obstacles of that window for the
         footprint with ``padding`` (default: footprint_padding)."""
-        n = self.config.heading_bins
-        kernels = self._kernels(self.config.footprint_padding if padding is None else padding)
-        pad = kernels[0].shape[0] // 2 + 1
-        R0, C0 = max(0, r0 - pad), max(0, c0 - pad)
-        R1, C1 = min(self.height, r1 + pad), min(self.width, c1 + pad)
-        src = self.lethal[R0:R1, C0:C1]
-        stack = np.zeros((n, r1 - r0, c1 - c0), dtype=bool)
-        if not src.any():
-            return stack
-        src = np.ascontiguousarray(src.astype(np.uint8))
-        half = n // 2 if n % 2 == 0 else None
-        for k in range(n):
-            if half is not None and k >= half:       # a rectangle is symmetric under a half turn
-                stack[k] = stack[k - half]
-                continue
-            d = cv2.dilate(src, kernels[k], borderType=cv2.BORDER_CONSTANT, borderValue=0)
-            stack[k] = d[r0 - R0:r1 - R0, c0 - C0:c1 - C0] > 0
-        return stack
+        c = self.config
+        n = c.heading_bins
+        kernels = _kernel_array(*c.padded_half_extents(c.footprint_padding if padding is None else padding),
+                                self.resolution, n)
+        pad = kernels.shape[1] // 2 + 1
+        if not self.lethal[max(0, r0 - pad):r1 + pad, max(0, c0 - pad):c1 + pad].any():
+            return np.zeros((n, r1 - r0, c1 - c0), dtype=bool)
+        # each bin's dilation of the lethal cells by its kernel (C++: all bins in one pass)
+        return footprint_stack(self.lethal, r0, c0, r1, c1, kernels, n)
 
     @property
     def cspace(self) -> np.ndarray:
