@@ -345,6 +345,65 @@ py::array_t<bool> footprint_stack(Array<bool> lethal_in, int64_t r0, int64_t c0,
   return out;
 }
 
+// Inflation costs over rows [r0, r1) x cols [c0, c1): each cell's squared distance in cells to the
+// nearest lethal cell within `reach` cells (an integer, exact: the nearest lethal cell of each row
+// within reach, then the best row), looked up in `table` (reach^2 + 1 costs, index 0 being a lethal
+// cell's); cells with no lethal cell within reach cost 0. nav/costmap.py builds the table with the
+// arithmetic it used on cv2.distanceTransform's exact distances, so the costs are the same.
+py::array_t<uint8_t> inflate_costs(Array<bool> lethal_in, int64_t r0, int64_t c0, int64_t r1, int64_t c1,
+                                   Array<uint8_t> table_in, int64_t reach) {
+  if (lethal_in.ndim() != 2) throw std::invalid_argument("inflate_costs: lethal must be 2-D");
+  const int64_t H = lethal_in.shape(0), W = lethal_in.shape(1);
+  if (r0 < 0 || c0 < 0 || r1 > H || c1 > W || r0 > r1 || c0 > c1)
+    throw std::invalid_argument("inflate_costs: window outside the grid");
+  if (reach < 0 || table_in.ndim() != 1 || table_in.shape(0) != reach * reach + 1)
+    throw std::invalid_argument("inflate_costs: the table must hold reach^2 + 1 costs");
+  const int64_t h = r1 - r0, w = c1 - c0;
+  py::array_t<uint8_t> out(std::vector<py::ssize_t>{static_cast<py::ssize_t>(h), static_cast<py::ssize_t>(w)});
+  uint8_t* o = out.mutable_data();
+  const bool* L = lethal_in.data();
+  const uint8_t* table = table_in.data();
+  {
+    py::gil_scoped_release release;
+    const int32_t far = static_cast<int32_t>(reach) + 1;  // "no lethal cell within reach along the row"
+    const int64_t R0 = std::max<int64_t>(0, r0 - reach), R1 = std::min<int64_t>(H, r1 + reach);
+    // g2[(y - R0) * w + x - c0]: squared columns to the nearest lethal cell of row y (far^2: none within reach)
+    std::vector<int32_t> g2(static_cast<size_t>((R1 - R0) * w));
+    const int64_t lo = std::max<int64_t>(0, c0 - reach), hi = std::min<int64_t>(W, c1 + reach);
+    std::vector<int32_t> line(static_cast<size_t>(hi - lo));
+    for (int64_t y = R0; y < R1; ++y) {
+      const bool* row = L + y * W;
+      int32_t d = far;
+      for (int64_t x = lo; x < hi; ++x) {
+        d = row[x] ? 0 : std::min(far, d + 1);
+        line[x - lo] = d;
+      }
+      d = far;
+      for (int64_t x = hi - 1; x >= lo; --x) {
+        d = row[x] ? 0 : std::min(far, d + 1);
+        line[x - lo] = std::min(line[x - lo], d);
+      }
+      int32_t* dst = g2.data() + (y - R0) * w;
+      for (int64_t x = c0; x < c1; ++x) dst[x - c0] = line[x - lo] * line[x - lo];
+    }
+    // each cell's best row: min over rows y + dy within reach of g2 + dy^2, a row at a time
+    const int32_t limit = static_cast<int32_t>(reach * reach);
+    std::vector<int32_t> best(static_cast<size_t>(w));
+    for (int64_t y = r0; y < r1; ++y) {
+      std::fill(best.begin(), best.end(), limit + 1);
+      const int64_t y_lo = std::max(R0, y - reach), y_hi = std::min(R1 - 1, y + reach);
+      for (int64_t yy = y_lo; yy <= y_hi; ++yy) {
+        const int32_t dy2 = static_cast<int32_t>((yy - y) * (yy - y));
+        const int32_t* src = g2.data() + (yy - R0) * w;
+        for (int64_t x = 0; x < w; ++x) best[x] = std::min(best[x], src[x] + dy2);
+      }
+      uint8_t* dst = o + (y - r0) * w;
+      for (int64_t x = 0; x < w; ++x) dst[x] = best[x] <= limit ? table[best[x]] : 0;
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_nav_core, m) {
@@ -385,4 +444,9 @@ PYBIND11_MODULE(_nav_core, m) {
         "of each heading bin centred on each window cell (cv2.dilate with the kernel, anchor at its centre). "
         "kernels: uint8 (bins, 2R+1, 2R+1), or the first bins / 2 of an even count (bin k >= bins / 2 is "
         "then bin k - bins / 2's).");
+  m.def("inflate_costs", &inflate_costs, py::arg("lethal"), py::arg("row0"), py::arg("col0"), py::arg("row1"),
+        py::arg("col1"), py::arg("table"), py::arg("reach"),
+        "uint8 (row1 - row0, col1 - col0): table[d2] for each window cell, d2 its squared distance in cells to "
+        "the nearest lethal cell of `lethal` (H, W) when that is within `reach` cells (table has reach^2 + 1 "
+        "entries; 0 is a lethal cell's), else 0.");
 }

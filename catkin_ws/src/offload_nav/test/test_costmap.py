@@ -161,15 +161,11 @@ def _evolving_grids(seed: int, n: int):
 def test_an_updated_costmap_equals_one_built_from_scratch(seed):
     cfg = CostmapConfig()
     previous = None
-    radius = max(cfg.inflation_radius, cfg.inscribed_radius)
     for grid, robot in _evolving_grids(seed, 25):
         fresh = Costmap(grid, cfg, include=[robot])
         updated = Costmap(grid, cfg, include=[robot], previous=previous)
         assert (updated.origin_x, updated.origin_y, updated.shape) == (fresh.origin_x, fresh.origin_y, fresh.shape)
         assert np.array_equal(updated.cost, fresh.cost)
-        near = fresh.distance <= radius
-        assert np.array_equal(updated.distance <= radius, near)
-        assert np.array_equal(updated.distance[near], fresh.distance[near])
         # the collision windows carried over equal ones built afresh, and answer the same
         for padding, (r0, c0, r1, c1, stack) in updated._windows.items():
             assert np.array_equal(stack, fresh._stack(r0, c0, r1, c1, padding)), padding
@@ -225,3 +221,40 @@ def test_footprint_stack_equals_each_bins_dilation(bins, padding):
         footprint_stack(lethal, 0, 0, 71, 90, _kernel_array(a, b, 0.05, bins), bins)
     with pytest.raises(ValueError, match="one kernel per bin"):
         footprint_stack(lethal, 0, 0, 5, 5, _kernel_array(a, b, 0.05, bins)[:1], bins + 2)
+
+
+def reference_inflation(lethal: np.ndarray, cfg: CostmapConfig, res: float) -> np.ndarray:
+    """costmap_2d's inflation from OpenCV's exact Euclidean distance transform, in float32 metres."""
+    import cv2
+    from offload_nav.nav.costmap import MAX_NON_OBSTACLE
+    cells = cv2.distanceTransform((~lethal).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = np.sqrt(np.rint(np.square(cells, dtype=np.float64))).astype(np.float32) * np.float32(res)
+    cost = np.zeros(lethal.shape, dtype=np.uint8)
+    band = (dist > cfg.inscribed_radius) & (dist <= cfg.inflation_radius)
+    decay = MAX_NON_OBSTACLE * np.exp(-cfg.cost_scaling_factor * (dist[band] - cfg.inscribed_radius))
+    cost[band] = np.clip(np.rint(decay), 0, MAX_NON_OBSTACLE).astype(np.uint8)
+    cost[dist <= cfg.inscribed_radius] = INSCRIBED
+    cost[lethal] = LETHAL
+    return cost
+
+
+@pytest.mark.parametrize("cfg", [CostmapConfig(), CostmapConfig(inflation_radius=1.2, cost_scaling_factor=3.0),
+                                 CostmapConfig(footprint_padding=0.0, inflation_radius=0.1)])
+def test_inflation_equals_the_distance_transform_reference(cfg):
+    """The C++ inflation (per-row nearest lethal cell, then the best row, looked up in the cost table)
+    gives the costs of the exact distance transform, over the whole grid and over windows of it."""
+    from offload_nav._nav_core import inflate_costs
+    rng = np.random.default_rng(3)
+    data = np.where(rng.random((90, 120)) < 0.004, 100, 0).astype(np.int8)
+    data[10:12, 30:90] = 100
+    data[0, 0] = data[89, 119] = 100
+    cm = Costmap(Grid(data, 0.05), cfg)
+    want = reference_inflation(cm.lethal, cfg, 0.05)
+    assert np.array_equal(cm.cost, want)
+    reach = cm._reach_cells()
+    from offload_nav.nav.costmap import _inflation_table
+    table = _inflation_table(cfg.inscribed_radius, cfg.inflation_radius, cfg.cost_scaling_factor, 0.05, reach)
+    for r0, c0, r1, c1 in [(5, 7, 40, 100), (0, 0, 1, 120), (89, 119, 90, 120), (30, 30, 30, 40)]:
+        assert np.array_equal(inflate_costs(cm.lethal, r0, c0, r1, c1, table, reach), want[r0:r1, c0:c1])
+    with pytest.raises(ValueError, match="reach\\^2 \\+ 1"):
+        inflate_costs(cm.lethal, 0, 0, 5, 5, table[:-1], reach)

@@ -24,16 +24,15 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, Optional
 
-import cv2
 import numpy as np
 
 from offload_nav.core.grid import Grid
 
 try:
-    from offload_nav._nav_core import footprint_stack
+    from offload_nav._nav_core import footprint_stack, inflate_costs
     _CORE_ERROR: Optional[ImportError] = None
 except ImportError as _exc:  # pragma: no cover - an unbuilt workspace: Costmap says how to build it
-    footprint_stack = None
+    footprint_stack = inflate_costs = None
     _CORE_ERROR = _exc
 from offload_nav.core.params import param, validate
 
@@ -121,6 +120,24 @@ def _heading_kernels(a: float, b: float, res: float, bins: int) -> tuple[np.ndar
     step = 2.0 * math.pi / bins
     return tuple(_kernel(a, b, res, (k * step - 0.5 * step, k * step, k * step + 0.5 * step))
                  for k in range(bins))
+
+
+@functools.lru_cache(maxsize=16)
+def _inflation_table(inscribed: float, inflation_radius: float, cost_scaling_factor: float, res: float,
+                     reach: int) -> np.ndarray:
+    """uint8 (reach^2 + 1,): the cost of a cell whose nearest lethal cell is sqrt(i) cells away, with the
+    arithmetic (float32 metres, costmap_2d's decay) once applied to cv2.distanceTransform's exact
+    distances: 0 is LETHAL, INSCRIBED within the inscribed radius, then the decay to 0 at the inflation
+    radius (inflate_costs looks every cell up in it)."""
+    cells = np.sqrt(np.arange(reach * reach + 1, dtype=np.float64)).astype(np.float32)
+    dist = cells * np.float32(res)
+    cost = np.zeros(dist.shape, dtype=np.uint8)
+    band = (dist > inscribed) & (dist <= inflation_radius)
+    decay = MAX_NON_OBSTACLE * np.exp(-cost_scaling_factor * (dist[band] - inscribed))
+    cost[band] = np.clip(np.rint(decay), 0, MAX_NON_OBSTACLE).astype(np.uint8)
+    cost[dist <= inscribed] = INSCRIBED
+    cost[0] = LETHAL
+    return cost
 
 
 @functools.lru_cache(maxsize=16)
@@ -219,19 +236,18 @@ class Costmap:
         c = self.config
         reach = self._reach_cells()
         h, w = self.lethal.shape
-        self.distance = np.full((h, w), np.inf, dtype=np.float32)
         self._inflation = np.zeros((h, w), dtype=np.uint8)
         if reuse is None:
             rects = [(0, 0, h, w)]
         else:
             dr, dc, overlap, changed = reuse
             r0, c0, r1, c1 = overlap
-            prev = (slice(r0 - dr, r1 - dr), slice(c0 - dc, c1 - dc))
-            self.distance[r0:r1, c0:c1] = previous.distance[prev]
-            self._inflation[r0:r1, c0:c1] = previous._inflation[prev]
+            self._inflation[r0:r1, c0:c1] = previous._inflation[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
             rects = [self._grown(r, reach) for r in changed]
+        table = _inflation_table(c.inscribed_radius, c.inflation_radius, c.cost_scaling_factor, self.resolution,
+                                 reach)
         for r0, c0, r1, c1 in rects:
-            self._inflate_rect(r0, c0, r1, c1, reach)
+            self._inflation[r0:r1, c0:c1] = inflate_costs(self.lethal, r0, c0, r1, c1, table, reach)
         cost = self._inflation.copy()
         unk = self.unknown & (cost < c.unknown_cost)
         cost[unk] = c.unknown_cost
@@ -289,35 +305,6 @@ class Costmap:
                 if a < cc and b < d:
                     stack[:, a - R0:cc - R0, b - C0:d - C0] = self._stack(a, b, cc, d, padding)
             self._windows[padding] = (R0, C0, R1, C1, stack)
-
-    def _inflate_rect(self, r0: int, c0: int, r1: int, c1: int, reach: int) -> None:
-        """Recomputes distances and inflation costs of rows [r0, r1) x cols [c0, c1) from the lethal
-        cells within ``reach`` of it (distances beyond the reach only need to stay beyond it)."""
-        c = self.config
-        R0, C0 = max(0, r0 - reach), max(0, c0 - reach)
-        R1, C1 = min(self.lethal.shape[0], r1 + reach), min(self.lethal.shape[1], c1 + reach)
-        lethal = self.lethal[R0:R1, C0:C1]
-        inner = (slice(r0 - R0, r1 - R0), slice(c0 - C0, c1 - C0))
-        if not lethal.any():
-            self.distance[r0:r1, c0:c1] = np.inf
-            self._inflation[r0:r1, c0:c1] = 0
-            return
-        free = np.ascontiguousarray((~lethal).astype(np.uint8))
-        cells = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[inner]
-        # an exact distance between cell centres is the root of an integer: snapped to it, so that it
-        # does not depend on the window it was computed in (OpenCV's float result varies by an ulp)
-        near = cells <= reach
-        cells[near] = np.sqrt(np.rint(np.square(cells[near], dtype=np.float64)))
-        dist = cells.astype(np.float32) * np.float32(self.resolution)
-        cost = np.zeros(dist.shape, dtype=np.uint8)
-        inscribed = c.inscribed_radius
-        band = (dist > inscribed) & (dist <= c.inflation_radius)
-        decay = MAX_NON_OBSTACLE * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed))
-        cost[band] = np.clip(np.rint(decay), 0, MAX_NON_OBSTACLE).astype(np.uint8)
-        cost[dist <= inscribed] = INSCRIBED
-        cost[lethal[inner]] = LETHAL
-        self.distance[r0:r1, c0:c1] = dist
-        self._inflation[r0:r1, c0:c1] = cost
 
     # --- footprint collision (configuration space) ---------------------------------------------
     def _kernels(self, padding: float) -> list[np.ndarray]:
