@@ -92,6 +92,15 @@ def test_grid_validation_errors(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         Grid(**args)
+    if "outside" not in match:        # a trusted grid skips only the per-cell value check
+        with pytest.raises(ValueError, match=match):
+            Grid.trusted(**args)
+
+
+def test_trusted_grid_is_the_checked_one():
+    data = np.array([[-1, 0, 50, 100]], dtype=np.int8)
+    a, b = Grid(data, 0.05, 1, -2), Grid.trusted(data, 0.05, 1, -2)
+    assert a == b and isinstance(b.origin_x, float) and b.data is data
 
 
 def test_grid_accepts_all_valid_values():
@@ -104,8 +113,9 @@ def test_cloud_none_returns_robot_map_unchanged():
     fused = fuse(robot, None)
     assert np.array_equal(fused.data, robot.data)
     assert (fused.resolution, fused.origin_x, fused.origin_y) == (0.1, 1.0, -2.0)
-    fused.data[0, 0] = 100
-    assert robot.data[0, 0] == 0                         # a copy, not the robot's array
+    assert not np.shares_memory(fused.data, robot.data)      # a copy, not the robot's array
+    with pytest.raises(ValueError, match="read-only"):       # a new map is a new grid (the navigator relies on it)
+        fused.data[0, 0] = 100
 
 
 def test_unknown_and_known_cells():

@@ -191,3 +191,26 @@ def test_a_new_goal_replaces_the_old_one_and_time_may_restart():
     assert out.replanned and np.allclose(out.plan[-1], (1.0, 3.5))
     out = nav.step(g, (1.0, 2.0, 0.0), (0.0, 0.0), (7.0, 2.0), 0.0)      # an env reset: t back to 0
     assert out.status == NavStatus.ACTIVE and np.allclose(out.plan[-1], first[-1])
+
+
+def test_map_changes_are_seen_whether_the_grid_is_writable_or_frozen():
+    """A writable grid edited in place is a changed map; an equal new grid is not; a read-only grid
+    (the fusion's) passed again is the same map without a cell comparison, and a new one is compared."""
+    nav = Navigator()
+    data = np.zeros((40, 40), dtype=np.int8)
+    grid = Grid(data, RES)
+    assert nav._grid_changed(grid)
+    assert not nav._grid_changed(grid)
+    grid.data[5, 5] = 100                      # edited in place
+    assert nav._grid_changed(grid)
+    assert not nav._grid_changed(Grid(grid.data.copy(), RES))      # another object, the same cells
+    frozen = Grid(grid.data.copy(), RES)
+    frozen.data.flags.writeable = False
+    assert not nav._grid_changed(frozen)        # equal cells: compared once
+    assert nav._grid_copy is frozen.data        # ... and held, not copied
+    assert not nav._grid_changed(frozen)
+    other = frozen.data.copy()
+    other[6, 6] = 100
+    other.flags.writeable = False
+    assert nav._grid_changed(Grid(other, RES))
+    assert nav._grid_changed(Grid(np.zeros((40, 41), dtype=np.int8), RES))    # another shape

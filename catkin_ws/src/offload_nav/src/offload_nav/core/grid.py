@@ -43,6 +43,22 @@ class Grid:
 
     def __post_init__(self):
         _check_data(self.data)
+        self._check_numbers()
+
+    @classmethod
+    def trusted(cls, data: np.ndarray, resolution: float, origin_x: float = 0.0, origin_y: float = 0.0) -> "Grid":
+        """A grid of values already known valid (int8 -1..100 from our own SLAM core or fusion): the
+        shape, dtype and numbers are checked, the per-cell range check is skipped (a tenth of a ms per
+        map at 270 000 cells, several times a sim second in the training env)."""
+        if not isinstance(data, np.ndarray) or data.ndim != 2 or data.dtype != np.int8:
+            _check_data(data)
+        grid = cls.__new__(cls)
+        grid.data = data
+        grid.resolution, grid.origin_x, grid.origin_y = resolution, origin_x, origin_y
+        Grid._check_numbers(grid)
+        return grid
+
+    def _check_numbers(self) -> None:
         for name in ("resolution", "origin_x", "origin_y"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):

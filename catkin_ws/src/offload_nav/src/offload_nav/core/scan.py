@@ -80,7 +80,20 @@ class ClipperConfig:
 def front_clearance(ranges: np.ndarray, angles: np.ndarray, half_angle: float = math.radians(30)) -> float:
     """Nearest finite return within +-half_angle of straight ahead (inf when there is none): the
     thesis' "front 60-degree scan range"."""
-    front = np.abs(np.angle(np.exp(1j * np.asarray(angles)))) <= half_angle
-    r = np.asarray(ranges)[front]
+    r = np.asarray(ranges)[_front_beams(np.asarray(angles), float(half_angle))]
     r = r[np.isfinite(r)]
     return float(r.min()) if r.size else math.inf
+
+
+_FRONT_BEAMS: dict = {}
+
+
+def _front_beams(angles: np.ndarray, half_angle: float) -> np.ndarray:
+    """Indices of the beams within +-half_angle of ahead (a scan's angles rarely change: cached)."""
+    key = (angles.tobytes(), angles.dtype.str, half_angle)
+    beams = _FRONT_BEAMS.get(key)
+    if beams is None:
+        if len(_FRONT_BEAMS) >= 16:
+            _FRONT_BEAMS.clear()
+        beams = _FRONT_BEAMS[key] = np.flatnonzero(np.abs(np.angle(np.exp(1j * angles))) <= half_angle)
+    return beams

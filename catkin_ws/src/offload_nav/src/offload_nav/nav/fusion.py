@@ -61,7 +61,7 @@ def fuse(robot: Grid, cloud: Optional[Grid]) -> Grid:
     cloud grid) returns a copy of ``robot``. No Python loop over cells: aligned lattices (the SLAMs'
     usual case) by one C++ pass over the cloud's block, others with numpy."""
     if cloud is None or cloud.size == 0:
-        return robot.copy()
+        return _frozen(Grid.trusted(robot.data.copy(), robot.resolution, robot.origin_x, robot.origin_y))
     res = robot.resolution
     row0, col0, height, width = aligned_union(robot, [cloud])
     out_x0 = robot.origin_x + col0 * res
@@ -78,11 +78,18 @@ def fuse(robot: Grid, cloud: Optional[Grid]) -> Grid:
     if block is not None and fuse_block is not None:   # aligned lattices: the rule in one C++ pass
         rows, cols, src_rows, src_cols = block
         fuse_block(r, rows.start, cols.start, cloud.data[src_rows, src_cols])
-        return Grid(r, res, out_x0, out_y0)
+        return _frozen(Grid.trusted(r, res, out_x0, out_y0))   # cells of the two valid inputs
     c = cloud.sample_axes(xs, ys, half_x=0.5 * res, half_y=0.5 * res)
     cloud_wins = _CONFIDENCE[c.view(np.uint8)] > _CONFIDENCE[r.view(np.uint8)]
     fused = np.where(cloud_wins, c, r)
-    return Grid(fused.astype(np.int8, copy=False), res, out_x0, out_y0)
+    return _frozen(Grid.trusted(fused.astype(np.int8, copy=False), res, out_x0, out_y0))
+
+
+def _frozen(grid: Grid) -> Grid:
+    """The fused grid, read-only: a consumer holding it (the navigator) knows that the same object is
+    the same map without comparing every cell. A new map is a new grid."""
+    grid.data.flags.writeable = False
+    return grid
 
 
 def _confidence_table() -> np.ndarray:

@@ -202,13 +202,20 @@ class Navigator:
     # --- map -----------------------------------------------------------------------------------
     def _grid_changed(self, grid: Grid) -> bool:
         geom = (grid.resolution, grid.origin_x, grid.origin_y, grid.data.shape)
+        # read-only data (the fusion's grids) that is the very array compared last cannot have changed
+        if grid is self._grid_ref and grid.data is self._grid_copy and not grid.data.flags.writeable \
+                and geom == self._grid_geom:
+            return False
         if grid is self._grid_ref and geom == self._grid_geom and self._grid_copy is not None \
                 and np.array_equal(grid.data, self._grid_copy):
             return False
         if geom == self._grid_geom and self._grid_copy is not None and np.array_equal(grid.data, self._grid_copy):
             self._grid_ref = grid
+            if not grid.data.flags.writeable:
+                self._grid_copy = grid.data
             return False
-        self._grid_ref, self._grid_geom, self._grid_copy = grid, geom, grid.data.copy()
+        self._grid_ref, self._grid_geom = grid, geom
+        self._grid_copy = grid.data if not grid.data.flags.writeable else grid.data.copy()
         return True
 
     def update_map(self, grid: Grid, pose: tuple[float, float, float]) -> bool:

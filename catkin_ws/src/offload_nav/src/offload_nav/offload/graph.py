@@ -37,7 +37,7 @@ OCCUPANCY_GRID_OVERHEAD = 100  # bytes of a serialized OccupancyGrid besides its
 
 def slam_grid(slam: GridSlam) -> Grid:
     data, resolution, origin_x, origin_y = slam.occupancy_percent()
-    return Grid(data=data, resolution=resolution, origin_x=origin_x, origin_y=origin_y)
+    return Grid.trusted(data, resolution, origin_x, origin_y)      # the SLAM core writes -1..100 only
 
 
 class InProcessGraph:
