@@ -141,6 +141,9 @@ void PoseGraphSlam::submap(size_t first, size_t last, const CPose2D& frame, Norm
 {
 	out.clear();
 	const CPose2D inv = CPose2D() - frame;
+	size_t total = 0;
+	for (size_t k = first; k <= last && k < kfs_.size(); ++k) total += kfs_[k].pts.size();
+	out.reserve(total);
 	for (size_t k = first; k <= last && k < kfs_.size(); ++k)
 		out.add(kfs_[k].pts, kfs_[k].nrm, kfs_[k].nok, inv + node(k));
 	out.finish();

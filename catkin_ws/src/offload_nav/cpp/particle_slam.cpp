@@ -35,6 +35,9 @@ void ParticleSlam::build_local(Particle& p) const
 	auto cloud = std::make_shared<NormalCloud>();
 	const size_t last = kfs_.size() - 1;
 	const size_t first = recent_keyframes_start(kfs_, last, o_.local_map_reach, o_.local_map_max_keyframes);
+	size_t recent = 0;
+	for (size_t k = first; k <= last; ++k) recent += kfs_[k].pts.size();
+	cloud->reserve(recent);
 	for (size_t k = first; k <= last; ++k) cloud->add(kfs_[k].pts, kfs_[k].nrm, kfs_[k].nok, p.kf[k]);
 	// Revisits: older keyframes near this particle's pose, nearest first.
 	const double radius = o_.revisit_reach * kfs_[last].reach;
@@ -46,6 +49,9 @@ void ParticleSlam::build_local(Particle& p) const
 	}
 	std::sort(near.begin(), near.end());
 	if (near.size() > size_t(std::max(0, o_.revisit_max_keyframes))) near.resize(size_t(o_.revisit_max_keyframes));
+	size_t total = cloud->size();
+	for (const auto& [d, k] : near) total += kfs_[k].pts.size();
+	cloud->reserve(total);
 	for (const auto& [d, k] : near) cloud->add(kfs_[k].pts, kfs_[k].nrm, kfs_[k].nok, p.kf[k]);
 	cloud->finish();
 	p.local = std::move(cloud);

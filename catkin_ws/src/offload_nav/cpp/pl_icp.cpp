@@ -52,7 +52,7 @@ void NormalCloud::add(const std::vector<Point2>& pts, const std::vector<Point2>&
 					  const mrpt::poses::CPose2D& pose)
 {
 	const double c = std::cos(pose.phi()), s = std::sin(pose.phi());
-	map.reserve(map.size() + pts.size());
+	if (map.size() + pts.size() > normals.capacity()) reserve(2 * (map.size() + pts.size()));
 	for (size_t i = 0; i < pts.size(); ++i)
 	{
 		const auto& p = pts[i];

@@ -33,6 +33,13 @@ struct NormalCloud
 	void clear();
 	void add(const std::vector<Point2>& pts, const std::vector<Point2>& normals, const std::vector<uint8_t>& ok,
 			 const mrpt::poses::CPose2D& pose);
+	// Room for n points in all (add() appends): one allocation for a reference built of many keyframes.
+	void reserve(size_t n)
+	{
+		map.reserve(n);
+		normals.reserve(n);
+		ok.reserve(n);
+	}
 	void finish() { map.mark_as_modified(); }
 	size_t size() const { return normals.size(); }
 };

@@ -172,6 +172,13 @@ def test_potential_is_the_local_planners_goal_distance():
     assert d[0] < 0.2 and d[1] == pytest.approx(2.5, abs=0.15) and d[2] == pytest.approx(5.0, abs=0.15)
     assert plan.distance_to_path(3.0, 3.0) == pytest.approx(1.0, abs=0.15)
     assert np.isinf(plan.distance_to_goal(-50.0, 0.0))
+    # one point (floats, the navigator's call) is looked up as the vectorised call does, edges included
+    rng = np.random.default_rng(1)
+    xs = np.concatenate([rng.uniform(-1.0, 7.0, 300), [plan.origin_x, plan.origin_x - 1e-12, 6.0]])
+    ys = np.concatenate([rng.uniform(-1.0, 5.0, 300), [plan.origin_y, 2.0, plan.origin_y + 1e-12]])
+    want = plan.distance_to_goal(xs, ys)
+    got = np.array([plan.distance_to_goal(float(x), float(y)) for x, y in zip(xs, ys)])
+    assert np.array_equal(got, want)
 
 
 @pytest.mark.parametrize("k", [1, 2, 3, 4])

@@ -89,6 +89,13 @@ class Plan:
         cheapest path; inf where unreachable or outside the planned area."""
         if self.potential is None:
             return np.full(np.shape(x), np.inf)
+        if isinstance(x, float) and isinstance(y, float) and math.isfinite(x) and math.isfinite(y):
+            # one point (the navigator's every cycle): the same cell without numpy's array overhead
+            h, w = self.potential.shape
+            col = math.floor((x - self.origin_x) / self.resolution)
+            row = math.floor((y - self.origin_y) / self.resolution)
+            inside = 0 <= row < h and 0 <= col < w
+            return np.float64(self.potential[row, col]) if inside else np.float64(np.inf)
         r, c, inside = self._cells(x, y)
         return np.where(inside, self.potential[r, c], np.inf)
 
