@@ -386,19 +386,44 @@ py::array_t<uint8_t> inflate_costs(Array<bool> lethal_in, int64_t r0, int64_t c0
       int32_t* dst = g2.data() + (y - R0) * w;
       for (int64_t x = c0; x < c1; ++x) dst[x - c0] = line[x - lo] * line[x - lo];
     }
-    // each cell's best row: min over rows y + dy within reach of g2 + dy^2, a row at a time
+    // each cell's best row, min over rows yy of g2[yy] + (y - yy)^2: per column, the lower envelope of
+    // those parabolas (Felzenszwalb and Huttenlocher's exact transform; rows with no lethal cell within
+    // reach hold far^2, whose parabolas only matter beyond reach, where every cell costs 0)
     const int32_t limit = static_cast<int32_t>(reach * reach);
-    std::vector<int32_t> best(static_cast<size_t>(w));
-    for (int64_t y = r0; y < r1; ++y) {
-      std::fill(best.begin(), best.end(), limit + 1);
-      const int64_t y_lo = std::max(R0, y - reach), y_hi = std::min(R1 - 1, y + reach);
-      for (int64_t yy = y_lo; yy <= y_hi; ++yy) {
-        const int32_t dy2 = static_cast<int32_t>((yy - y) * (yy - y));
-        const int32_t* src = g2.data() + (yy - R0) * w;
-        for (int64_t x = 0; x < w; ++x) best[x] = std::min(best[x], src[x] + dy2);
+    const int64_t n = R1 - R0;
+    std::vector<int64_t> v(static_cast<size_t>(n));        // rows of the envelope's parabolas
+    std::vector<double> z(static_cast<size_t>(n) + 1);     // where each takes over
+    std::vector<int32_t> col(static_cast<size_t>(n));
+    const int32_t none = far * far;
+    for (int64_t x = 0; x < w; ++x) {
+      for (int64_t i = 0; i < n; ++i) col[i] = g2[i * w + x];
+      int64_t k = -1;
+      for (int64_t q = 0; q < n; ++q) {
+        if (col[q] >= none) continue;
+        const double fq = static_cast<double>(col[q]) + static_cast<double>(q * q);
+        double sq = 0.0;
+        while (k >= 0) {
+          const int64_t p = v[k];
+          sq = (fq - (static_cast<double>(col[p]) + static_cast<double>(p * p))) / static_cast<double>(2 * (q - p));
+          if (sq > z[k]) break;
+          --k;
+        }
+        ++k;
+        v[k] = q;
+        z[k] = k == 0 ? -std::numeric_limits<double>::infinity() : sq;
+        z[k + 1] = std::numeric_limits<double>::infinity();
       }
-      uint8_t* dst = o + (y - r0) * w;
-      for (int64_t x = 0; x < w; ++x) dst[x] = best[x] <= limit ? table[best[x]] : 0;
+      int64_t j = 0;
+      for (int64_t y = r0; y < r1; ++y) {
+        const int64_t q = y - R0;
+        int32_t best = limit + 1;
+        if (k >= 0) {
+          while (z[j + 1] < static_cast<double>(q)) ++j;
+          const int64_t p = v[j];
+          best = col[p] + static_cast<int32_t>((q - p) * (q - p));
+        }
+        o[(y - r0) * w + x] = best <= limit ? table[best] : 0;
+      }
     }
   }
   return out;

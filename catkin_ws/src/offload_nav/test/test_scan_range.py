@@ -77,6 +77,8 @@ def test_scan_codec_round_trip_keeps_every_reading_class():
     ranges[::7], ranges[3::11], ranges[5::13] = np.inf, np.nan, -np.inf
     data = scan_codec.encode(ranges, 12.0)
     assert len(data) == scan_codec.encoded_size(ranges, 12.0)
+    for range_max in (4.0, 1.2, float(np.float32(1.2)), math.inf):    # finite readings beyond range_max too
+        assert len(scan_codec.encode(ranges, range_max)) == scan_codec.encoded_size(ranges, range_max)
     out, range_max = scan_codec.decode(data)
     assert range_max == pytest.approx(12.0)
     assert np.array_equal(np.isnan(out), np.isnan(ranges))

@@ -38,9 +38,12 @@ def _classes(ranges: np.ndarray, range_max: float) -> np.ndarray:
 
 
 def encoded_size(ranges, range_max: float) -> int:
-    """Bytes of :func:`encode` (without encoding)."""
-    cls = _classes(ranges, range_max)
-    return HEADER.size + (cls.size + 3) // 4 + 2 * int(np.count_nonzero(cls == _RETURN))
+    """Bytes of :func:`encode` (without encoding): the returns are _classes' (finite, below range_max),
+    counted without building the classes (the env sizes every offloaded scan)."""
+    r = np.asarray(ranges, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        returns = int(np.count_nonzero((r < range_max) & (r != -np.inf)))    # NaN and +inf fail the first
+    return HEADER.size + (r.size + 3) // 4 + 2 * returns
 
 
 def scan_message_bytes(ranges, range_max: float) -> int:
