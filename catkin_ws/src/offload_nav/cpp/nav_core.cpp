@@ -14,7 +14,6 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 namespace py = pybind11;
@@ -101,8 +100,11 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
     py::gil_scoped_release release;
     const double s0 = std::sin(yaw), c0 = std::cos(yaw);
     const double bin_width = 2.0 * M_PI / static_cast<double>(bins > 0 ? bins : 1);
-    // sin and cos of yaw + w t for each distinct w (the window's samples repeat each w per v)
-    std::unordered_map<double, std::vector<double>> trig;
+    // sin and cos of yaw + w t for each distinct w (the window's samples repeat each w per v, in one
+    // order: the next sample's w is looked for after the last one found, not hashed)
+    std::vector<double> trig_w;
+    std::vector<std::vector<double>> trig;
+    size_t last_w = 0;
     auto plan_lookup = [&](double px, double py_, double& to_path, double& to_goal) {
       if (!have_plan) {
         to_path = to_goal = inf;
@@ -117,8 +119,15 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       const double vn = v[n], wn = w[n];
       const bool straight = std::fabs(wn) < 1e-6;
       const double radius = vn / (straight ? 1.0 : wn);
-      auto it = trig.find(wn);
-      if (it == trig.end()) {
+      size_t wi = trig_w.size();
+      for (size_t j = 0; j < trig_w.size(); ++j) {
+        const size_t cand = (last_w + 1 + j) % trig_w.size();
+        if (trig_w[cand] == wn) {
+          wi = cand;
+          break;
+        }
+      }
+      if (wi == trig_w.size()) {
         std::vector<double> sc(4 * T);
         for (int64_t k = 0; k < T; ++k) {
           const double th = yaw + wn * t[k];
@@ -127,14 +136,16 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
           sc[4 * k + 3] = bins > 0 ? static_cast<double>(
               ((static_cast<int64_t>(std::nearbyint(th / bin_width)) % bins) + bins) % bins) : 0.0;
         }
-        it = trig.emplace(wn, std::move(sc)).first;
+        trig_w.push_back(wn);
+        trig.push_back(std::move(sc));
       }
-      const std::vector<double>& sc = it->second;
+      last_w = wi;
+      const std::vector<double>& sc = trig[wi];
       bool hit = false;
       uint8_t worst = 0;
-      double ex = x, ey = y, eth = yaw;
+      double ex = x, ey = y, ec = c0, es = s0;  // the end pose, its heading's cos and sin
       for (int64_t k = 0; k < T; ++k) {
-        const double th = sc[4 * k], sth = sc[4 * k + 1], cth = sc[4 * k + 2];
+        const double sth = sc[4 * k + 1], cth = sc[4 * k + 2];
         const double px = straight ? x + vn * t[k] * c0 : x + radius * (sth - s0);
         const double py_ = straight ? y + vn * t[k] * s0 : y - radius * (cth - c0);
         int64_t r, c;
@@ -143,7 +154,7 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
           const uint8_t cc = in ? cost[r * cm.w + c] : static_cast<uint8_t>(unknown_cost);
           worst = std::max(worst, cc);
         }
-        if (k == steps - 1) ex = px, ey = py_, eth = th;
+        if (k == steps - 1) ex = px, ey = py_, ec = cth, es = sth;
         if (!in) continue;
         if (mode == 1) {
           hit = cost[r * cm.w + c] >= 253;
@@ -166,8 +177,8 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       occ[n] = static_cast<double>(worst);
       plan_lookup(ex, ey, path_end[n], goal_end[n]);
       if (score_front) {
-        const double fx = ex + forward_point_distance * std::cos(eth);
-        const double fy = ey + forward_point_distance * std::sin(eth);
+        const double fx = ex + forward_point_distance * ec;
+        const double fy = ey + forward_point_distance * es;
         double gf;
         plan_lookup(fx, fy, path_front[n], gf);
         goal_front[n] = std::isfinite(gf) ? gf : goal_end[n];
