@@ -22,6 +22,10 @@ namespace py = pybind11;
 
 namespace {
 
+using Array2 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+template <typename T>
+using Array = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
 py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::array::forcecast> step,
                                int goal_row, int goal_col, double blocked) {
   if (step.ndim() != 2) throw std::invalid_argument("cost_to_go: step_cost must be a 2-D array");
@@ -107,6 +111,106 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
   return out;
 }
 
+
+// The path from `start` down the potential to its zero, as nav/global_planner.py's descent took it:
+// each step to the neighbour (in the order right, left, up, down, then the diagonals) whose potential
+// is lower than here and whose potential plus the edge cost (length * (here + there) * scale / 2) is
+// least, the first of equal ones; it stops at a cell with no lower neighbour or after H*W steps.
+py::array_t<int64_t> descend(Array2 potential, Array2 step_cost, int64_t start_row, int64_t start_col, double scale) {
+  if (potential.ndim() != 2 || step_cost.ndim() != 2 || potential.shape(0) != step_cost.shape(0) ||
+      potential.shape(1) != step_cost.shape(1))
+    throw std::invalid_argument("descend: potential and step_cost must be 2-D arrays of one shape");
+  const int64_t H = potential.shape(0), W = potential.shape(1);
+  if (start_row < 0 || start_row >= H || start_col < 0 || start_col >= W)
+    throw std::invalid_argument("descend: start cell outside the grid");
+  const double* pot = potential.data();
+  const double* step = step_cost.data();
+  const double diag = std::sqrt(2.0);
+  const int dr[8] = {0, 0, 1, -1, 1, 1, -1, -1};
+  const int dc[8] = {1, -1, 0, 0, 1, -1, 1, -1};
+  const double len[8] = {1.0, 1.0, 1.0, 1.0, diag, diag, diag, diag};
+  std::vector<int64_t> cells{start_row, start_col};
+  {
+    py::gil_scoped_release release;
+    int64_t r = start_row, c = start_col;
+    const size_t limit = static_cast<size_t>(H * W);
+    const double half_scale = 0.5 * scale;
+    while (pot[r * W + c] > 0.0 && cells.size() / 2 <= limit) {
+      const double best = pot[r * W + c];
+      const double here = half_scale * step[r * W + c];
+      bool found = false;
+      double nv = 0.0;
+      int64_t nr = 0, nc = 0;
+      for (int k = 0; k < 8; ++k) {
+        const int64_t rr = r + dr[k], cc = c + dc[k];
+        if (rr < 0 || rr >= H || cc < 0 || cc >= W) continue;
+        const double v = pot[rr * W + cc];
+        if (v < best) {
+          const double v2 = v + len[k] * (here + half_scale * step[rr * W + cc]);
+          if (!found || v2 < nv) found = true, nv = v2, nr = rr, nc = cc;
+        }
+      }
+      if (!found) break;
+      r = nr, c = nc;
+      cells.push_back(r), cells.push_back(c);
+    }
+  }
+  const py::ssize_t n = static_cast<py::ssize_t>(cells.size() / 2);
+  py::array_t<int64_t> out(std::vector<py::ssize_t>{n, 2});
+  std::copy(cells.begin(), cells.end(), out.mutable_data());
+  return out;
+}
+
+// In place: the planner's too-close cells (`cells`) within `passes` cells of the reachable area get a
+// potential growing by `penalty` per cell inward, as nav/global_planner.py computed it with OpenCV: in
+// float32, each pass every such cell takes min(its 3 x 3 neighbourhood) + penalty where that is lower
+// (all from the previous pass's values), until nothing changes; then every such cell with a value
+// takes it (as float32). Each pass looks only at the cells next to the previous pass's changes.
+void extend_into(py::array_t<double> potential, Array<bool> cells_in, int passes, double penalty) {
+  if (potential.ndim() != 2 || !(potential.flags() & py::array::c_style) || !potential.writeable())
+    throw std::invalid_argument("extend_into: potential must be a writable C-contiguous 2-D array");
+  if (cells_in.ndim() != 2 || cells_in.shape(0) != potential.shape(0) || cells_in.shape(1) != potential.shape(1))
+    throw std::invalid_argument("extend_into: cells must have the potential's shape");
+  const int64_t H = potential.shape(0), W = potential.shape(1), N = H * W;
+  double* pot = potential.mutable_data();
+  const bool* cells = cells_in.data();
+  py::gil_scoped_release release;
+  const float far = 1e30f, half = far * 0.5f, pen = static_cast<float>(penalty);
+  std::vector<float> ext(static_cast<size_t>(N));
+  for (int64_t i = 0; i < N; ++i) ext[i] = std::isfinite(pot[i]) ? static_cast<float>(pot[i]) : far;
+  std::vector<int64_t> todo, changed;
+  for (int64_t i = 0; i < N; ++i)
+    if (cells[i]) todo.push_back(i);
+  std::vector<std::pair<int64_t, float>> updates;
+  std::vector<uint8_t> queued(static_cast<size_t>(N), 0);
+  for (int p = 0; p < passes && !todo.empty(); ++p) {
+    updates.clear();
+    for (const int64_t i : todo) {
+      const int64_t r = i / W, c = i % W;
+      float m = far;  // outside the grid: far (OpenCV's constant border)
+      for (int64_t rr = std::max<int64_t>(0, r - 1); rr <= std::min(H - 1, r + 1); ++rr)
+        for (int64_t cc = std::max<int64_t>(0, c - 1); cc <= std::min(W - 1, c + 1); ++cc)
+          m = std::min(m, ext[rr * W + cc]);
+      const float cand = m + pen;
+      if (cand < ext[i] && cand < half) updates.emplace_back(i, cand);
+    }
+    for (const auto& [i, v] : updates) ext[i] = v;
+    // the next pass: the cells next to a change
+    todo.clear();
+    for (const auto& [i, v] : updates) {
+      const int64_t r = i / W, c = i % W;
+      for (int64_t rr = std::max<int64_t>(0, r - 1); rr <= std::min(H - 1, r + 1); ++rr)
+        for (int64_t cc = std::max<int64_t>(0, c - 1); cc <= std::min(W - 1, c + 1); ++cc) {
+          const int64_t j = rr * W + cc;
+          if (cells[j] && !queued[j]) queued[j] = 1, todo.push_back(j);
+        }
+    }
+    for (const int64_t j : todo) queued[j] = 0;
+  }
+  for (int64_t i = 0; i < N; ++i)
+    if (cells[i] && ext[i] < half) pot[i] = static_cast<double>(ext[i]);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_planner_core, m) {
@@ -119,4 +223,11 @@ PYBIND11_MODULE(_planner_core, m) {
         "Cheapest cost-to-go from (goal_row, goal_col) of every cell of step_cost (H, W) float64: edge "
         "(a, b) costs length * (step[a] + step[b]) / 2; cells with step >= blocked are not entered; "
         "inf where unreachable.");
+  m.def("descend", &descend, py::arg("potential"), py::arg("step_cost"), py::arg("start_row"), py::arg("start_col"),
+        py::arg("scale"),
+        "(K, 2) cells (row, col) from the start down the potential to its zero by steepest descent (see "
+        "nav/global_planner.py's descend).");
+  m.def("extend_into", &extend_into, py::arg("potential"), py::arg("cells"), py::arg("passes"), py::arg("penalty"),
+        "In place: cells (bool, the potential's shape) within `passes` cells of finite potential get it "
+        "grown by `penalty` per cell inward, in float32 (see nav/global_planner.py's _extend_into).");
 }

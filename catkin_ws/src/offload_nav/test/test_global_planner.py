@@ -2,6 +2,7 @@
 import heapq
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -192,3 +193,81 @@ def test_coarse_cells_take_the_highest_cost_of_their_fine_cells(k):
         padded[:h, :w] = a
         expected = padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).max(axis=(1, 3))
         assert np.array_equal(_pool_max(a, k), expected)
+
+
+NEIGHBOURS = ((0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0),
+              (1, 1, math.sqrt(2.0)), (1, -1, math.sqrt(2.0)), (-1, 1, math.sqrt(2.0)), (-1, -1, math.sqrt(2.0)))
+
+
+def reference_extend_into(potential: np.ndarray, cells: np.ndarray, passes: int, penalty: float) -> None:
+    """The numpy/OpenCV version the C++ extend_into replaced."""
+    if passes <= 0 or not cells.any():
+        return
+    far = np.float32(1e30)
+    ext = np.where(np.isfinite(potential), potential, far).astype(np.float32)
+    kernel = np.ones((3, 3), np.uint8)
+    for _ in range(passes):
+        cand = cv2.erode(ext, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(far)) + np.float32(penalty)
+        upd = cells & (cand < ext) & (cand < far * 0.5)
+        if not upd.any():
+            break
+        ext[upd] = cand[upd]
+    done = cells & (ext < far * 0.5)
+    potential[done] = ext[done]
+
+
+def reference_descend(potential: np.ndarray, step_cost: np.ndarray, start: tuple[int, int],
+            scale: float = 1.0) -> list[tuple[int, int]]:
+    """The Python descent the C++ descend replaced."""
+    H, W = potential.shape
+    pot = potential
+    r, c = start
+    cells = [(r, c)]
+    limit = H * W
+    while pot[r, c] > 0.0 and len(cells) <= limit:
+        best, nxt = pot[r, c], None
+        here = 0.5 * scale * step_cost[r, c]
+        for dr, dc, length in NEIGHBOURS:
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < H and 0 <= cc < W:
+                v = pot[rr, cc]
+                if v < best:
+                    v2 = v + length * (here + 0.5 * scale * step_cost[rr, cc])
+                    if nxt is None or v2 < nxt[0]:
+                        nxt = (v2, rr, cc)
+        if nxt is None:
+            break
+        r, c = nxt[1], nxt[2]
+        cells.append((r, c))
+    return cells
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_descent_and_extension_equal_the_python_references(seed):
+    """The C++ descend and extend_into give the Python versions' cells and values exactly, on
+    potentials from random step costs with blocked cells, ties (integer steps) and edge cells."""
+    from offload_nav._planner_core import descend, extend_into
+    rng = np.random.default_rng(seed)
+    shape = (37, 53)
+    step = rng.integers(1, 4, shape).astype(np.float64) if seed == 1 else 1.0 + rng.random(shape) * 2.0
+    blocked = rng.random(shape) < 0.15
+    blocked[10:30, 25] = True
+    goal = (3, 50)
+    blocked[goal] = False
+    step[blocked] = BLOCKED
+    pot = cost_to_go(step, goal[0], goal[1], BLOCKED) * 0.05
+    for start in [(35, 1), (0, 0), (20, 30), goal]:
+        if np.isfinite(pot[start]):
+            want = reference_descend(pot, step, start, 0.05)
+            got = descend(pot, step, start[0], start[1], 0.05)
+            assert [tuple(map(int, c)) for c in got] == want
+    for passes, penalty in [(3, 0.6), (8, 1.7), (1, 0.1)]:
+        a, b = pot.copy(), pot.copy()
+        reference_extend_into(a, blocked, passes, penalty)
+        extend_into(b, blocked, passes, penalty)
+        assert np.array_equal(a, b)
+        assert np.isfinite(b[blocked]).any() and not np.array_equal(b, pot)
+    with pytest.raises(ValueError, match="start cell outside"):
+        descend(pot, step, 40, 0, 0.05)
+    with pytest.raises(ValueError, match="shape"):
+        extend_into(pot.copy(), blocked[:, :-1], 2, 1.0)

@@ -26,17 +26,14 @@ from offload_nav.core.params import param, validate
 from offload_nav.nav.costmap import INSCRIBED, LETHAL, MAX_NON_OBSTACLE, Costmap
 
 try:
-    from offload_nav._planner_core import cost_to_go
+    from offload_nav._planner_core import cost_to_go, descend, extend_into
     _CORE_ERROR: Optional[ImportError] = None
 except ImportError as _exc:  # pragma: no cover - depends on the build
-    cost_to_go = None
+    cost_to_go = descend = extend_into = None
     _CORE_ERROR = _exc
 
 BLOCKED = 1.0e30
 """Step cost marking a non-traversable cell (any value >= the grid's ``blocked_cost`` works)."""
-_SQRT2 = math.sqrt(2.0)
-_NEIGHBOURS = ((0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0),
-               (1, 1, _SQRT2), (1, -1, _SQRT2), (-1, 1, _SQRT2), (-1, -1, _SQRT2))
 
 
 @dataclass
@@ -147,54 +144,6 @@ def _pool_max(a: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def _extend_into(potential: np.ndarray, cells: np.ndarray, passes: int, penalty: float) -> None:
-    """Gives ``cells`` (too close to obstacles, not planned through) within ``passes`` cells of the
-    reachable area a potential growing by ``penalty`` per cell inward, in place: a robot whose
-    trajectory ends there (it may, when its footprint still clears the obstacle) is then scored,
-    not rejected, and drawn back out."""
-    if passes <= 0 or not cells.any():
-        return
-    far = np.float32(1e30)
-    ext = np.where(np.isfinite(potential), potential, far).astype(np.float32)
-    kernel = np.ones((3, 3), np.uint8)
-    for _ in range(passes):
-        cand = cv2.erode(ext, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(far)) + np.float32(penalty)
-        upd = cells & (cand < ext) & (cand < far * 0.5)
-        if not upd.any():
-            break
-        ext[upd] = cand[upd]
-    done = cells & (ext < far * 0.5)
-    potential[done] = ext[done]
-
-
-def descend(potential: np.ndarray, step_cost: np.ndarray, start: tuple[int, int],
-            scale: float = 1.0) -> list[tuple[int, int]]:
-    """Cells from ``start`` to the potential's zero by steepest descent (each step to the neighbour
-    minimising its potential plus the edge cost: an optimal predecessor once the potential converged).
-    ``scale``: potential units per cell-length edge cost (the resolution when the potential is in m)."""
-    H, W = potential.shape
-    pot = potential
-    r, c = start
-    cells = [(r, c)]
-    limit = H * W
-    while pot[r, c] > 0.0 and len(cells) <= limit:
-        best, nxt = pot[r, c], None
-        here = 0.5 * scale * step_cost[r, c]
-        for dr, dc, length in _NEIGHBOURS:
-            rr, cc = r + dr, c + dc
-            if 0 <= rr < H and 0 <= cc < W:
-                v = pot[rr, cc]
-                if v < best:
-                    v2 = v + length * (here + 0.5 * scale * step_cost[rr, cc])
-                    if nxt is None or v2 < nxt[0]:
-                        nxt = (v2, rr, cc)
-        if nxt is None:
-            break
-        r, c = nxt[1], nxt[2]
-        cells.append((r, c))
-    return cells
-
-
 class GlobalPlanner:
     """Plans on a :class:`~offload_nav.nav.costmap.Costmap`; see the module docstring."""
 
@@ -253,16 +202,19 @@ class GlobalPlanner:
         step[blocked] = BLOCKED
         potential = cost_to_go(step, g_cell[0], g_cell[1], BLOCKED)
         reach = float(costmap.config.circumscribed_radius) + res
-        _extend_into(potential, blocked & (cost < LETHAL), int(math.ceil(reach / res)), 2.0 * (1.0 + cfg.cost_factor))
+        # a robot whose trajectory ends in a too-close cell (it may, when its footprint still clears the
+        # obstacle) is then scored, not rejected, and drawn back out
+        too_close = blocked & (cost < LETHAL)
+        if too_close.any():
+            extend_into(potential, too_close, int(math.ceil(reach / res)), 2.0 * (1.0 + cfg.cost_factor))
         potential *= res                      # cost-weighted cells -> cost-weighted metres
         base = dict(goal=goal_xy, potential=potential, resolution=res, origin_x=ox, origin_y=oy)
         if not math.isfinite(potential[s_cell]):
             return Plan(False, f"no path from ({sx:.2f}, {sy:.2f}) to ({gx:.2f}, {gy:.2f}): the goal is "
                                "cut off by obstacles", time_ms=_ms(t0), **base)
-        cells = descend(potential, step, s_cell, res)
-        if cells[-1] != g_cell:
+        rc = descend(potential, step, s_cell[0], s_cell[1], res)      # steepest descent to the goal
+        if tuple(rc[-1]) != g_cell:
             return Plan(False, "descent did not reach the goal", time_ms=_ms(t0), **base)
-        rc = np.array(cells)
         path = np.column_stack([xs[rc[:, 1]], ys[rc[:, 0]]])
         path[0] = (sx, sy)
         path[-1] = goal_xy
