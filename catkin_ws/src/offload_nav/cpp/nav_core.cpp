@@ -18,6 +18,17 @@
 
 namespace py = pybind11;
 
+// The baseline x86-64 target has no floor instruction: std::floor is a libm call, two per simulated
+// pose in the trajectory scoring. An SSE4.1 clone (roundsd; picked when the module loads, on CPUs that
+// have it, i.e. any x86-64 since 2008) scores a quarter faster. Both clones compile from this one
+// source and floor is exact in either, so they agree bit for bit. Other targets and older compilers
+// build the one default version.
+#if defined(__x86_64__) && ((defined(__clang__) && __clang_major__ >= 14) || (!defined(__clang__) && defined(__GNUC__) && __GNUC__ >= 6))
+#define OFFLOAD_NAV_SSE41_CLONE __attribute__((target_clones("sse4.1", "default")))
+#else
+#define OFFLOAD_NAV_SSE41_CLONE
+#endif
+
 namespace {
 
 template <typename T>
@@ -44,6 +55,7 @@ Lattice lattice_of(const py::array& a, double ox, double oy, double res, const c
   return Lattice{ox, oy, res, static_cast<int64_t>(a.shape(0)), static_cast<int64_t>(a.shape(1))};
 }
 
+OFFLOAD_NAV_SSE41_CLONE
 py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<double> w_in,
                     Array<double> times_in, int steps, double forward_point_distance, bool score_front,
                     Array<uint8_t> cost_in, double cost_ox, double cost_oy, double cost_res, int unknown_cost,
