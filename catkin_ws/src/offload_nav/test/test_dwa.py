@@ -61,6 +61,20 @@ def test_samples_lie_in_the_dynamic_window():
     assert stopped[:, 0].min() >= cfg.min_vel_x
 
 
+@pytest.mark.parametrize("nv, nw", [(20, 20), (1, 1), (2, 7), (13, 1)])
+def test_the_largest_sample_speeds_are_the_windows_ends(nv, nw):
+    """compute() takes the horizon's step count from the largest |v| and |w| of the samples without
+    scanning them: the window's ends (or the one sample's), exactly the samples' own maxima."""
+    from offload_nav.nav.dwa import _largest_magnitude
+    dwa = DWAPlanner(DWAConfig(vx_samples=nv, vth_samples=nw, min_vel_x=-0.5))
+    rng = np.random.default_rng(nv * 31 + nw)
+    for vx, wz in rng.uniform((-0.8, -3.0), (2.5, 3.0), (300, 2)):
+        lo_v, hi_v, lo_w, hi_w = dwa._window(float(vx), float(wz), None)
+        s = dwa.samples(float(vx), float(wz))
+        assert _largest_magnitude(lo_v, hi_v, nv) == np.abs(s[:, 0]).max()
+        assert _largest_magnitude(lo_w, hi_w, nw) == np.abs(s[:, 1]).max()
+
+
 def test_rollout_is_exact_on_arcs():
     xs, ys, th = rollout(0.0, 0.0, 0.0, np.array([1.0, 1.0]), np.array([0.0, 1.0]), np.array([math.pi]))
     assert xs[0, 0] == pytest.approx(math.pi) and ys[0, 0] == pytest.approx(0.0)

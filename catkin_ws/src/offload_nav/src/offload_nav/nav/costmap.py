@@ -380,7 +380,7 @@ class Costmap:
         if not (0 <= row < self.height and 0 <= col < self.width):
             return False
         n = self.config.heading_bins
-        b = int(np.rint(yaw / (2.0 * math.pi / n))) % n
+        b = round(yaw / (2.0 * math.pi / n)) % n        # half to even, as heading_bin's np.rint
         r0, c0, stack = self._window(row, row + 1, col, col + 1, self.config.footprint_padding)
         return bool(stack[b, row - r0, col - c0])
 

@@ -145,6 +145,12 @@ def rollout(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, times:
     return xs, ys, th
 
 
+def _largest_magnitude(lo: float, hi: float, n: int) -> float:
+    """The largest |value| of dwa_samples' n values on [lo, hi] (w = 0, when added, is never larger):
+    the ends', which a linspace holds exactly, or the one sample's (the window's middle)."""
+    return max(abs(lo), abs(hi)) if n > 1 else abs(0.5 * (lo + hi))
+
+
 class DWAPlanner:
     """Samples, simulates and scores velocities; see the module docstring."""
 
@@ -161,6 +167,12 @@ class DWAPlanner:
     def samples(self, vx: float, wz: float, dt: Optional[float] = None) -> np.ndarray:
         """(N, 2) velocity samples of the dynamic window around the current (vx, wz)."""
         c = self.config
+        # evenly spaced (np.linspace's values), w = 0 added when the window holds it, v major
+        return dwa_samples(*self._window(vx, wz, dt), c.vx_samples, c.vth_samples)
+
+    def _window(self, vx: float, wz: float, dt: Optional[float]) -> tuple[float, float, float, float]:
+        """(lo_v, hi_v, lo_w, hi_w): the dynamic window around the current (vx, wz)."""
+        c = self.config
         dt = self.period if dt is None else dt
         top = min(c.max_vel_x, c.max_vel_trans)
         bottom = max(c.min_vel_x, -c.max_vel_trans)
@@ -172,18 +184,22 @@ class DWAPlanner:
             lo_v = hi_v = min(max(0.0, bottom), top)
         if lo_w > hi_w:
             lo_w = hi_w = 0.0
-        # evenly spaced (np.linspace's values), w = 0 added when the window holds it, v major
-        return dwa_samples(lo_v, hi_v, lo_w, hi_w, c.vx_samples, c.vth_samples)
+        return lo_v, hi_v, lo_w, hi_w
 
     def compute(self, pose: tuple[float, float, float], velocity: tuple[float, float], costmap: Costmap,
                 plan: Plan, dt: Optional[float] = None, near_goal: bool = False) -> DWAResult:
         """Scores the dynamic window's samples; returns the best command (0, 0 when none is valid)."""
         c = self.config
         x, y, yaw = (float(v) for v in pose)
-        samp = self.samples(float(velocity[0]), float(velocity[1]), dt)
+        lo_v, hi_v, lo_w, hi_w = window = self._window(float(velocity[0]), float(velocity[1]), dt)
+        samp = dwa_samples(*window, c.vx_samples, c.vth_samples)
         v, w = samp[:, 0], samp[:, 1]
-        vmax = max(float(np.abs(v).max()), 1e-9)
-        wmax = max(float(np.abs(w).max()), 1e-9)
+        if all(math.isfinite(e) for e in window):
+            vmax = max(_largest_magnitude(lo_v, hi_v, c.vx_samples), 1e-9)
+            wmax = max(_largest_magnitude(lo_w, hi_w, c.vth_samples), 1e-9)
+        else:
+            vmax = max(float(np.abs(v).max()), 1e-9)
+            wmax = max(float(np.abs(w).max()), 1e-9)
         steps = int(math.ceil(max(c.sim_time * vmax / c.sim_granularity,
                                   c.sim_time * wmax / c.angular_sim_granularity, 1.0)))
         dt_sim = c.sim_time / steps
