@@ -67,7 +67,13 @@ double ParticleSlam::log_likelihood(const NormalCloud& ref, const std::vector<Po
 	{
 		const double wx = pose.x() + c * q[0] - s * q[1], wy = pose.y() + s * q[0] + c * q[1];
 		float d2;
-		const size_t j = ref.map.kdTreeClosestPoint2D(static_cast<float>(wx), static_cast<float>(wy), d2);
+		size_t j;
+		// nothing within 1.01 x the cut: the distance counts as the cut, as min(d, cut) made it
+		if (!ref.nearest(static_cast<float>(wx), static_cast<float>(wy), static_cast<float>(1.0201 * cut * cut), j, d2))
+		{
+			sum += -0.5 * cut * cut / (sigma * sigma);
+			continue;
+		}
 		double d = std::sqrt(double(d2));
 		if (d < cut && ref.ok[j])
 		{

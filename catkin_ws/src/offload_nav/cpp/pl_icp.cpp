@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace offload_nav
 {
@@ -46,6 +47,45 @@ void NormalCloud::clear()
 	map.clear();
 	normals.clear();
 	ok.clear();
+	tree_.reset();
+}
+
+namespace
+{
+// The float just above a double bound: every float distance below the bound is below it.
+float above(double bound) { return std::nextafter(static_cast<float>(bound), std::numeric_limits<float>::infinity()); }
+
+// nanoflann's result set for one neighbour, starting from a bound instead of +inf.
+struct BoundedNearest
+{
+	float worst;
+	size_t index = 0;
+	bool found = false;
+	bool full() const { return found; }
+	float worstDist() const { return worst; }
+	bool addPoint(float dist, unsigned long i)
+	{
+		if (dist < worst) worst = dist, index = i, found = true;
+		return true;
+	}
+};
+}  // namespace
+
+bool NormalCloud::nearest(float x, float y, float max_d2, size_t& index, float& d2) const
+{
+	if (map.size() == 0) return false;
+	if (!tree_)
+	{
+		points_.map = &map;
+		tree_ = std::make_unique<Tree>(2, points_, nanoflann::KDTreeSingleIndexAdaptorParams(10));  // MRPT's leaf size
+		tree_->buildIndex();
+	}
+	BoundedNearest r{max_d2};
+	const float q[2] = {x, y};
+	tree_->findNeighbors(r, q, nanoflann::SearchParams());
+	if (!r.found) return false;
+	index = r.index, d2 = r.worst;
+	return true;
 }
 
 void NormalCloud::add(const std::vector<Point2>& pts, const std::vector<Point2>& nrm, const std::vector<uint8_t>& valid,
@@ -85,7 +125,9 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 		{
 			const double wx = x + c * p[0] - s * p[1], wy = y + s * p[0] + c * p[1];
 			float d2;
-			const size_t j = ref.map.kdTreeClosestPoint2D(static_cast<float>(wx), static_cast<float>(wy), d2);
+			size_t j;
+			// the bound one float above thr^2: the test below decides, as it did on the nearest point
+			if (!ref.nearest(static_cast<float>(wx), static_cast<float>(wy), above(thr * thr), j, d2)) continue;
 			if (!(d2 < thr * thr) || !ref.ok[j]) continue;
 			float qx, qy, qz;
 			ref.map.getPoint(j, qx, qy, qz);
@@ -136,9 +178,10 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 	for (const auto& p : scan)
 	{
 		float d2;
-		ref.map.kdTreeClosestPoint2D(static_cast<float>(x + c * p[0] - s * p[1]),
-									 static_cast<float>(y + s * p[0] + c * p[1]), d2);
-		near += d2 < o.min_pair_dist * o.min_pair_dist;
+		size_t j;
+		const double bound = o.min_pair_dist * o.min_pair_dist;
+		near += ref.nearest(static_cast<float>(x + c * p[0] - s * p[1]), static_cast<float>(y + s * p[0] + c * p[1]),
+							above(bound), j, d2) && d2 < bound;
 	}
 	res.goodness = double(near) / scan.size();
 	res.pose = mrpt::poses::CPose2D(x, y, th);

@@ -9,9 +9,11 @@
 #include <mrpt/maps/CSimplePointsMap.h>
 #include <mrpt/math/CMatrixFixed.h>
 #include <mrpt/poses/CPose2D.h>
+#include <nanoflann.hpp>
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace offload_nav
@@ -27,9 +29,18 @@ void line_normals(const std::vector<Point2>& pts, const std::vector<float>& spac
 // A reference cloud with normals.
 struct NormalCloud
 {
-	mrpt::maps::CSimplePointsMap map;  // KD-tree over the points
+	mrpt::maps::CSimplePointsMap map;  // the points (MRPT's CICP aligns against it on a fallback)
 	std::vector<Point2> normals;
 	std::vector<uint8_t> ok;
+	NormalCloud() = default;
+	// A copy or a moved-to cloud builds its own search tree (the tree refers to its cloud).
+	NormalCloud(const NormalCloud& o) : map(o.map), normals(o.normals), ok(o.ok) {}
+	NormalCloud& operator=(const NormalCloud& o)
+	{
+		map = o.map, normals = o.normals, ok = o.ok;
+		tree_.reset();
+		return *this;
+	}
 	void clear();
 	void add(const std::vector<Point2>& pts, const std::vector<Point2>& normals, const std::vector<uint8_t>& ok,
 			 const mrpt::poses::CPose2D& pose);
@@ -40,8 +51,38 @@ struct NormalCloud
 		normals.reserve(n);
 		ok.reserve(n);
 	}
-	void finish() { map.mark_as_modified(); }
+	void finish()
+	{
+		map.mark_as_modified();
+		tree_.reset();
+	}
 	size_t size() const { return normals.size(); }
+	// The nearest point to (x, y) if its squared distance is below max_d2: its index and squared
+	// distance. The tree is the one MRPT's kdTreeClosestPoint2D builds over these points (nanoflann,
+	// same leaf size), and the search is that one with the bound as its initial worst distance: it
+	// finds the same point whenever that point is closer than the bound, pruning the rest (a scan
+	// point far from the map costs a few nodes, not a descent to the nearest wall).
+	bool nearest(float x, float y, float max_d2, size_t& index, float& d2) const;
+
+   private:
+	struct Points
+	{
+		const mrpt::maps::CSimplePointsMap* map;
+		size_t kdtree_get_point_count() const { return map->size(); }
+		float kdtree_get_pt(size_t i, int dim) const
+		{
+			return dim == 0 ? map->getPointsBufferRef_x()[i] : map->getPointsBufferRef_y()[i];
+		}
+		template <class BBox>
+		bool kdtree_get_bbox(BBox&) const
+		{
+			return false;
+		}
+	};
+	using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Points, float, unsigned int>,
+													 Points, 2, unsigned long>;
+	mutable Points points_{&map};
+	mutable std::unique_ptr<Tree> tree_;
 };
 
 struct PlIcpOptions
