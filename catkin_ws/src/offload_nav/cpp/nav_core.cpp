@@ -25,8 +25,10 @@ namespace py = pybind11;
 // build the one default version.
 #if defined(__x86_64__) && ((defined(__clang__) && __clang_major__ >= 14) || (!defined(__clang__) && defined(__GNUC__) && __GNUC__ >= 6))
 #define OFFLOAD_NAV_SSE41_CLONE __attribute__((target_clones("sse4.1", "default")))
+#define OFFLOAD_NAV_AVX2_CLONE __attribute__((target_clones("avx2", "default"), optimize("tree-vectorize")))
 #else
 #define OFFLOAD_NAV_SSE41_CLONE
+#define OFFLOAD_NAV_AVX2_CLONE
 #endif
 
 namespace {
@@ -278,6 +280,18 @@ py::tuple dwa_critics(Array<double> v_in, Array<double> w_in, Array<bool> collid
   return py::make_tuple(costs_out, valid_out, best, path_out, goal_out, occ_out, extra_out);
 }
 
+// One row of the fusion rule, branch-free so that it vectorises (an AVX2 clone where the CPU has it:
+// integer arithmetic, the same result): confidence |v - 50| for a known cell, -1 for unknown (< 0).
+OFFLOAD_NAV_AVX2_CLONE
+void fuse_row(int8_t* out, const int8_t* cloud, int64_t n) {
+  for (int64_t k = 0; k < n; ++k) {
+    const int16_t a = out[k], b = cloud[k];
+    const int16_t ca = a < 0 ? int16_t(-1) : static_cast<int16_t>(a > 50 ? a - 50 : 50 - a);
+    const int16_t cb = b < 0 ? int16_t(-1) : static_cast<int16_t>(b > 50 ? b - 50 : 50 - b);
+    out[k] = cb > ca ? cloud[k] : out[k];
+  }
+}
+
 // The map fusion's rule over a block (nav/fusion.py): where the cloud knows a cell the robot does not,
 // or is more confident (|v - 50| larger), the cloud's value replaces the robot's, in place.
 void fuse_block(py::array_t<int8_t> out, int64_t row0, int64_t col0, Array<int8_t> cloud_in) {
@@ -289,13 +303,7 @@ void fuse_block(py::array_t<int8_t> out, int64_t row0, int64_t col0, Array<int8_
   int8_t* o = out.mutable_data();
   const int8_t* c = cloud_in.data();
   py::gil_scoped_release release;
-  auto confidence = [](int8_t v) -> int { return v < 0 ? -1 : std::abs(static_cast<int>(v) - 50); };
-  for (int64_t r = 0; r < h; ++r) {
-    int8_t* orow = o + (row0 + r) * W + col0;
-    const int8_t* crow = c + r * w;
-    for (int64_t k = 0; k < w; ++k)
-      if (confidence(crow[k]) > confidence(orow[k])) orow[k] = crow[k];
-  }
+  for (int64_t r = 0; r < h; ++r) fuse_row(o + (row0 + r) * W + col0, c + r * w, w);
 }
 
 

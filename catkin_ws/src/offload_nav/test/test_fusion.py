@@ -355,3 +355,20 @@ def test_sampling_on_aligned_and_offset_lattices_equals_fancy_indexing(shift):
         for half in (0.0, 0.5 * res):
             got = src.sample_axes(xs, ys, half, half)
             assert np.array_equal(got, _sample_axes_reference(src, xs, ys, half, half)), (shift, w, h, half)
+
+
+def test_the_c_fusion_block_applies_the_rule_to_every_cell_value():
+    """_nav_core.fuse_block (vectorised where the CPU allows) against the rule written in numpy, over
+    every pair of cell values (-128..127, unknown and out-of-range included) and odd row lengths."""
+    from offload_nav._nav_core import fuse_block
+    values = np.arange(-128, 128, dtype=np.int16)
+    robot, cloud = (a.astype(np.int8) for a in np.meshgrid(values, values, indexing="ij"))
+    for width in (256, 37, 1):
+        r, c = robot[:, :width].copy(), cloud[:, :width].copy()
+        out = np.full((r.shape[0] + 4, width + 6), 7, dtype=np.int8)
+        out[2:-2, 3:-3] = r
+        fuse_block(out, 2, 3, c)
+        conf = lambda v: np.where(v < 0, -1, np.abs(v.astype(np.int16) - 50))
+        want = np.where(conf(c) > conf(r), c, r)
+        assert np.array_equal(out[2:-2, 3:-3], want)
+        assert (out[:2] == 7).all() and (out[-2:] == 7).all() and (out[:, :3] == 7).all() and (out[:, -3:] == 7).all()
