@@ -175,7 +175,7 @@ bool PoseGraphSlam::match(const NormalCloud& ref, const std::vector<Point2>& pts
 		icp.options.thresholdAng = mrpt::DEG2RAD(1.0);
 		icp.options.smallestThresholdDist = 2 * o_.resolution;
 		mrpt::slam::CICP::TReturnInfo info;
-		const auto pdf = icp.Align(&ref.map, &scan, guess, info);
+		const auto pdf = icp.Align(&ref.points_map(), &scan, guess, info);
 		if (!pdf || info.goodness < 0.5 * min_goodness) return false;
 		start = pdf->getMeanVal();
 	}
@@ -401,12 +401,7 @@ std::pair<const LikelihoodGrid&, const LikelihoodGrid&> PoseGraphSlam::likelihoo
 	auto it = std::find_if(grid_cache_.begin(), grid_cache_.end(), [&](const CachedGrids& g) { return g.key == key; });
 	if (it == grid_cache_.end())
 	{
-		std::vector<Point2> pts(ref.size());
-		for (size_t i = 0; i < ref.size(); ++i)
-		{
-			float z;
-			ref.map.getPoint(i, pts[i][0], pts[i][1], z);
-		}
+		const std::vector<Point2>& pts = ref.xy;
 		if (grid_cache_.size() >= 8) grid_cache_.erase(grid_cache_.begin());
 		grid_cache_.push_back(
 			{key, LikelihoodGrid(pts, co.coarse_res, co.coarse_sigma), LikelihoodGrid(pts, co.fine_res, co.fine_sigma)});

@@ -78,8 +78,7 @@ double ParticleSlam::log_likelihood(const NormalCloud& ref, const std::vector<Po
 		if (d < cut && ref.ok[j])
 		{
 			// On a line: the distance across it (sampling along a wall is not an error).
-			float rx, ry, rz;
-			ref.map.getPoint(j, rx, ry, rz);
+			const float rx = ref.xy[j][0], ry = ref.xy[j][1];
 			d = std::abs(ref.normals[j][0] * (wx - rx) + ref.normals[j][1] * (wy - ry));
 		}
 		d = std::min(d, cut);
@@ -194,7 +193,7 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 			icp.options.thresholdAng = mrpt::DEG2RAD(1.0);
 			icp.options.smallestThresholdDist = 2 * o_.resolution;
 			mrpt::slam::CICP::TReturnInfo info;
-			const auto pdf = icp.Align(&p.local->map, &scan, prior, info);
+			const auto pdf = icp.Align(&p.local->points_map(), &scan, prior, info);
 			if (!pdf || info.goodness < 0.5 * o_.min_goodness) continue;
 			po.max_pair_dist = 4 * o_.resolution;
 			r = pl_icp(*p.local, match_pts, pdf->getMeanVal(), prior, po);

@@ -44,10 +44,22 @@ void line_normals(const std::vector<Point2>& pts, const std::vector<float>& spac
 
 void NormalCloud::clear()
 {
-	map.clear();
+	xy.clear();
 	normals.clear();
 	ok.clear();
-	tree_.reset();
+	finish();
+}
+
+const mrpt::maps::CSimplePointsMap& NormalCloud::points_map() const
+{
+	if (!map_)
+	{
+		map_ = std::make_unique<mrpt::maps::CSimplePointsMap>();
+		map_->reserve(xy.size());
+		for (const auto& p : xy) map_->insertPointFast(p[0], p[1], 0);
+		map_->mark_as_modified();
+	}
+	return *map_;
 }
 
 namespace
@@ -73,16 +85,16 @@ struct BoundedNearest
 
 bool NormalCloud::nearest(float x, float y, float max_d2, size_t& index, float& d2) const
 {
-	if (map.size() == 0) return false;
+	if (xy.empty()) return false;
 	if (!tree_)
 	{
-		points_.map = &map;
+		points_.xy = &xy;
 		tree_ = std::make_unique<Tree>(2, points_, nanoflann::KDTreeSingleIndexAdaptorParams(10));  // MRPT's leaf size
 		tree_->buildIndex();
 	}
 	BoundedNearest r{max_d2};
 	const float q[2] = {x, y};
-	tree_->findNeighbors(r, q, nanoflann::SearchParams());
+	tree_->findNeighbors(r, q, {});  // {}: SearchParams, or SearchParameters in nanoflann >= 1.5
 	if (!r.found) return false;
 	index = r.index, d2 = r.worst;
 	return true;
@@ -92,12 +104,12 @@ void NormalCloud::add(const std::vector<Point2>& pts, const std::vector<Point2>&
 					  const mrpt::poses::CPose2D& pose)
 {
 	const double c = std::cos(pose.phi()), s = std::sin(pose.phi());
-	if (map.size() + pts.size() > normals.capacity()) reserve(2 * (map.size() + pts.size()));
+	if (xy.size() + pts.size() > normals.capacity()) reserve(2 * (xy.size() + pts.size()));
 	for (size_t i = 0; i < pts.size(); ++i)
 	{
 		const auto& p = pts[i];
-		map.insertPointFast(static_cast<float>(pose.x() + c * p[0] - s * p[1]),
-							static_cast<float>(pose.y() + s * p[0] + c * p[1]), 0);
+		xy.push_back({static_cast<float>(pose.x() + c * p[0] - s * p[1]),
+					  static_cast<float>(pose.y() + s * p[0] + c * p[1])});
 		normals.push_back({static_cast<float>(c * nrm[i][0] - s * nrm[i][1]),
 						   static_cast<float>(s * nrm[i][0] + c * nrm[i][1])});
 		ok.push_back(valid[i]);
@@ -129,8 +141,7 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 			// the bound one float above thr^2: the test below decides, as it did on the nearest point
 			if (!ref.nearest(static_cast<float>(wx), static_cast<float>(wy), above(thr * thr), j, d2)) continue;
 			if (!(d2 < thr * thr) || !ref.ok[j]) continue;
-			float qx, qy, qz;
-			ref.map.getPoint(j, qx, qy, qz);
+			const float qx = ref.xy[j][0], qy = ref.xy[j][1];
 			const double nx = ref.normals[j][0], ny = ref.normals[j][1];
 			const double r = nx * (wx - qx) + ny * (wy - qy);
 			const double J[3] = {nx, ny, nx * (-s * p[0] - c * p[1]) + ny * (c * p[0] - s * p[1])};

@@ -29,16 +29,17 @@ void line_normals(const std::vector<Point2>& pts, const std::vector<float>& spac
 // A reference cloud with normals.
 struct NormalCloud
 {
-	mrpt::maps::CSimplePointsMap map;  // the points (MRPT's CICP aligns against it on a fallback)
+	std::vector<Point2> xy;	 // the points, x and y side by side (what the search reads)
 	std::vector<Point2> normals;
 	std::vector<uint8_t> ok;
 	NormalCloud() = default;
-	// A copy or a moved-to cloud builds its own search tree (the tree refers to its cloud).
-	NormalCloud(const NormalCloud& o) : map(o.map), normals(o.normals), ok(o.ok) {}
+	// A copy builds its own search tree and points map (both refer to their cloud).
+	NormalCloud(const NormalCloud& o) : xy(o.xy), normals(o.normals), ok(o.ok) {}
 	NormalCloud& operator=(const NormalCloud& o)
 	{
-		map = o.map, normals = o.normals, ok = o.ok;
+		xy = o.xy, normals = o.normals, ok = o.ok;
 		tree_.reset();
+		map_.reset();
 		return *this;
 	}
 	void clear();
@@ -47,14 +48,14 @@ struct NormalCloud
 	// Room for n points in all (add() appends): one allocation for a reference built of many keyframes.
 	void reserve(size_t n)
 	{
-		map.reserve(n);
+		xy.reserve(n);
 		normals.reserve(n);
 		ok.reserve(n);
 	}
 	void finish()
 	{
-		map.mark_as_modified();
 		tree_.reset();
+		map_.reset();
 	}
 	size_t size() const { return normals.size(); }
 	// The nearest point to (x, y) if its squared distance is below max_d2: its index and squared
@@ -63,16 +64,15 @@ struct NormalCloud
 	// finds the same point whenever that point is closer than the bound, pruning the rest (a scan
 	// point far from the map costs a few nodes, not a descent to the nearest wall).
 	bool nearest(float x, float y, float max_d2, size_t& index, float& d2) const;
+	// The points as an MRPT points map, built on first use (MRPT's CICP aligns against it, on a fallback).
+	const mrpt::maps::CSimplePointsMap& points_map() const;
 
    private:
 	struct Points
 	{
-		const mrpt::maps::CSimplePointsMap* map;
-		size_t kdtree_get_point_count() const { return map->size(); }
-		float kdtree_get_pt(size_t i, int dim) const
-		{
-			return dim == 0 ? map->getPointsBufferRef_x()[i] : map->getPointsBufferRef_y()[i];
-		}
+		const std::vector<Point2>* xy;
+		size_t kdtree_get_point_count() const { return xy->size(); }
+		float kdtree_get_pt(size_t i, int dim) const { return (*xy)[i][dim]; }
 		template <class BBox>
 		bool kdtree_get_bbox(BBox&) const
 		{
@@ -81,8 +81,9 @@ struct NormalCloud
 	};
 	using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Points, float, unsigned int>,
 													 Points, 2, unsigned long>;
-	mutable Points points_{&map};
+	mutable Points points_{&xy};
 	mutable std::unique_ptr<Tree> tree_;
+	mutable std::unique_ptr<mrpt::maps::CSimplePointsMap> map_;
 };
 
 struct PlIcpOptions
