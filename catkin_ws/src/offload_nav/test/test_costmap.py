@@ -160,7 +160,7 @@ def _evolving_grids(seed: int, n: int):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_an_updated_costmap_equals_one_built_from_scratch(seed):
     cfg = CostmapConfig()
-    previous = None
+    previous = previous_fresh = None
     for grid, robot in _evolving_grids(seed, 25):
         fresh = Costmap(grid, cfg, include=[robot])
         updated = Costmap(grid, cfg, include=[robot], previous=previous)
@@ -173,7 +173,10 @@ def test_an_updated_costmap_equals_one_built_from_scratch(seed):
         xs, ys = robot[0] + rng.uniform(-1, 1, 200), robot[1] + rng.uniform(-1, 1, 200)
         yaws = rng.uniform(-3.2, 3.2, 200)
         assert np.array_equal(updated.footprint_collides(xs, ys, yaws), fresh.footprint_collides(xs, ys, yaws))
-        previous = updated
+        if previous is not None:        # it gave its windows up: asked again, it builds them afresh
+            assert np.array_equal(previous.footprint_collides(xs, ys, yaws),
+                                  previous_fresh.footprint_collides(xs, ys, yaws))
+        previous, previous_fresh = updated, fresh
 
 
 def test_a_costmap_of_another_resolution_or_an_offset_lattice_is_not_reused():

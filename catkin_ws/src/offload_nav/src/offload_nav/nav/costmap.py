@@ -291,13 +291,14 @@ class Costmap:
         return dr, dc, (r0, c0, r1, c1), changed
 
     def _take_windows(self, previous: "Costmap", dr: int, dc: int, overlap, changed) -> None:
-        """Carries previous's collision windows over, each redilated only around what changed."""
+        """Takes previous's collision windows over, each redilated only around what changed. They are
+        moved, not copied (megabytes per map update): previous builds a window afresh if asked again."""
         h, w = self.lethal.shape
-        for padding, (r0, c0, r1, c1, stack) in previous._windows.items():
+        for padding, (r0, c0, r1, c1, stack) in list(previous._windows.items()):
             R0, C0, R1, C1 = r0 + dr, c0 + dc, r1 + dr, c1 + dc
             if R0 < 0 or C0 < 0 or R1 > h or C1 > w:
                 continue
-            stack = stack.copy()
+            del previous._windows[padding]
             pad = self._kernels(padding)[0].shape[0] // 2 + 1
             for rect in changed:
                 g0, g1, g2, g3 = self._grown(rect, pad)
