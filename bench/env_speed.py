@@ -4,6 +4,8 @@
 env: OffloadNavEnv in the dead-end world on one core, episodes of the all-cloud policy (both SLAMs,
 the link, the fusion, the planner and DWA all running) and of the heuristic; sim seconds per wall
 second and decisions per wall second.
+env_rtf_cpu: the same per CPU second of the process instead of per wall second (a shared VM's stolen
+time and other load left out: steadier between runs).
 Components: every component's entry points are timed during the same episodes (wall seconds inside
 them, in a second pass over the same episodes), and ``env_rtf_<component>_off`` is that pass's
 real-time factor with the component's time left out: sim seconds / (wall seconds - its seconds). It says what each part costs; leaving a part
@@ -96,15 +98,15 @@ def timed_components(timer: ComponentTimer, env):
 
 
 def play(env, episodes: int, timer=None):
-    """Episodes of all-cloud and of the heuristic; returns sim s, wall s, decisions, rtf per policy.
-    With ``timer`` the components' entry points are timed (the wrappers cost a few per cent)."""
-    sim_s = wall_s = 0.0
+    """Episodes of all-cloud and of the heuristic; returns sim s, wall s, decisions, rtf per policy
+    and CPU s. With ``timer`` the components' entry points are timed (the wrappers cost a few per cent)."""
+    sim_s = wall_s = cpu_s = 0.0
     steps = 0
     per_policy = {}
     for name in ("all-cloud", "heuristic"):
         policy = make_policy(name)
         for ep in range(episodes):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             obs, info = env.reset(seed=ep)
             n = 0
             with timed_components(timer, env) if timer is not None else contextlib.nullcontext():
@@ -114,6 +116,7 @@ def play(env, episodes: int, timer=None):
                     if term or trunc:
                         break
             dt = time.perf_counter() - t0
+            cpu_s += time.process_time() - c0
             sim_s += env.t
             wall_s += dt
             steps += n
@@ -121,20 +124,21 @@ def play(env, episodes: int, timer=None):
             print(f"  {name} episode {ep}{' (timed components)' if timer else ''}: {env.t:.0f} sim s in "
                   f"{dt:.2f} s wall ({env.t / dt:.1f}x), {n} decisions, success {info['episode']['success']}",
                   flush=True)
-    return sim_s, wall_s, steps, per_policy
+    return sim_s, wall_s, steps, per_policy, cpu_s
 
 
 def bench_env(episodes: int):
     """The real-time factor (plain episodes), then the same episodes with the components timed."""
     env = make_env("OffloadNav-DeadEnd-v0")
-    sim_s, wall_s, steps, per_policy = play(env, episodes)
+    sim_s, wall_s, steps, per_policy, cpu_s = play(env, episodes)
     timer = ComponentTimer()
-    t_sim, t_wall, _, _ = play(env, episodes, timer)
+    t_sim, t_wall, _, _, _ = play(env, episodes, timer)
     env.close()
     components = {name: (t_sim / (t_wall - sec), sec / t_wall) for name, sec in sorted(timer.seconds.items())}
     rest = t_wall - sum(timer.seconds.values())    # navigator logic, MDP state, reward, the env's loop
     components["other"] = (t_sim / (t_wall - rest), rest / t_wall)
-    return sim_s / wall_s, steps / wall_s, {k: float(np.mean(v)) for k, v in per_policy.items()}, components
+    return sim_s / wall_s, steps / wall_s, {k: float(np.mean(v)) for k, v in per_policy.items()}, components, \
+        sim_s / cpu_s
 
 
 def bench_inference(path: str) -> float:
@@ -166,7 +170,7 @@ def main() -> None:
     args = ap.parse_args()
     core = pin_to_one_core()
     print(f"env speed on core {core}: dead_end world, 720 beams, both SLAMs, link, fusion, planner + DWA")
-    rtf, sps, per_policy, components = bench_env(args.episodes)
+    rtf, sps, per_policy, components, rtf_cpu = bench_env(args.episodes)
     figures = {f"env_rtf_{k.replace('-', '_')}": round(v, 1) for k, v in per_policy.items()}
     for name, (rtf_off, share) in components.items():
         figures[f"env_rtf_{name}_off"] = round(rtf_off, 1)
@@ -191,7 +195,8 @@ def main() -> None:
             train_minutes = float(meta.get("extra", {}).get("train_minutes", float("nan")))
             notes.append(f"train_default_minutes: recorded when {DEFAULT_POLICY.name} was trained "
                          f"({meta.get('extra', {}).get('command', '?')})")
-    figures.update(env_rtf=round(rtf, 1), env_steps_per_s=round(sps, 1),
+    # the same per CPU second of this process: a shared VM's stolen time and other load leave it out
+    figures.update(env_rtf=round(rtf, 1), env_rtf_cpu=round(rtf_cpu, 1), env_steps_per_s=round(sps, 1),
                    policy_inference_ms=round(inference, 4), train_default_minutes=round(train_minutes, 1))
     report("env_speed", figures, notes)
 
