@@ -463,7 +463,7 @@ py::array_t<uint8_t> inflate_costs(Array<bool> lethal_in, int64_t r0, int64_t c0
 }  // namespace
 
 PYBIND11_MODULE(_nav_core, m) {
-  m.doc() = "DWA trajectory scoring, the footprint stack and the map fusion rule (offload_nav's navigation)";
+  m.doc() = "DWA trajectory scoring, the footprint stack, the inflation and the map fusion rule (offload_nav's navigation)";
   py::detail::npy_api::get();  // numpy's C API at import, not lazily from a thread (see slam_core)
   m.def("dwa_score", &dwa_score, py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("v"), py::arg("w"),
         py::arg("times"), py::arg("steps"), py::arg("forward_point_distance"), py::arg("score_front"),

@@ -104,7 +104,6 @@ void NormalCloud::add(const std::vector<Point2>& pts, const std::vector<Point2>&
 					  const mrpt::poses::CPose2D& pose)
 {
 	const double c = std::cos(pose.phi()), s = std::sin(pose.phi());
-	if (xy.size() + pts.size() > normals.capacity()) reserve(2 * (xy.size() + pts.size()));
 	for (size_t i = 0; i < pts.size(); ++i)
 	{
 		const auto& p = pts[i];

@@ -299,7 +299,7 @@ class Costmap:
             if R0 < 0 or C0 < 0 or R1 > h or C1 > w:
                 continue
             del previous._windows[padding]
-            pad = self._kernels(padding)[0].shape[0] // 2 + 1
+            pad = self._pad(padding)
             for rect in changed:
                 g0, g1, g2, g3 = self._grown(rect, pad)
                 a, b, cc, d = max(g0, R0), max(g1, C0), min(g2, R1), min(g3, C1)
@@ -308,18 +308,22 @@ class Costmap:
             self._windows[padding] = (R0, C0, R1, C1, stack)
 
     # --- footprint collision (configuration space) ---------------------------------------------
-    def _kernels(self, padding: float) -> list[np.ndarray]:
+    def _kernels(self, padding: Optional[float] = None) -> np.ndarray:
+        """The heading kernels of the footprint with ``padding`` (default: footprint_padding), as
+        footprint_stack takes them."""
         c = self.config
-        return _heading_kernels(*c.padded_half_extents(padding), self.resolution, c.heading_bins)
+        return _kernel_array(*c.padded_half_extents(c.footprint_padding if padding is None else padding),
+                             self.resolution, c.heading_bins)
+
+    def _pad(self, padding: Optional[float] = None) -> int:
+        """Cells around a window whose lethal cells can reach into its stack."""
+        return self._kernels(padding).shape[1] // 2 + 1
 
     def _stack(self, r0: int, c0: int, r1: int, c1: int, padding: Optional[float] = None) -> np.ndarray:
         """bool (heading_bins, r1 - r0, c1 - c0): configuration-space obstacles of that window for the
         footprint with ``padding`` (default: footprint_padding)."""
-        c = self.config
-        n = c.heading_bins
-        kernels = _kernel_array(*c.padded_half_extents(c.footprint_padding if padding is None else padding),
-                                self.resolution, n)
-        pad = kernels.shape[1] // 2 + 1
+        n = self.config.heading_bins
+        kernels, pad = self._kernels(padding), self._pad(padding)
         if not self.lethal[max(0, r0 - pad):r1 + pad, max(0, c0 - pad):c1 + pad].any():
             return np.zeros((n, r1 - r0, c1 - c0), dtype=bool)
         # each bin's dilation of the lethal cells by its kernel (C++: all bins in one pass)
