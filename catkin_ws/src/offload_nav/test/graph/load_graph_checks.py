@@ -135,15 +135,23 @@ class LoadGraph(unittest.TestCase):
         """A node that queued would work through old scans, each stamped long before it finished the
         previous one; a node that skips takes the newest scan when it is free, so every processed scan
         is stamped at most about one scan period before the previous processed scan's result (pose)
-        came out. Speed-independent: the lag itself is the node's time per scan."""
+        came out. Speed-independent: the lag itself is the node's time per scan.
+
+        Once its queue has filled, a node that queues processes nearly every scan stale. A skipping node
+        does so only when the host stalls its input or this observer (the previous result is then
+        seen late here): on a saturated 2-core host that was 3-4 % of the scans in two CI runs,
+        so up to 10 % is allowed, and the median scan must be fresh."""
         for s in SLAMS:
             p = np.array([(a, st) for a, st in DATA["poses"][s] if DATA["t0"] <= a <= DATA["t1"]])
             self.assertGreater(len(p), 0.25 * self.window(), f"{s}: {len(p)} scans processed")
             lag = p[:, 0] - p[:, 1]
-            stale = p[1:, 1] < p[:-1, 0] - 0.1      # stamped > 0.1 s before the previous result
+            age = p[:-1, 0] - p[1:, 1]              # how long before the previous result a scan was stamped
+            stale = age > 0.1
             print(f"{s}: {len(p)} processed, lag median {np.median(lag):.3f} s, max {lag.max():.3f} s; "
-                  f"{int(stale.sum())} processed scans older than the previous result", flush=True)
-            self.assertLessEqual(int(stale.sum()), 2 + 0.02 * len(p), f"{s}: it works through a queue")
+                  f"{int(stale.sum())} processed scans stamped > 0.1 s before the previous result "
+                  f"(median {np.median(age):.3f} s)", flush=True)
+            self.assertLessEqual(int(stale.sum()), 2 + 0.10 * len(p), f"{s}: it works through a queue")
+            self.assertLess(float(np.median(age)), 0.1, f"{s}: it works through a queue")
             self.assertLess(float(lag.max()), 10.0, f"{s}: a scan waited {lag.max():.2f} s")
 
     def test_5_skipped_scans_are_reported(self):

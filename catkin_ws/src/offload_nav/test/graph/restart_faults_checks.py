@@ -29,6 +29,7 @@ from fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_l
 
 GOAL_DISTANCE = mdp.STATE_NAMES.index("s4_goal_distance")
 CMD_VEL_TIMEOUT = 0.5     # jackal_sim's default
+RESPAWN_WALL_S = 90.0     # a respawned node's start, wall clock
 WORLD = load_world(resolve("dead_end.yaml", "worlds"))
 
 
@@ -63,8 +64,10 @@ class RestartFaults(unittest.TestCase):
         k = now()
         out = subprocess.run(["rosnode", "kill", "/offload_agent"], capture_output=True, text=True)
         self.assertIn("killed", out.stdout + out.stderr)
-        back = wait_until(lambda: (pid_of("/offload_agent") or pid) != pid, 30)
-        self.assertTrue(back, "offload_agent was not respawned")
+        # its start is wall-clock work (torch, the policy, the world): 19 s on one loaded core here, while
+        # the sim ran on at 2x; so the wait is in wall seconds, as long as the navigator's below
+        back = wait_until(lambda: (pid_of("/offload_agent") or pid) != pid, math.inf, RESPAWN_WALL_S)
+        self.assertTrue(back, f"offload_agent was not respawned in {RESPAWN_WALL_S} s")
         self.procs.respawned("/offload_agent")
         t_respawn = now()       # (its first decision comes a decision period after it registered)
         new = wait_until(lambda: [d for d in self.decisions.since(t_respawn)], 30)
@@ -102,10 +105,10 @@ class RestartFaults(unittest.TestCase):
         t_stop = next(t for t, m in self.truth.items if t >= k and speed(m) < 0.02)
         self.assertLess(t_stop - k, CMD_VEL_TIMEOUT + 1.0, f"stopped {t_stop - k:.2f} s after the navigator died")
         # respawned: a new process, a fresh status; the mission re-sends the goal and the robot drives again
-        back = wait_until(lambda: (pid_of("/navigator") or pid) != pid, 30)
-        self.assertTrue(back, "the navigator was not respawned")
+        back = wait_until(lambda: (pid_of("/navigator") or pid) != pid, math.inf, RESPAWN_WALL_S)
+        self.assertTrue(back, f"the navigator was not respawned in {RESPAWN_WALL_S} s")
         self.procs.respawned("/navigator")
-        active = wait_until(lambda: [t for t, m in self.status.items if t > k and m.data.startswith("ACTIVE")], 30)
+        active = wait_until(lambda: [t for t, m in self.status.items if t > k and m.data.startswith("ACTIVE")], 60)
         self.assertTrue(active, f"the respawned navigator did not get the goal back: {self.status.last()}")
         t_active = active[0]
         crept = path_length(self.truth, t_stop, t_active)

@@ -16,6 +16,7 @@ from offload_nav.msg import OffloadDecision
 
 ROBOT_RANGE = 1.2
 GOAL_X = 2.3          # 0.65 m before the wall: the oracle's range falls below the robot's 1.2 m there
+RANGE_LAG = 1.0       # sim s (one decision period): a scan this near a change may carry either range
 
 
 class ScanRangeGraph(unittest.TestCase):
@@ -28,9 +29,12 @@ class ScanRangeGraph(unittest.TestCase):
         rospy.Subscriber("offload_agent/decision", OffloadDecision, lambda m: cls.keep(cls.decisions, m), queue_size=50)
         rospy.Subscriber("scan_local", LaserScan, lambda m: cls.keep(cls.local, m), queue_size=50)
         rospy.Subscriber("cloud/scan", LaserScan, lambda m: cls.keep(cls.cloud, m), queue_size=50)
+        # the agent's service comes up at the end of its start (its policy and world loaded): a goal sent
+        # before would let the robot drive toward the wall undecided on a slow host
+        rospy.wait_for_service("offload_agent/set_operator", timeout=120)
         cls.goal = send_simple_goal(GOAL_X)
         # drive to the goal and a few decisions beyond (sim time)
-        deadline = time.monotonic() + 80
+        deadline = time.monotonic() + 150
         while time.monotonic() < deadline:
             with cls.lock:
                 on_board = [d for d in cls.decisions if not d.action]
@@ -48,6 +52,12 @@ class ScanRangeGraph(unittest.TestCase):
         times = [s for s, _ in self.ranges]
         i = bisect.bisect_right(times, t)
         return self.ranges[i - 1][1] if i else float("inf")
+
+    def near(self, t: float, margin: float = RANGE_LAG) -> set:
+        """The ranges in effect at some time within ``margin`` of sim time t."""
+        times = [s for s, _ in self.ranges]
+        lo, hi = bisect.bisect_right(times, t - margin), bisect.bisect_right(times, t + margin)
+        return {self.in_effect(t - margin)} | {r for _, r in self.ranges[lo:hi]}
 
     def test_the_agent_publishes_the_oracles_range(self):
         with self.lock:
@@ -68,12 +78,21 @@ class ScanRangeGraph(unittest.TestCase):
     def test_the_clipped_scans_match_the_range_in_effect(self):
         with self.lock:
             local, cloud = list(self.local), list(self.cloud)
-        checked_local = [(m.range_max, min(self.in_effect(m.header.stamp.to_sec()), ROBOT_RANGE)) for m in local
-                         if m.header.stamp.to_sec() > self.ranges[0][0]]
-        # a scan taken just as the range changed may carry the previous one: most must match exactly
-        match = sum(abs(got - want) < 1e-4 for got, want in checked_local)
-        self.assertGreaterEqual(match, 0.8 * len(checked_local), checked_local[:40])
-        self.assertTrue(any(got < ROBOT_RANGE - 1e-3 for got, _ in checked_local), "the robot scan got shorter")
+        checked_local = []      # (range_max, the range in effect at its stamp, those within RANGE_LAG)
+        for m in local:
+            t = m.header.stamp.to_sec()
+            if t > self.ranges[0][0] + RANGE_LAG:
+                checked_local.append((m.range_max, min(self.in_effect(t), ROBOT_RANGE),
+                                      {min(r, ROBOT_RANGE) for r in self.near(t)}))
+        # a scan taken as the range changed may carry the range before or after it: the clipper and this
+        # test hear of a change at different times, more apart on a loaded host
+        near = [any(abs(got - r) < 1e-4 for r in around) for got, _, around in checked_local]
+        exact = sum(abs(got - want) < 1e-4 for got, want, _ in checked_local)
+        print(f"scan_local: {len(checked_local)} scans, {exact} with the range in effect at their stamp, "
+              f"{sum(near)} with one in effect within {RANGE_LAG} s", flush=True)
+        self.assertGreaterEqual(sum(near), 0.95 * len(checked_local),
+                                [(g, w) for (g, w, _), ok in zip(checked_local, near) if not ok][:40])
+        self.assertTrue(any(got < ROBOT_RANGE - 1e-3 for got, _, _ in checked_local), "the robot scan got shorter")
         for m in local:
             finite = [r for r in m.ranges if r == r and abs(r) != float("inf")]
             self.assertTrue(all(r < m.range_max for r in finite), "scan_local holds readings beyond its range_max")
