@@ -3,6 +3,7 @@
 
 One episode, faults one after the other while the robot drives to the goal: cloud_slam killed (respawned
 by the launch), the link forced down (cloud_link ~force_down), 30 % extra message loss (~extra_loss)."""
+import math
 import subprocess
 import sys
 import unittest
@@ -66,8 +67,9 @@ class FaultsGraph(unittest.TestCase):
         sim_sleep(max(0.0, k + 3.0 - now()))
         moved = path_length(self.truth, k, k + 3.0)
         self.assertGreater(moved, 0.3, "the robot stopped navigating when cloud_slam died")
-        back = wait_until(lambda: [m for m in self.link.since(t_off) if m.cloud_available], 40)
-        self.assertTrue(back, "the respawned cloud_slam was never seen available")
+        # a respawn is wall-clock work (the process starts, loads MRPT): waited for in wall seconds
+        back = wait_until(lambda: [m for m in self.link.since(t_off) if m.cloud_available], math.inf, 90.0)
+        self.assertTrue(back, "the respawned cloud_slam was never seen available in 90 s")
         self.procs.respawned("/cloud_slam")
         t_back = back[0].header.stamp.to_sec()
         resumed = wait_until(lambda: any(d.action == 1 for d in self.decisions.since(t_back))
