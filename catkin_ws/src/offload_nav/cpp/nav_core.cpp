@@ -26,9 +26,12 @@ namespace py = pybind11;
 #if defined(__x86_64__) && ((defined(__clang__) && __clang_major__ >= 14) || (!defined(__clang__) && defined(__GNUC__) && __GNUC__ >= 6))
 #define OFFLOAD_NAV_SSE41_CLONE __attribute__((target_clones("sse4.1", "default")))
 #define OFFLOAD_NAV_AVX2_CLONE __attribute__((target_clones("avx2", "default"), optimize("tree-vectorize")))
+#define OFFLOAD_NAV_AVX2_SSE41_CLONE \
+  __attribute__((target_clones("avx2", "sse4.1", "default"), optimize("tree-vectorize", "no-trapping-math")))
 #else
 #define OFFLOAD_NAV_SSE41_CLONE
 #define OFFLOAD_NAV_AVX2_CLONE
+#define OFFLOAD_NAV_AVX2_SSE41_CLONE
 #endif
 
 namespace {
@@ -42,14 +45,41 @@ struct Lattice {
   int64_t h, w;
   // (row, col) clipped into the grid; returns whether the point lies inside
   bool cell(double x, double y, int64_t& row, int64_t& col) const {
-    col = static_cast<int64_t>(std::floor((x - ox) / res));
-    row = static_cast<int64_t>(std::floor((y - oy) / res));
-    const bool inside = row >= 0 && row < h && col >= 0 && col < w;
-    row = std::min(std::max<int64_t>(row, 0), h - 1);
-    col = std::min(std::max<int64_t>(col, 0), w - 1);
+    return clip(static_cast<int64_t>(std::floor((y - oy) / res)), static_cast<int64_t>(std::floor((x - ox) / res)),
+                row, col);
+  }
+  // an unclipped (row, col) clipped into the grid; returns whether it lies inside
+  bool clip(int64_t row_in, int64_t col_in, int64_t& row, int64_t& col) const {
+    const bool inside = row_in >= 0 && row_in < h && col_in >= 0 && col_in < w;
+    row = std::min(std::max<int64_t>(row_in, 0), h - 1);
+    col = std::min(std::max<int64_t>(col_in, 0), w - 1);
     return inside;
   }
 };
+
+// The floor()ed cells (as Lattice::cell computes them, before the integer conversion) of the poses
+// of one straight trajectory, then of one arc, at every time: branch-free loops the compiler
+// vectorises in dwa_score's AVX2 clone.
+inline __attribute__((always_inline)) void straight_cells(double x, double y, double v, double c0, double s0,
+                                                          const double* __restrict t, int64_t T, const Lattice& cm,
+                                                          double* __restrict col, double* __restrict row) {
+  const double ox = cm.ox, oy = cm.oy, res = cm.res;
+  for (int64_t k = 0; k < T; ++k) {
+    col[k] = std::floor((x + v * t[k] * c0 - ox) / res);
+    row[k] = std::floor((y + v * t[k] * s0 - oy) / res);
+  }
+}
+
+inline __attribute__((always_inline)) void arc_cells(double x, double y, double radius, double s0, double c0,
+                                                     const double* __restrict sn, const double* __restrict cs,
+                                                     int64_t T, const Lattice& cm, double* __restrict col,
+                                                     double* __restrict row) {
+  const double ox = cm.ox, oy = cm.oy, res = cm.res;
+  for (int64_t k = 0; k < T; ++k) {
+    col[k] = std::floor((x + radius * (sn[k] - s0) - ox) / res);
+    row[k] = std::floor((y - radius * (cs[k] - c0) - oy) / res);
+  }
+}
 
 Lattice lattice_of(const py::array& a, double ox, double oy, double res, const char* what) {
   if (a.ndim() != 2) throw std::invalid_argument(std::string("dwa_score: ") + what + " must be 2-D");
@@ -57,7 +87,7 @@ Lattice lattice_of(const py::array& a, double ox, double oy, double res, const c
   return Lattice{ox, oy, res, static_cast<int64_t>(a.shape(0)), static_cast<int64_t>(a.shape(1))};
 }
 
-OFFLOAD_NAV_SSE41_CLONE
+OFFLOAD_NAV_AVX2_SSE41_CLONE
 py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<double> w_in,
                     Array<double> times_in, int steps, double forward_point_distance, bool score_front,
                     Array<uint8_t> cost_in, double cost_ox, double cost_oy, double cost_res, int unknown_cost,
@@ -114,11 +144,16 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
     py::gil_scoped_release release;
     const double s0 = std::sin(yaw), c0 = std::cos(yaw);
     const double bin_width = 2.0 * M_PI / static_cast<double>(bins > 0 ? bins : 1);
-    // sin and cos of yaw + w t for each distinct w (the window's samples repeat each w per v, in one
-    // order: the next sample's w is looked for after the last one found, not hashed)
-    std::vector<double> trig_w;
-    std::vector<std::vector<double>> trig;
+    // sin and cos of yaw + w t and the heading bin for each distinct w (the window's samples repeat
+    // each w per v, in one order: the next sample's w is looked for after the last one found, not hashed)
+    struct Heading {
+      double w;
+      std::vector<double> sin, cos;
+      std::vector<int64_t> bin;
+    };
+    std::vector<Heading> headings;
     size_t last_w = 0;
+    std::vector<double> col_f(T), row_f(T);  // a sample's poses' cells, floor()ed (pass one)
     auto plan_lookup = [&](double px, double py_, double& to_path, double& to_goal) {
       if (!have_plan) {
         to_path = to_goal = inf;
@@ -133,53 +168,52 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       const double vn = v[n], wn = w[n];
       const bool straight = std::fabs(wn) < 1e-6;
       const double radius = vn / (straight ? 1.0 : wn);
-      size_t wi = trig_w.size();
-      for (size_t j = 0; j < trig_w.size(); ++j) {
-        const size_t cand = (last_w + 1 + j) % trig_w.size();
-        if (trig_w[cand] == wn) {
+      size_t wi = headings.size();
+      for (size_t j = 0; j < headings.size(); ++j) {
+        size_t cand = last_w + 1 + j;  // (last_w + 1 + j) mod the count, without a division
+        if (cand >= headings.size()) cand -= headings.size();
+        if (headings[cand].w == wn) {
           wi = cand;
           break;
         }
       }
-      if (wi == trig_w.size()) {
-        std::vector<double> sc(4 * T);
+      if (wi == headings.size()) {
+        Heading hd{wn, std::vector<double>(T), std::vector<double>(T), std::vector<int64_t>(T)};
         for (int64_t k = 0; k < T; ++k) {
           const double th = yaw + wn * t[k];
-          sc[4 * k] = th, sc[4 * k + 1] = std::sin(th), sc[4 * k + 2] = std::cos(th);
+          hd.sin[k] = std::sin(th), hd.cos[k] = std::cos(th);
           // the heading bin (numpy's rint: half to even, then mod), also a function of (w, t) only
-          sc[4 * k + 3] = bins > 0 ? static_cast<double>(
-              ((static_cast<int64_t>(std::nearbyint(th / bin_width)) % bins) + bins) % bins) : 0.0;
+          hd.bin[k] = bins > 0 ? ((static_cast<int64_t>(std::nearbyint(th / bin_width)) % bins) + bins) % bins : 0;
         }
-        trig_w.push_back(wn);
-        trig.push_back(std::move(sc));
+        headings.push_back(std::move(hd));
       }
       last_w = wi;
-      const std::vector<double>& sc = trig[wi];
+      const Heading& hd = headings[wi];
+      // Pass one, over every pose (vectorised: no branch, no lookup): the cells. Pass two walks them in
+      // order with the lookups, to the first collision.
+      if (straight)
+        straight_cells(x, y, vn, c0, s0, t, T, cm, col_f.data(), row_f.data());
+      else
+        arc_cells(x, y, radius, s0, c0, hd.sin.data(), hd.cos.data(), T, cm, col_f.data(), row_f.data());
       bool hit = false;
       uint8_t worst = 0;
-      double ex = x, ey = y, ec = c0, es = s0;  // the end pose, its heading's cos and sin
       for (int64_t k = 0; k < T; ++k) {
-        const double sth = sc[4 * k + 1], cth = sc[4 * k + 2];
-        const double px = straight ? x + vn * t[k] * c0 : x + radius * (sth - s0);
-        const double py_ = straight ? y + vn * t[k] * s0 : y - radius * (cth - c0);
         int64_t r, c;
-        const bool in = cm.cell(px, py_, r, c);
+        const bool in = cm.clip(static_cast<int64_t>(row_f[k]), static_cast<int64_t>(col_f[k]), r, c);
         if (k < steps) {
           const uint8_t cc = in ? cost[r * cm.w + c] : static_cast<uint8_t>(unknown_cost);
           worst = std::max(worst, cc);
         }
-        if (k == steps - 1) ex = px, ey = py_, ec = cth, es = sth;
         if (!in) continue;
         if (mode == 1) {
           hit = cost[r * cm.w + c] >= 253;
         } else {
-          const int64_t b = static_cast<int64_t>(sc[4 * k + 3]);
           const int64_t rr = r - stack_r0, ccol = c - stack_c0;
           if (rr < 0 || rr >= sh || ccol < 0 || ccol >= sw) {
             out_of_window = true;
             break;
           }
-          hit = stack[(b * sh + rr) * sw + ccol];
+          hit = stack[(hd.bin[k] * sh + rr) * sw + ccol];
         }
         if (hit) break;  // invalid whatever it scores: the rest of it is not needed
       }
@@ -189,6 +223,11 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
         continue;
       }
       occ[n] = static_cast<double>(worst);
+      // the end pose, its heading's cos and sin (the arithmetic of pass one)
+      const int64_t e = steps - 1;
+      const double ec = hd.cos[e], es = hd.sin[e];
+      const double ex = straight ? x + vn * t[e] * c0 : x + radius * (es - s0);
+      const double ey = straight ? y + vn * t[e] * s0 : y - radius * (ec - c0);
       plan_lookup(ex, ey, path_end[n], goal_end[n]);
       if (score_front) {
         const double fx = ex + forward_point_distance * ec;

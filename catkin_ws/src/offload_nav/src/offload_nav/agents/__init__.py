@@ -8,15 +8,33 @@ policy interface is ``act(observation, info=None) -> action`` (:class:`offload_n
 :class:`EpisodeInfo`; resumable checkpoints: :mod:`.checkpoint`), save the result with
 :func:`save_policy` and load it on the robot with :func:`load_policy` (or the TorchScript export).
 """
-from offload_nav.agents.checkpoint import CheckpointError, load_checkpoint
-from offload_nav.agents.common import EpisodeInfo
-from offload_nav.agents.dqn import DQNAgent, DQNConfig
-from offload_nav.agents.dqn import train as train_dqn
-from offload_nav.agents.policies import ConstantPolicy, Policy, RandomPolicy, evaluate_policy
-from offload_nav.agents.policy_io import PolicyFileError, TorchPolicy, export_torchscript, load_policy, save_policy
-from offload_nav.agents.ppo import PPOAgent, PPOConfig
-from offload_nav.agents.ppo import train as train_ppo
+# Exports are imported on first use (PEP 562): a node that runs a baseline policy imports
+# offload_nav.agents.errors without loading torch (2.5 s idle, 17 s on a loaded core: the offload
+# agent's respawn).
+_EXPORTS = {
+    "CheckpointError": ("checkpoint", "CheckpointError"), "load_checkpoint": ("checkpoint", "load_checkpoint"),
+    "EpisodeInfo": ("common", "EpisodeInfo"),
+    "DQNAgent": ("dqn", "DQNAgent"), "DQNConfig": ("dqn", "DQNConfig"), "train_dqn": ("dqn", "train"),
+    "ConstantPolicy": ("policies", "ConstantPolicy"), "Policy": ("policies", "Policy"),
+    "RandomPolicy": ("policies", "RandomPolicy"), "evaluate_policy": ("policies", "evaluate_policy"),
+    "PolicyFileError": ("errors", "PolicyFileError"), "TorchPolicy": ("policy_io", "TorchPolicy"),
+    "export_torchscript": ("policy_io", "export_torchscript"), "load_policy": ("policy_io", "load_policy"),
+    "save_policy": ("policy_io", "save_policy"),
+    "PPOAgent": ("ppo", "PPOAgent"), "PPOConfig": ("ppo", "PPOConfig"), "train_ppo": ("ppo", "train"),
+}
 
-__all__ = ["CheckpointError", "ConstantPolicy", "DQNAgent", "DQNConfig", "EpisodeInfo", "PPOAgent",
-           "PPOConfig", "Policy", "PolicyFileError", "RandomPolicy", "TorchPolicy", "evaluate_policy",
-           "export_torchscript", "load_checkpoint", "load_policy", "save_policy", "train_dqn", "train_ppo"]
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+    module, attr = _EXPORTS[name]
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

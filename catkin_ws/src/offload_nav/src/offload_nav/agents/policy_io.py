@@ -35,6 +35,7 @@ import torch
 from torch import nn
 
 from offload_nav.agents.checkpoint import safe_torch_load, torch_save_atomic
+from offload_nav.agents.errors import PolicyFileError
 from offload_nav.agents.networks import mlp
 from offload_nav.agents.policies import Policy
 from offload_nav.core.file_io import atomic_write
@@ -43,14 +44,6 @@ POLICY_FORMAT = "offload_nav.policy"
 POLICY_VERSION = 1
 ALGORITHMS = ("dqn", "ddqn", "ppo")
 OUTPUTS = ("q_values", "logits")
-
-
-class PolicyFileError(Exception):
-    """A policy file is missing, unreadable, corrupt, unsafe or does not fit; names file and problem."""
-
-    def __init__(self, path: str | os.PathLike, problem: str):
-        self.path, self.problem = os.fspath(path), problem
-        super().__init__(f"policy file {self.path}: {problem}")
 
 
 def _network_of(agent) -> tuple[nn.Sequential, str]:

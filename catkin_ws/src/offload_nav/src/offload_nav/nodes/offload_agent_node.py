@@ -54,7 +54,7 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from offload_nav.agents.policy_io import PolicyFileError
+from offload_nav.agents.errors import PolicyFileError
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
 from offload_nav.msg import OffloadDecision, OperatorCommand as OperatorCommandMsg
