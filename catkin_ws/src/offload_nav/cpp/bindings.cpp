@@ -3,6 +3,9 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <nanoflann.hpp>
+
+#include "kd_tree.hpp"
 #include "slam_core.hpp"
 
 namespace py = pybind11;
@@ -46,6 +49,80 @@ py::dict grid_dict(const GridSlam& s)
 	d["height"] = snap.height;
 	return d;
 }
+
+// nanoflann's view of the points.
+struct KdSource
+{
+	const std::vector<offload_nav::KdTree2::Point>* xy;
+	size_t kdtree_get_point_count() const { return xy->size(); }
+	float kdtree_get_pt(size_t i, int dim) const { return (*xy)[i][dim]; }
+	template <class BBox>
+	bool kdtree_get_bbox(BBox&) const
+	{
+		return false;
+	}
+};
+
+// The result set NormalCloud::nearest used with nanoflann.
+struct KdBounded
+{
+	float worst;
+	size_t index = 0;
+	bool found = false;
+	bool full() const { return found; }
+	float worstDist() const { return worst; }
+	bool addPoint(float dist, unsigned long i)
+	{
+		if (dist < worst) worst = dist, index = i, found = true;
+		return true;
+	}
+};
+
+// The nearest point within max_d2 of each query: by offload_nav::KdTree2 (what the SLAM uses), or by
+// nanoflann's own tree and search (reference: the tree MRPT's kdTreeClosestPoint2D builds, leaves
+// of 10, searched with max_d2 as the initial worst distance), for the tests to compare the two.
+py::tuple kd_nearest(py::array_t<float, py::array::c_style | py::array::forcecast> points,
+					 py::array_t<float, py::array::c_style | py::array::forcecast> queries, float max_d2, bool reference)
+{
+	if (points.ndim() != 2 || points.shape(1) != 2 || queries.ndim() != 2 || queries.shape(1) != 2)
+		throw py::value_error("kd_nearest: points and queries must be (N, 2) arrays");
+	using Point = offload_nav::KdTree2::Point;
+	std::vector<Point> pts(static_cast<size_t>(points.shape(0)));
+	for (size_t i = 0; i < pts.size(); ++i) pts[i] = {points.at(i, 0), points.at(i, 1)};
+	const size_t m = static_cast<size_t>(queries.shape(0));
+	std::vector<int64_t> index(m, -1);
+	std::vector<float> d2(m, std::numeric_limits<float>::quiet_NaN());
+	KdSource source{&pts};
+	using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, KdSource, float, unsigned int>,
+													 KdSource, 2, unsigned long>;
+	std::unique_ptr<Tree> tree;
+	offload_nav::KdTree2 ours;
+	if (reference && !pts.empty())
+		tree = std::make_unique<Tree>(2, source, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+	else
+		ours.build(pts);
+	for (size_t j = 0; j < m; ++j)
+	{
+		const float q[2] = {queries.at(j, 0), queries.at(j, 1)};
+		if (reference)
+		{
+			if (!tree) continue;
+			KdBounded r{max_d2};
+			tree->findNeighbors(r, q, {});
+			if (r.found) index[j] = static_cast<int64_t>(r.index), d2[j] = r.worst;
+		}
+		else
+		{
+			size_t i;
+			float d;
+			if (ours.nearest(q[0], q[1], max_d2, i, d)) index[j] = static_cast<int64_t>(i), d2[j] = d;
+		}
+	}
+	// an explicit shape and strides: array_t(count, ptr) gave stride-0 arrays with this pybind11
+	const std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(m)};
+	return py::make_tuple(py::array_t<int64_t>(shape, {static_cast<py::ssize_t>(sizeof(int64_t))}, index.data()),
+						  py::array_t<float>(shape, {static_cast<py::ssize_t>(sizeof(float))}, d2.data()));
+}
 }  // namespace
 
 PYBIND11_MODULE(_slam_core, m)
@@ -58,6 +135,10 @@ PYBIND11_MODULE(_slam_core, m)
 	// inside it: two threads whose first process() calls meet (cloud_slam's clients) deadlock on the
 	// static's guard and the GIL. Done here, at import, it happens once under the import lock.
 	py::detail::npy_api::get();
+	m.def("kd_nearest", &kd_nearest, py::arg("points"), py::arg("queries"), py::arg("max_d2"),
+		  py::arg("reference") = false,
+		  "(index int64, d2 float32) of the nearest point within max_d2 of each query (-1, nan: none), by the "
+		  "SLAM's KD-tree or (reference=True) by nanoflann's: for tests.");
 
 	py::class_<GridSlam>(m, "GridSlam", R"doc(
 Grid SLAM (on MRPT's maps, ICP and pose-graph optimiser) fed with laser scans and wheel odometry.

@@ -66,21 +66,6 @@ namespace
 {
 // The float just above a double bound: every float distance below the bound is below it.
 float above(double bound) { return std::nextafter(static_cast<float>(bound), std::numeric_limits<float>::infinity()); }
-
-// nanoflann's result set for one neighbour, starting from a bound instead of +inf.
-struct BoundedNearest
-{
-	float worst;
-	size_t index = 0;
-	bool found = false;
-	bool full() const { return found; }
-	float worstDist() const { return worst; }
-	bool addPoint(float dist, unsigned long i)
-	{
-		if (dist < worst) worst = dist, index = i, found = true;
-		return true;
-	}
-};
 }  // namespace
 
 bool NormalCloud::nearest(float x, float y, float max_d2, size_t& index, float& d2) const
@@ -88,16 +73,10 @@ bool NormalCloud::nearest(float x, float y, float max_d2, size_t& index, float& 
 	if (xy.empty()) return false;
 	if (!tree_)
 	{
-		points_.xy = &xy;
-		tree_ = std::make_unique<Tree>(2, points_, nanoflann::KDTreeSingleIndexAdaptorParams(10));  // MRPT's leaf size
-		tree_->buildIndex();
+		tree_ = std::make_unique<KdTree2>();
+		tree_->build(xy);
 	}
-	BoundedNearest r{max_d2};
-	const float q[2] = {x, y};
-	tree_->findNeighbors(r, q, {});  // {}: SearchParams, or SearchParameters in nanoflann >= 1.5
-	if (!r.found) return false;
-	index = r.index, d2 = r.worst;
-	return true;
+	return tree_->nearest(x, y, max_d2, index, d2);
 }
 
 void NormalCloud::add(const std::vector<Point2>& pts, const std::vector<Point2>& nrm, const std::vector<uint8_t>& valid,

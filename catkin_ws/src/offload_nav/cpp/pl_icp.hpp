@@ -1,4 +1,4 @@
-// Point-to-line ICP (Censi's PL-ICP family) on 2D points with normals, over an MRPT KD-tree.
+// Point-to-line ICP (Censi's PL-ICP family) on 2D points with normals, over a KD-tree (kd_tree.hpp).
 //
 // Why not only mrpt::slam::CICP: its point-to-point residuals are biased by how a scan samples a wall
 // (the pairs slide with the sampling pattern), which costs centimetres per scan on real 1-degree
@@ -9,7 +9,8 @@
 #include <mrpt/maps/CSimplePointsMap.h>
 #include <mrpt/math/CMatrixFixed.h>
 #include <mrpt/poses/CPose2D.h>
-#include <nanoflann.hpp>
+
+#include "kd_tree.hpp"
 
 #include <array>
 #include <cstdint>
@@ -59,8 +60,8 @@ struct NormalCloud
 	}
 	size_t size() const { return normals.size(); }
 	// The nearest point to (x, y) if its squared distance is below max_d2: its index and squared
-	// distance. The tree is the one MRPT's kdTreeClosestPoint2D builds over these points (nanoflann,
-	// same leaf size), and the search is that one with the bound as its initial worst distance: it
+	// distance. The tree is the one MRPT's kdTreeClosestPoint2D builds over these points (nanoflann's,
+	// same leaf size: KdTree2), and the search is that one with the bound as its initial worst distance: it
 	// finds the same point whenever that point is closer than the bound, pruning the rest (a scan
 	// point far from the map costs a few nodes, not a descent to the nearest wall).
 	bool nearest(float x, float y, float max_d2, size_t& index, float& d2) const;
@@ -68,21 +69,7 @@ struct NormalCloud
 	const mrpt::maps::CSimplePointsMap& points_map() const;
 
    private:
-	struct Points
-	{
-		const std::vector<Point2>* xy;
-		size_t kdtree_get_point_count() const { return xy->size(); }
-		float kdtree_get_pt(size_t i, int dim) const { return (*xy)[i][dim]; }
-		template <class BBox>
-		bool kdtree_get_bbox(BBox&) const
-		{
-			return false;
-		}
-	};
-	using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Points, float, unsigned int>,
-													 Points, 2, unsigned long>;
-	mutable Points points_{&xy};
-	mutable std::unique_ptr<Tree> tree_;
+	mutable std::unique_ptr<KdTree2> tree_;
 	mutable std::unique_ptr<mrpt::maps::CSimplePointsMap> map_;
 };
 
