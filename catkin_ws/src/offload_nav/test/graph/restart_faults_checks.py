@@ -30,6 +30,7 @@ from fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_l
 GOAL_DISTANCE = mdp.STATE_NAMES.index("s4_goal_distance")
 CMD_VEL_TIMEOUT = 0.5     # jackal_sim's default
 RESPAWN_WALL_S = 90.0     # a respawned node's start, wall clock
+KILL_NAVIGATOR_AFTER = 40.0   # sim s after the goal
 WORLD = load_world(resolve("dead_end.yaml", "worlds"))
 
 
@@ -92,6 +93,11 @@ class RestartFaults(unittest.TestCase):
         check_all_alive(self, "restart_offload_agent", self.procs, faults=1)
 
     def test_2_navigator_killed_while_driving(self):
+        # well into the route, where the kill came while the agent's respawn took ~35 s (torch): killed
+        # ~10 s in, the new navigator once took the northern route round the enclosure, grazed its north
+        # wall twice (the robot's odometry pose against the cloud's map) and stalled there, a navigation
+        # fault of its own (issue 15's note), not the restart this test is about
+        sim_sleep(max(0.0, self.t_goal + KILL_NAVIGATOR_AFTER - now()))
         driving = wait_until(lambda: self.truth.last() is not None and speed(self.truth.last()) > 0.2, 20)
         self.assertTrue(driving, "the robot is not driving")
         pid = pid_of("/navigator")

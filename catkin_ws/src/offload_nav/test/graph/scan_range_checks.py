@@ -12,7 +12,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float32
 
 from fault_helpers import send_simple_goal
-from offload_nav.msg import OffloadDecision
+from offload_nav.msg import LinkState, OffloadDecision
 
 ROBOT_RANGE = 1.2
 GOAL_X = 2.3          # 0.65 m before the wall: the oracle's range falls below the robot's 1.2 m there
@@ -29,9 +29,19 @@ class ScanRangeGraph(unittest.TestCase):
         rospy.Subscriber("offload_agent/decision", OffloadDecision, lambda m: cls.keep(cls.decisions, m), queue_size=50)
         rospy.Subscriber("scan_local", LaserScan, lambda m: cls.keep(cls.local, m), queue_size=50)
         rospy.Subscriber("cloud/scan", LaserScan, lambda m: cls.keep(cls.cloud, m), queue_size=50)
-        # the agent's service comes up at the end of its start (its policy and world loaded): a goal sent
-        # before would let the robot drive toward the wall undecided on a slow host
+        # the agent's service comes up at the end of its start (its policy and world loaded), and the cloud
+        # is available once cloud_slam answers: a goal sent before either would let the robot drive toward
+        # the wall undecided, or with the agent on the robot's scan for want of a cloud (choice 0)
         rospy.wait_for_service("offload_agent/set_operator", timeout=120)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not rospy.is_shutdown():
+            try:
+                if rospy.wait_for_message("link_state", LinkState, timeout=5.0).cloud_available:
+                    break
+            except rospy.ROSException:
+                pass
+        else:
+            raise AssertionError("cloud_link never reported the cloud available")
         cls.goal = send_simple_goal(GOAL_X)
         # drive to the goal and a few decisions beyond (sim time)
         deadline = time.monotonic() + 150
