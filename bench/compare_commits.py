@@ -68,6 +68,8 @@ def built_base(args) -> Path:
         if not base.exists():
             print(f"[compare] a worktree of {rev} in {base}, then its build (minutes, once)", flush=True)
             subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), rev], check=True)
+    if not (base / "env.sh").exists():
+        raise SystemExit(f"{base}: not an offload_nav checkout (no env.sh)")
     venv = base / ".venv"
     if not venv.exists():
         venv.symlink_to(ROOT / ".venv")      # the same interpreter and wheels: only the code differs
@@ -75,8 +77,6 @@ def built_base(args) -> Path:
         cmd = (f"source {base}/env.sh >/dev/null 2>&1; cd {base}/catkin_ws && catkin_make -j1 "
                f"-DPYTHON_EXECUTABLE={ROOT}/.venv/bin/python -DCMAKE_BUILD_TYPE=Release")
         subprocess.run(["bash", "-c", cmd], check=True, stdout=subprocess.DEVNULL)
-    if not (base / "env.sh").exists():
-        raise SystemExit(f"{base}: not an offload_nav checkout (no env.sh)")
     return base
 
 
@@ -97,9 +97,7 @@ def record_drives(path: Path) -> None:
 
 
 class Worker:
-    def __init__(self, checkout: Path, core: int, what: str, drives: Path):
-        script = RESULTS / "compare_worker.py"
-        script.write_text(WORKER)
+    def __init__(self, checkout: Path, core: int, what: str, drives: Path, script: Path):
         cmd = f"source {checkout}/env.sh >/dev/null 2>&1; exec taskset -c {core} python {script} {what} {drives}"
         self.proc = subprocess.Popen(["bash", "-c", cmd], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      text=True)
@@ -133,12 +131,14 @@ def main() -> None:
     base = built_base(args)
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                           text=True).stdout.strip()
-    drives = RESULTS / "compare_drives.pkl"
+    drives = RESULTS / "compare_drives.pkl"       # recorded here, read by the workers: our own file
+    script = RESULTS / "compare_worker.py"
+    script.write_text(WORKER)
     figures, notes = {}, [f"this checkout ({head}, {ROOT}) against {base}, alternately on core {core}"]
     for what in args.what.split(","):
         if what == "slam" and not drives.exists():
             record_drives(drives)
-        workers = {"base": Worker(base, core, what, drives), "this": Worker(ROOT, core, what, drives)}
+        workers = {k: Worker(path, core, what, drives, script) for k, path in (("base", base), ("this", ROOT))}
         loads = ([(p, s) for p in ("all-cloud", "heuristic") for s in range(3)] if what == "env" else
                  [(w, 0) for w in ("dead_end.yaml", "office.yaml")])
         for load in loads:

@@ -19,17 +19,15 @@
 namespace py = pybind11;
 
 // The baseline x86-64 target has no floor instruction: std::floor is a libm call, two per simulated
-// pose in the trajectory scoring. An SSE4.1 clone (roundsd; picked when the module loads, on CPUs that
-// have it, i.e. any x86-64 since 2008) scores a quarter faster. Both clones compile from this one
-// source and floor is exact in either, so they agree bit for bit. Other targets and older compilers
-// build the one default version.
+// pose in the trajectory scoring. Its SSE4.1 and AVX2 clones (picked when the module loads, by the
+// CPU) have one, and vectorise the scoring's first pass (no-trapping-math lets GCC vectorise floor; it
+// changes no value). The fusion rule gets an AVX2 clone. The clones compile from one source and floor is
+// exact in each, so they agree bit for bit. Other targets and older compilers build the default only.
 #if defined(__x86_64__) && ((defined(__clang__) && __clang_major__ >= 14) || (!defined(__clang__) && defined(__GNUC__) && __GNUC__ >= 6))
-#define OFFLOAD_NAV_SSE41_CLONE __attribute__((target_clones("sse4.1", "default")))
 #define OFFLOAD_NAV_AVX2_CLONE __attribute__((target_clones("avx2", "default"), optimize("tree-vectorize")))
 #define OFFLOAD_NAV_AVX2_SSE41_CLONE \
   __attribute__((target_clones("avx2", "sse4.1", "default"), optimize("tree-vectorize", "no-trapping-math")))
 #else
-#define OFFLOAD_NAV_SSE41_CLONE
 #define OFFLOAD_NAV_AVX2_CLONE
 #define OFFLOAD_NAV_AVX2_SSE41_CLONE
 #endif
@@ -57,27 +55,35 @@ struct Lattice {
   }
 };
 
+// A trajectory's pose at time t: a straight line (v t along the start heading (c0, s0)) or an arc of
+// radius v / w (sn, cs: sin and cos of its heading at t). One place for the arithmetic, which the
+// scoring's two passes and the end pose must share bit for bit.
+// (always_inline: a call, under other options than the clones', would stop GCC vectorising the passes)
+#define OFFLOAD_NAV_INLINE inline __attribute__((always_inline))
+OFFLOAD_NAV_INLINE double straight_coord(double x0, double v, double t, double dir) { return x0 + v * t * dir; }
+OFFLOAD_NAV_INLINE double arc_x(double x0, double radius, double sn, double s0) { return x0 + radius * (sn - s0); }
+OFFLOAD_NAV_INLINE double arc_y(double y0, double radius, double cs, double c0) { return y0 - radius * (cs - c0); }
+
 // The floor()ed cells (as Lattice::cell computes them, before the integer conversion) of the poses
 // of one straight trajectory, then of one arc, at every time: branch-free loops the compiler
-// vectorises in dwa_score's AVX2 clone.
-inline __attribute__((always_inline)) void straight_cells(double x, double y, double v, double c0, double s0,
-                                                          const double* __restrict t, int64_t T, const Lattice& cm,
-                                                          double* __restrict col, double* __restrict row) {
+// vectorises in dwa_score's AVX2 and SSE4.1 clones.
+OFFLOAD_NAV_INLINE void straight_cells(double x, double y, double v, double c0, double s0,
+                                      const double* __restrict t, int64_t T, const Lattice& cm,
+                                      double* __restrict col, double* __restrict row) {
   const double ox = cm.ox, oy = cm.oy, res = cm.res;
   for (int64_t k = 0; k < T; ++k) {
-    col[k] = std::floor((x + v * t[k] * c0 - ox) / res);
-    row[k] = std::floor((y + v * t[k] * s0 - oy) / res);
+    col[k] = std::floor((straight_coord(x, v, t[k], c0) - ox) / res);
+    row[k] = std::floor((straight_coord(y, v, t[k], s0) - oy) / res);
   }
 }
 
-inline __attribute__((always_inline)) void arc_cells(double x, double y, double radius, double s0, double c0,
-                                                     const double* __restrict sn, const double* __restrict cs,
-                                                     int64_t T, const Lattice& cm, double* __restrict col,
-                                                     double* __restrict row) {
+OFFLOAD_NAV_INLINE void arc_cells(double x, double y, double radius, double s0, double c0,
+                                 const double* __restrict sn, const double* __restrict cs, int64_t T,
+                                 const Lattice& cm, double* __restrict col, double* __restrict row) {
   const double ox = cm.ox, oy = cm.oy, res = cm.res;
   for (int64_t k = 0; k < T; ++k) {
-    col[k] = std::floor((x + radius * (sn[k] - s0) - ox) / res);
-    row[k] = std::floor((y - radius * (cs[k] - c0) - oy) / res);
+    col[k] = std::floor((arc_x(x, radius, sn[k], s0) - ox) / res);
+    row[k] = std::floor((arc_y(y, radius, cs[k], c0) - oy) / res);
   }
 }
 
@@ -226,8 +232,8 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       // the end pose, its heading's cos and sin (the arithmetic of pass one)
       const int64_t e = steps - 1;
       const double ec = hd.cos[e], es = hd.sin[e];
-      const double ex = straight ? x + vn * t[e] * c0 : x + radius * (es - s0);
-      const double ey = straight ? y + vn * t[e] * s0 : y - radius * (ec - c0);
+      const double ex = straight ? straight_coord(x, vn, t[e], c0) : arc_x(x, radius, es, s0);
+      const double ey = straight ? straight_coord(y, vn, t[e], s0) : arc_y(y, radius, ec, c0);
       plan_lookup(ex, ey, path_end[n], goal_end[n]);
       if (score_front) {
         const double fx = ex + forward_point_distance * ec;
