@@ -145,7 +145,8 @@ class LinkGraph(unittest.TestCase):
         sub.unregister()
         self.assertEqual(len(got), 1)
         expected = self.expected_latency(grid)
-        self.assertAlmostEqual(got[0][0] - t, expected, delta=TOLERANCE * expected)
+        # the same transport allowance as the scans': a 112 000-cell map is serialised in Python too
+        self.assertAlmostEqual(got[0][0] - t, expected, delta=TOLERANCE * expected + TRANSPORT_ALLOWANCE)
         self.assertEqual(got[0][1].header.stamp, grid.header.stamp)
         self.assertEqual(len(got[0][1].data), 400 * 280)
 
