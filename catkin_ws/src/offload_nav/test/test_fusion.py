@@ -287,7 +287,7 @@ def test_features_known_fraction_in_update():
 def test_grid_convert_round_trip_and_malformed():
     pytest.importorskip("nav_msgs")
     genpy = pytest.importorskip("genpy")
-    from offload_nav.nodes.grid_convert import grid_from_msg, grid_to_msg, metadata
+    from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells, grid_from_msg, grid_to_msg, metadata
 
     g = Grid(np.array([[-1, 0, 100], [50, 3, -1]], dtype=np.int8), 0.05, -1.25, 2.5)
     stamp = genpy.Time(12, 500)
@@ -312,6 +312,17 @@ def test_grid_convert_round_trip_and_malformed():
     assert np.array_equal(grid_from_msg(plain).data, g.data)
     as_numpy = OccupancyGrid().deserialize_numpy(buf.getvalue(), np)
     assert np.array_equal(grid_from_msg(as_numpy).data, g.data)
+    # the array-backed message writes plain rospy's bytes, and a received one relays unchanged
+    reference = OccupancyGrid(header=msg.header, info=msg.info, data=g.data.ravel().tolist())
+    plain_buf = BytesIO()
+    reference.serialize(plain_buf)
+    assert buf.getvalue() == plain_buf.getvalue()
+    received = NumpyOccupancyGrid().deserialize(buf.getvalue())
+    assert not received.data.flags.writeable              # a view of the receive buffer
+    received.data = cells(received.data)
+    relayed = BytesIO()
+    received.serialize(relayed)
+    assert relayed.getvalue() == plain_buf.getvalue()
 
     bad = grid_to_msg(g, stamp, "map")
     bad.data = bad.data[:-1]

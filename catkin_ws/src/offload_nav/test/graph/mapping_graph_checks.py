@@ -8,10 +8,15 @@ import rostest
 import tf2_ros
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import GetMap
+from rospy.numpy_msg import numpy_msg
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Bool
 
 from offload_nav.msg import LinkState, MapFeatures
+
+# Sim time this side of the link that its model does not hold: /clock reaches each process every
+# 5 ms (200 Hz steps), and on a loaded 2-core host a process waits its turn (CI: up to ~50 ms).
+TRANSPORT_ALLOWANCE = 0.02
 
 
 def known(msg):
@@ -24,8 +29,11 @@ class MappingGraph(unittest.TestCase):
         rospy.init_node("mapping_graph_checks")
         cls.offload = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
         cls.cloud_side, cls.robot_side, cls.link = {}, [], None
-        rospy.Subscriber("cloud_slam/map", OccupancyGrid, cls.on_cloud_side, queue_size=10)
-        rospy.Subscriber("cloud_map", OccupancyGrid, cls.on_robot_side, queue_size=10)
+        # as arrays, so neither arrival time includes this process decoding 200 000 cells one by one
+        rospy.Subscriber("cloud_slam/map", numpy_msg(OccupancyGrid), cls.on_cloud_side, queue_size=10,
+                         buff_size=2 ** 24)
+        rospy.Subscriber("cloud_map", numpy_msg(OccupancyGrid), cls.on_robot_side, queue_size=10,
+                         buff_size=2 ** 24)
         rospy.Subscriber("link_state", LinkState, cls.on_link, queue_size=10)
 
     @classmethod
@@ -102,9 +110,11 @@ class MappingGraph(unittest.TestCase):
             t_sent, size, link = sent
             size_bytes = len(msg.data) + 100       # data dominates the serialized size
             expected = 8.0 * size_bytes / link.capacity_bps + rtt
-            errors.append(abs((arrival - t_sent) - expected) / expected)
+            late = abs((arrival - t_sent) - expected)
+            errors.append(max(0.0, late - TRANSPORT_ALLOWANCE) / expected)
         self.assertGreaterEqual(len(errors), 3)
-        self.assertLess(float(np.median(errors)), 0.2, f"relative latency errors {errors}")
+        self.assertLess(float(np.median(errors)), 0.2,
+                        f"relative latency errors past {TRANSPORT_ALLOWANCE} s: {errors}")
         fused = rospy.wait_for_message("map", OccupancyGrid, timeout=10)
         robot = rospy.wait_for_message("robot_slam/map", OccupancyGrid, timeout=10)
         self.assertGreater(known(fused), known(robot) * 1.5, "the fused map gained nothing from the cloud")

@@ -40,6 +40,7 @@ from offload_nav.msg import LinkState
 from offload_nav.net.cloud_link import CloudLink
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.nodes import convert
+from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.world import load_world
 
@@ -75,12 +76,15 @@ class CloudLinkNode:
         self.scan_range = math.inf      # the offload agent's latest choice
 
         self.cloud_scan_pub = rospy.Publisher("cloud/scan", LaserScan, queue_size=10)
-        self.cloud_map_pub = rospy.Publisher("cloud_map", OccupancyGrid, queue_size=1, latch=True)
+        # Maps as arrays: a tuple of 200 000 cells costs tens of ms to deserialise, measure and serialise
+        # again, a delay the link's model does not hold (the graph tests measure it against the model).
+        self.cloud_map_pub = rospy.Publisher("cloud_map", NumpyOccupancyGrid, queue_size=1, latch=True)
         self.state_pub = rospy.Publisher("link_state", LinkState, queue_size=10)
         rospy.Subscriber("ground_truth/odom", Odometry, self.on_odom, queue_size=10)
         rospy.Subscriber("scan_range", Float32, self.on_scan_range, queue_size=1)
         rospy.Subscriber("scan_cloud", LaserScan, self.on_scan, queue_size=10)
-        rospy.Subscriber("cloud_slam/map", OccupancyGrid, self.on_map, queue_size=2)
+        rospy.Subscriber("cloud_slam/map", NumpyOccupancyGrid, self.on_map, queue_size=2,
+                         buff_size=2 ** 24)
         if c.force == "auto":
             rospy.Subscriber("offload_request", Bool, self.on_request, queue_size=10)
         rospy.Service("~reset", Trigger, self.on_reset)
@@ -136,7 +140,9 @@ class CloudLinkNode:
             self.link.send_scan(msg, size, msg.header.stamp.to_sec(), now, *self.position)
 
     def on_map(self, msg: OccupancyGrid) -> None:
-        now, size = rospy.Time.now().to_sec(), serialized_size(msg)
+        now = rospy.Time.now().to_sec()
+        msg.data = cells(msg.data)
+        size = serialized_size(msg)
         with self.lock:
             if msg.header.stamp.to_sec() < self.reset_stamp <= now:
                 return      # the old episode's map

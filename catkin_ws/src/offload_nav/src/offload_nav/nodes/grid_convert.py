@@ -6,10 +6,30 @@ import math
 import numpy as np
 from geometry_msgs.msg import Pose
 from nav_msgs.msg import MapMetaData, OccupancyGrid
+from rospy.numpy_msg import numpy_msg
 
 from offload_nav.core.grid import Grid
 
 _ROTATION_TOL = 1e-6
+
+NumpyOccupancyGrid = numpy_msg(OccupancyGrid)
+"""nav_msgs/OccupancyGrid with ``data`` an int8 array: (de)serialised as one buffer, where plain rospy
+handles a Python int per cell (tens of ms for a 200 000-cell map). Same type and md5 on the wire, so
+every subscriber takes it; publish with ``data`` = :func:`cells` (genpy's numpy writer needs it)."""
+
+
+class _Cells(np.ndarray):
+    """Flat int8 cells that genpy's numpy serialiser can write: it calls ``tostring``, which numpy 2
+    removed (ROS Noetic's generated code predates it)."""
+
+    def tostring(self) -> bytes:
+        return self.tobytes()
+
+
+def cells(data) -> np.ndarray:
+    """``data`` (any shape, or a received message's read-only array) as flat int8 cells for a
+    :data:`NumpyOccupancyGrid` to publish; not copied when already contiguous int8."""
+    return np.ascontiguousarray(data, dtype=np.int8).reshape(-1).view(_Cells)
 
 
 def _check_unrotated(q) -> None:
@@ -72,10 +92,11 @@ def metadata(grid: Grid, stamp) -> MapMetaData:
 
 
 def grid_to_msg(grid: Grid, stamp, frame: str) -> OccupancyGrid:
-    """nav_msgs/OccupancyGrid of ``grid`` with ``header.stamp`` = ``stamp``, ``header.frame_id`` = ``frame``."""
-    msg = OccupancyGrid()
+    """nav_msgs/OccupancyGrid of ``grid`` with ``header.stamp`` = ``stamp``, ``header.frame_id`` = ``frame``,
+    as a :data:`NumpyOccupancyGrid` (publish it on a publisher of that class; the cells are a copy)."""
+    msg = NumpyOccupancyGrid()
     msg.header.stamp = stamp
     msg.header.frame_id = frame
     msg.info = metadata(grid, stamp)
-    msg.data = np.ascontiguousarray(grid.data).ravel().tolist()
+    msg.data = cells(np.array(grid.data, dtype=np.int8))
     return msg

@@ -56,7 +56,7 @@ from offload_nav.core.map_io import save_map
 from offload_nav.core.params import from_mapping
 from offload_nav.core.scan import ScanError, check_scan
 from offload_nav.nodes import convert
-from offload_nav.nodes.grid_convert import grid_to_msg, metadata
+from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, grid_to_msg, metadata
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
 from offload_nav.slam.node_config import GridSlamNodeConfig
@@ -139,7 +139,7 @@ class SlamClient:
         self.last_map_msg = None
         self.processed = self.dropped = self.skipped = 0
         self.seq = SeqTracker()
-        self.map_pub = rospy.Publisher(ns + "map", OccupancyGrid, queue_size=1, latch=True)
+        self.map_pub = rospy.Publisher(ns + "map", NumpyOccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher(ns + "map_metadata", MapMetaData, queue_size=1, latch=True)
         self.pose_pub = rospy.Publisher(ns + "pose", PoseStamped, queue_size=5)
         self.trajectory_pub = rospy.Publisher(ns + "trajectory", Path, queue_size=1, latch=True)

@@ -21,7 +21,7 @@ from offload_nav.core.params import from_mapping
 from offload_nav.msg import MapFeatures
 from offload_nav.nav.fusion import FusionConfig, fuse
 from offload_nav.nodes import convert
-from offload_nav.nodes.grid_convert import grid_from_msg, grid_to_msg, metadata
+from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, grid_from_msg, grid_to_msg, metadata
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.offload.map_features import MapFeatureTracker
 
@@ -41,7 +41,7 @@ class MapFusionNode:
 
         self.tf_buffer = tf2_ros.Buffer()
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
-        self.map_pub = rospy.Publisher("map", OccupancyGrid, queue_size=1, latch=True)
+        self.map_pub = rospy.Publisher("map", NumpyOccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True)
         self.features_pub = rospy.Publisher("map_features", MapFeatures, queue_size=5)
         rospy.Subscriber("robot_map", numpy_msg(OccupancyGrid), self.on_map, callback_args="robot_map",
