@@ -8,7 +8,7 @@ import pytest
 
 from offload_nav.core.params import ConfigError
 from offload_nav.offload import mdp
-from offload_nav.offload.env import ENV_IDS, EnvConfig, OffloadNavEnv, make_env
+from offload_nav.offload.env import ENV_IDS, EnvConfig, OffloadNavEnv, make_env, own_task_episode_seed
 
 from reliability_log import record
 
@@ -66,6 +66,24 @@ def test_same_seed_same_episode(env):
     c = rollout(other, 7, actions)
     other.close()
     np.testing.assert_array_equal(a[0], c[0])
+
+
+def test_the_ros_envs_episode_seeds_are_the_fast_envs(env):
+    """NavigationEnvROS seeds the graph's simulator with own_task_episode_seed of its own generator,
+    which must follow the fast env's draws: seeded resets, unseeded ones after them, and a fresh env's
+    first unseeded reset (the config's seed)."""
+    from gymnasium.utils import seeding
+    rng = None
+    for seed in (7, None, None, 11, None):
+        env.reset(seed=seed)
+        if seed is not None:
+            rng, _ = seeding.np_random(seed)
+        assert env.episode_seed == own_task_episode_seed(rng), seed
+    fresh = make_env("OffloadNav-DeadEnd-v0", max_episode_time=20.0)
+    fresh.reset()
+    rng, _ = seeding.np_random(fresh.config.seed)
+    assert fresh.episode_seed == own_task_episode_seed(rng)
+    fresh.close()
 
 
 def test_cloud_step_knows_more_than_robot_step(env):

@@ -3,6 +3,7 @@
 import math
 import unittest
 
+import numpy as np
 import rospy
 import rostest
 import tf2_ros
@@ -10,8 +11,12 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan, Temperature
 
+from offload_nav.core.params import from_mapping
+from offload_nav.core.paths import resolve
 from offload_nav.msg import Collision
+from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 from offload_nav.srv import ResetSim, ResetSimRequest
+from offload_nav.world import load_world
 
 
 class SimGraph(unittest.TestCase):
@@ -96,6 +101,46 @@ class SimGraph(unittest.TestCase):
         res = self.reset_srv(bad)
         self.assertFalse(res.success)
         self.assertIn("inside an obstacle", res.message)
+
+    def scans_after_reset(self, seed):
+        """The node's scans (float32 arrays) in the second after a reset seeded with ``seed``."""
+        got = []
+        sub = rospy.Subscriber("scan", LaserScan, lambda m: got.append(np.asarray(m.ranges, dtype=np.float32)),
+                               queue_size=50)
+        rospy.sleep(0.5)
+        del got[:]
+        self.assertTrue(self.reset_srv(ResetSimRequest(use_seed=True, seed=seed)).success)
+        rospy.sleep(1.0)
+        sub.unregister()
+        return got
+
+    def test_a_seeded_reset_gives_the_in_process_simulators_scans(self):
+        """The ROS env seeds each reset as the fast env seeds its episode: the node's first scans after
+        it must be those of a JackalSim with the node's ~params reset with the same seed, bit for bit
+        (the training env's first 12 m scan then is the graph's)."""
+        params = rospy.get_param("jackal_sim")
+        sim = JackalSim(load_world(resolve(params["world"], "worlds")),
+                        from_mapping(SimConfig, params, "jackal_sim ~params"))
+        expected = {}
+        for seed in (12345, 12346):
+            sim.reset(seed=seed)
+            expected[seed] = []
+            while len(expected[seed]) < 3:
+                res = sim.step()
+                if res.scan is not None:
+                    expected[seed].append(np.asarray(res.scan, dtype=np.float32))
+        self.assertFalse(np.array_equal(expected[12345][0], expected[12346][0], equal_nan=True),
+                         "the seed changes nothing: the noise is not seeded")
+        for seed in (12345, 12346, 12345):
+            got = self.scans_after_reset(seed)
+            first = [i for i, g in enumerate(got) if np.array_equal(g, expected[seed][0], equal_nan=True)]
+            self.assertTrue(first, f"seed {seed}: none of the {len(got)} scans after the reset is the "
+                                   "in-process simulator's first")
+            i = first[0]
+            self.assertGreaterEqual(len(got), i + 3)
+            for k in (1, 2):
+                self.assertTrue(np.array_equal(got[i + k], expected[seed][k], equal_nan=True),
+                                f"seed {seed}: scan {k + 1} after the reset differs")
 
     def test_clipper_survives_malformed_scans(self):
         bad_pub = rospy.Publisher("scan", LaserScan, queue_size=10)

@@ -98,9 +98,12 @@ class JackalSimNode:
 
     def on_reset(self, req) -> ResetSimResponse:
         pose = (req.pose.x, req.pose.y, req.pose.theta) if req.use_pose else None
+        seed = int(req.seed) if req.use_seed else None
+        if seed is not None and seed < 0:
+            return ResetSimResponse(False, f"seed {seed} is negative")
         with self.lock:
             try:
-                self.sim.reset(pose)
+                self.sim.reset(pose, seed=seed)
             except ValueError as exc:
                 return ResetSimResponse(False, str(exc))
             start = self.sim.pose

@@ -6,7 +6,9 @@ comes from topics of the live graph (``launch/offload_nav.launch`` with ``agent:
 the simulator's, both SLAMs', the link's and the fusion's ``~reset`` services and sends the goal to
 ``move_base``; a step publishes ``scan_range`` and ``offload_request`` (as the offload agent does) and
 waits ``decision_period`` seconds of sim time. The actions are the fast env's (``ranges``; a
-:class:`offload_nav.offload.actions.ScanRange` too).
+:class:`offload_nav.offload.actions.ScanRange` too). A reset seeds the simulator's sensor and odometry
+noise as the fast env seeds its own (:func:`offload_nav.offload.env.own_task_episode_seed`), so the same
+seed starts both from the same scans.
 Use it to check that a policy trained in the fast env behaves the same through ROS.
 """
 from __future__ import annotations
@@ -32,7 +34,7 @@ from offload_nav.nodes.offload_request import OffloadRequest
 from offload_nav.offload import mdp
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
-from offload_nav.offload.env import EnvConfig
+from offload_nav.offload.env import EnvConfig, own_task_episode_seed
 from offload_nav.srv import ResetSim, ResetSimRequest
 from offload_nav.world import load_world
 from offload_nav.world.model import World
@@ -79,9 +81,13 @@ class NavigationEnvROS(gym.Env):
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
+        if seed is None and not hasattr(self, "_seeded"):
+            super().reset(seed=self.config.seed)       # as the fast env: its config's seed
+        self._seeded = True
+        self.episode_seed = own_task_episode_seed(self.np_random)
         self.request.publish(self.actions.plan(self.actions.on_board()))
         self.move_base.cancel_all_goals()
-        res = self.sim_reset(ResetSimRequest())
+        res = self.sim_reset(ResetSimRequest(use_seed=True, seed=self.episode_seed))
         if not res.success:
             raise RuntimeError(f"NavigationEnvROS: jackal_sim/reset failed: {res.message}")
         for name, srv in self.resets.items():

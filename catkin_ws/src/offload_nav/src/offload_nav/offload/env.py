@@ -84,6 +84,20 @@ class EnvConfig:
         return ActionSet(self.ranges, self.robot_range, self.cloud_range, source="EnvConfig: parameter 'ranges'")
 
 
+def draw_episode_seed(rng: np.random.Generator) -> int:
+    """A reset's last draw: the seed of the episode's sensor and odometry noise (the link's is it + 1)."""
+    return int(rng.integers(2 ** 31))
+
+
+def own_task_episode_seed(rng: np.random.Generator) -> int:
+    """The episode seed :meth:`OffloadNavEnv.reset` draws from ``rng`` with one world and the world's own
+    task (nothing randomised): after the world index. The ROS env draws the same, so a reset seed gives
+    the graph's simulator the fast env's noise, and the first 12 m scan, which decides the route round a
+    dead end, is the same scan in both."""
+    rng.integers(1)
+    return draw_episode_seed(rng)
+
+
 class OffloadNavEnv(gym.Env):
     """The offloading MDP (see the module docstring and :mod:`offload_nav.offload.mdp`)."""
     metadata = {"render_modes": []}
@@ -150,7 +164,7 @@ class OffloadNavEnv(gym.Env):
             self.start = tuple(float(v) for v in options["start"])
         if "goal" in options:
             self.goal_world = tuple(float(v) for v in options["goal"][:2])
-        episode_seed = int(rng.integers(2 ** 31))
+        episode_seed = self.episode_seed = draw_episode_seed(rng)
         g = self.graph
         g.start(sim, self.start, self.goal_world, self.network, self.temperature, episode_seed)
         self.capacity_at_ap = max(g.link.model.channel.capacity(0.0), 1e-9)
