@@ -55,6 +55,8 @@ class LiveState:
         self.gain_m2 = 0.0                    # accumulated since the last take_state()
         self.cloud_stamp: Optional[float] = None
         self.collisions = 0
+        self.episode_start = -math.inf        # link_state and map_features stamped earlier are ignored
+        self.features_seen = False            # a map_features since the episode's start
         self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         rospy.Subscriber("scan_local", LaserScan, self.on_scan, callback_args="robot", queue_size=1)
@@ -114,11 +116,16 @@ class LiveState:
         self.on_goal(msg.goal.target_pose)
 
     def on_link(self, msg: LinkState) -> None:
+        if msg.header.stamp.to_sec() < self.episode_start:
+            return          # the previous episode's (the robot was elsewhere)
         self.link = msg
         self.link_received = rospy.Time.now().to_sec()
 
     def on_features(self, msg: MapFeatures) -> None:
+        if msg.header.stamp.to_sec() < self.episode_start:
+            return          # of the previous episode's maps
         with self.lock:
+            self.features_seen = True
             self.known_fraction_near = msg.known_fraction_near
             if math.isfinite(msg.information_gain):
                 self.gain_m2 += max(0.0, msg.information_gain)
@@ -126,11 +133,21 @@ class LiveState:
             self.cloud_stamp = msg.header.stamp.to_sec() - msg.cloud_map_age \
                 if math.isfinite(msg.cloud_map_age) else None
 
-    def new_episode(self) -> None:
-        """Forgets the previous episode's goal, cloud map and gains (the graph was reset)."""
+    def new_episode(self, start: float = -math.inf) -> None:
+        """Forgets the previous episode's goal, cloud map, gains and link state: the graph was reset at sim
+        time ``start``, and link_state and map_features stamped before it (in flight, or published before
+        the nodes' resets) are ignored, and so is a pose older than it, so the first state is not the
+        previous episode's end."""
         with self.lock:
             self.goal, self.cloud_stamp = None, None
             self.gain_m2, self.known_fraction_near = 0.0, 0.0
+            self.episode_start, self.features_seen = start, False
+            self.link = self.link_received = None
+
+    def discard_gain(self) -> None:
+        """Zeroes the information gain accumulated for the next state."""
+        with self.lock:
+            self.gain_m2 = 0.0
 
     # --- the state ---------------------------------------------------------------------------
     def robot_pose(self) -> Optional[tuple[float, float, float]]:
@@ -138,6 +155,8 @@ class LiveState:
             t = self.tf_buffer.lookup_transform(self.map_frame, self.base_frame, rospy.Time(0))
         except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException):
             return None
+        if t.header.stamp.to_sec() < self.episode_start:
+            return None     # where the robot was before the reset
         tr = t.transform.translation
         return tr.x, tr.y, convert.quaternion_to_yaw(t.transform.rotation)
 

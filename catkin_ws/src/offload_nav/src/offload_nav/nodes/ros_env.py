@@ -98,7 +98,8 @@ class NavigationEnvROS(gym.Env):
         goal.target_pose.header.stamp = rospy.Time.now()
         goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = self._goal_map()
         goal.target_pose.pose.orientation.w = 1.0
-        self.live.new_episode()       # else the last episode's cloud map would look fresh
+        # else the last episode's cloud map would look fresh, and its link state and gains be the first state's
+        self.live.new_episode(start=rospy.Time.now().to_sec())
         deadline = rospy.Time.now() + rospy.Duration(20.0)
         while self.live.robot_pose() is None or self.live.link is None:
             if rospy.Time.now() > deadline:
@@ -110,10 +111,12 @@ class NavigationEnvROS(gym.Env):
         self.live.on_goal(goal.target_pose)
         self.accounting.start()
         self.cloud_scan_pose = None
-        # the first decision comes with the first robot scan after the goal, as in the fast env
-        while self.counters.snapshot()["robot_scans"] == 0 and \
+        # the first decision comes with the first robot scan after the goal and the map features of the
+        # episode's first map, as in the fast env
+        while (self.counters.snapshot()["robot_scans"] == 0 or not self.live.features_seen) and \
                 rospy.Time.now().to_sec() - self.t0 < self.decision_period:
             rospy.sleep(0.02)
+        self.live.discard_gain()      # the first map's is no cloud result: the fast env's first state has 0
         obs, info = self.live.take_state(self.actions.plan(self.actions.on_board()), rospy.Time.now().to_sec())
         self.last_pose = info["pose"]
         return obs, info
