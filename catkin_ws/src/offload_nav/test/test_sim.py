@@ -160,3 +160,56 @@ def test_bad_params_are_rejected_with_their_name():
         from_mapping(SimConfig, {"max_speed": 1.0}, "test")
     with pytest.raises(ConfigError, match="range_noise_std"):
         SimConfig(range_noise_std=-1.0)
+
+
+SHIPPED_WORLDS = ("dead_end.yaml", "office.yaml", "cylinders.yaml", "open_room.yaml", "sdf_example.sdf")
+
+
+@pytest.mark.parametrize("name", SHIPPED_WORLDS)
+def test_where_the_clearance_skips_pybullet_the_chassis_touches_nothing(name):
+    """JackalSim skips pybullet's contact query where BulletWorld.surely_clear holds: there, at any
+    yaw, the chassis must be clear of the world by more than pybullet's contact distance."""
+    from offload_nav.core.paths import resolve
+    from offload_nav.world import load_world
+    sim = JackalSim(load_world(resolve(name, "worlds")), SimConfig())
+    b = sim.bullet
+    rng = np.random.default_rng(5)
+    h, w = b.clearance.distance.shape
+    skipped = 0
+    for _ in range(1500):
+        x = b.clearance.x0 + rng.uniform(0, w * b.clearance.cell)
+        y = b.clearance.y0 + rng.uniform(0, h * b.clearance.cell)
+        if b.surely_clear(x, y):
+            skipped += 1
+            for yaw in rng.uniform(-math.pi, math.pi, 4):
+                assert not b.near_world(x, y, yaw, 0.05), (name, x, y, yaw)
+    assert skipped > 300          # open space is skipped (the bound is not uselessly loose)
+    assert not b.surely_clear(*sim.world.start[:2]) or b.robot_contact(*sim.world.start) is None
+    sim.close()
+
+
+def test_skipping_clear_contact_queries_changes_no_step():
+    """The same drive, with the clearance skip and with pybullet asked at every step (wall hits,
+    scrapes and turns in place included): the same poses, collisions and scans."""
+    from offload_nav.core.paths import resolve
+    from offload_nav.world import load_world
+    runs = []
+    for skip in (True, False):
+        sim = JackalSim(load_world(resolve("dead_end.yaml", "worlds")), SimConfig(seed=4))
+        if not skip:
+            sim.bullet.surely_clear = lambda x, y: False
+        rng = np.random.default_rng(9)
+        poses, scans = [], []
+        for k in range(60):      # down the corridor into its back wall, then wandering about
+            v, w = (2.0, 0.0) if k < 8 else (float(rng.uniform(-0.5, 2.0)), float(rng.uniform(-1.5, 1.5)))
+            sim.command(v, w)
+            for _ in range(10):
+                res = sim.step()
+                poses.append((sim.x, sim.y, sim.yaw, sim.collisions, sim.in_contact))
+                if res.scan is not None:
+                    scans.append(res.scan)
+        runs.append((poses, np.array(scans)))
+        sim.close()
+    assert runs[0][0] == runs[1][0]
+    assert max(p[3] for p in runs[0][0]) > 0          # the drive hit something
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])

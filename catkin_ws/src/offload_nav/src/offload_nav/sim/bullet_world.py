@@ -15,9 +15,11 @@ import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
 
+from offload_nav.sim.clearance import Clearance, body_reach
 from offload_nav.world.model import Box, Cylinder, Sphere, World
 
 MAX_SURFACE_ERROR = 0.002  # m: chord sagitta allowed when tessellating round obstacles
+CONTACT_MARGIN = 0.1       # m beyond the chassis' boxes where a contact query is still asked
 
 
 def _rotation(q) -> np.ndarray:
@@ -119,6 +121,9 @@ class BulletWorld:
         info = self.client.getDynamicsInfo(self.robot, -1)
         # pybullet places a body by its inertial frame; keep the offset to place base_link itself
         self._com_pos, self._com_orn = info[3], info[4]
+        self.clearance = Clearance(vertices, indices)
+        self.place_robot(0.0, 0.0, 0.0)
+        self.robot_reach = body_reach(self.client, self.robot, 0.0, 0.0)   # any yaw: a circle about base_link
 
     def place_robot(self, x: float, y: float, yaw: float) -> None:
         pos, orn = self.client.multiplyTransforms(
@@ -135,6 +140,12 @@ class BulletWorld:
             if pt[8] <= 0.0:  # contactDistance: touching or penetrating
                 return tuple(pt[5])
         return None
+
+    def surely_clear(self, x: float, y: float) -> bool:
+        """Whether :meth:`robot_contact` is known to find nothing at (x, y), any yaw, without asking
+        pybullet. It leaves the robot's body where it was, so only a caller that does not ray-cast
+        against that body may skip on it."""
+        return self.clearance.clear(x, y, self.robot_reach + CONTACT_MARGIN)
 
     def near_world(self, x: float, y: float, yaw: float, margin: float) -> bool:
         """Whether the chassis at this pose is within ``margin`` of any obstacle."""

@@ -94,7 +94,8 @@ class JackalSim:
         self.rng = np.random.default_rng(None if c.seed < 0 else c.seed)
         self.base = SkidSteerBase(BaseLimits(c.max_vel_x, c.max_vel_theta, c.acc_lim_x, c.acc_lim_theta))
         self.odometry = DriftingOdometry(c.odom_noise_linear, c.odom_noise_angular, c.odom_yaw_drift, self.rng)
-        caster = (SliceCaster(*self.bullet.mesh, z=self.laser_offset[2]) if c.lidar_caster == "planar"
+        self._planar = c.lidar_caster == "planar"
+        caster = (SliceCaster(*self.bullet.mesh, z=self.laser_offset[2]) if self._planar
                   else BulletCaster(self.bullet.client))
         self.lidar = PlanarLidar(caster, c.beams, c.range_min, c.range_max,
                                  c.range_noise_std, c.dropout_prob, self.rng)
@@ -149,7 +150,9 @@ class JackalSim:
         moved_v, moved_w = v, w
         if v != 0.0 or w != 0.0:
             nx, ny, nyaw = integrate_pose(self.x, self.y, self.yaw, v, w, dt)
-            contact = self.bullet.robot_contact(nx, ny, nyaw)
+            # (the planar caster does not see the robot's body, so its pybullet pose may lag while clear)
+            if not (self._planar and self.bullet.surely_clear(nx, ny)):
+                contact = self.bullet.robot_contact(nx, ny, nyaw)
             if contact is None:
                 self.x, self.y, self.yaw = nx, ny, nyaw
             else:  # blocked: try turning in place, which frees a robot that grazes a wall
