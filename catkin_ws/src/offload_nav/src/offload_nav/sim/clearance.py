@@ -36,7 +36,8 @@ class Clearance:
         # pixel (c, r) is centred on (x0 + c * cell, y0 + r * cell): OpenCV's integer pixel centres
         pts = np.round((xy[tris] - (self.x0, self.y0)) / cell * (1 << SHIFT)).astype(np.int32)
         cv2.polylines(free, list(pts), True, 0, 1, cv2.LINE_8, SHIFT)      # every edge, thin faces too
-        doubled = np.abs(np.cross(xy[tris[:, 1]] - xy[tris[:, 0]], xy[tris[:, 2]] - xy[tris[:, 0]]))
+        a, b = xy[tris[:, 1]] - xy[tris[:, 0]], xy[tris[:, 2]] - xy[tris[:, 0]]
+        doubled = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])              # twice the projected area
         for t in pts[doubled > 0.25 * cell * cell]:                         # the faces with an area
             cv2.fillConvexPoly(free, t, 0, cv2.LINE_8, SHIFT)
         dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64) * cell
