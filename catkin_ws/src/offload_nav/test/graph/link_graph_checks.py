@@ -16,6 +16,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 
 from fake_clock import FakeClockAndRobot
+from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.core.paths import resolve
 from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
@@ -25,12 +26,6 @@ from offload_nav.world import load_world
 T0 = 100.0
 ROBOT = (3.0, 4.0)       # 5 m from the access point: ~11.8 Mbit/s with the defaults, loss 0.4 %
 TOLERANCE = 0.2
-# ROS's own transport and scheduling on top of the link's modelled delay: serialising, sending and
-# deserialising a 20000-beam scan (80 kB) in Python takes 5-10 ms on a loaded CI core (the codec sends
-# it as 45 kB), and two fresh-clone CI runs of 2026-12-20 measured 15-17 ms over the model for a
-# 720-beam scan (36-38 ms against 21 ms). A link without its modelled delay still fails: the 20000-beam
-# scan's model is ~50 ms, its lower bound 0.8 x 50 - 20 = 20 ms.
-TRANSPORT_ALLOWANCE = 0.02
 
 
 def size_of(msg):

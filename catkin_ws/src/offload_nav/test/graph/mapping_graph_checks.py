@@ -12,11 +12,8 @@ from rospy.numpy_msg import numpy_msg
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Bool
 
+from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.msg import LinkState, MapFeatures
-
-# Sim time this side of the link that its model does not hold: /clock reaches each process every
-# 5 ms (200 Hz steps), and on a loaded 2-core host a process waits its turn (CI: up to ~50 ms).
-TRANSPORT_ALLOWANCE = 0.02
 
 
 def known(msg):

@@ -8,6 +8,7 @@ the surface error stays under 2 mm.
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -121,7 +122,6 @@ class BulletWorld:
         info = self.client.getDynamicsInfo(self.robot, -1)
         # pybullet places a body by its inertial frame; keep the offset to place base_link itself
         self._com_pos, self._com_orn = info[3], info[4]
-        self.clearance = Clearance(vertices, indices)
         self.place_robot(0.0, 0.0, 0.0)
         self.robot_reach = body_reach(self.client, self.robot, 0.0, 0.0)   # any yaw: a circle about base_link
 
@@ -140,6 +140,11 @@ class BulletWorld:
             if pt[8] <= 0.0:  # contactDistance: touching or penetrating
                 return tuple(pt[5])
         return None
+
+    @functools.cached_property
+    def clearance(self) -> Clearance:
+        """Built on first use: only a simulator with the planar caster asks (see :meth:`surely_clear`)."""
+        return Clearance(*self.mesh)
 
     def surely_clear(self, x: float, y: float) -> bool:
         """Whether :meth:`robot_contact` is known to find nothing at (x, y), any yaw, without asking
