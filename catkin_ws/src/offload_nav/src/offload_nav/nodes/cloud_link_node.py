@@ -26,6 +26,7 @@ import io
 import math
 import threading
 
+import numpy as np
 import rospy
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan
@@ -41,6 +42,7 @@ from offload_nav.net.cloud_link import CloudLink
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells
+from offload_nav.nodes.numpy_wire import NumpyLaserScan, wire_array
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.world import load_world
 
@@ -49,6 +51,17 @@ def serialized_size(msg) -> int:
     buf = io.BytesIO()
     msg.serialize(buf)
     return buf.tell()
+
+
+def prepare_scan(msg: LaserScan, scan_range: float) -> int:
+    """Makes a received scan (plain or :data:`NumpyLaserScan`) the one the link carries: clipped to
+    ``scan_range`` when that is shorter than its own range, its arrays ready to publish as a
+    :data:`NumpyLaserScan`. Returns its size on the link (its wire format's, as the training env counts)."""
+    if scan_range < msg.range_max:
+        msg.ranges, msg.range_max = clip_ranges(msg.ranges, scan_range), scan_range
+    msg.ranges = wire_array(msg.ranges, np.float32)
+    msg.intensities = wire_array(msg.intensities, np.float32)
+    return scan_message_bytes(msg.ranges, msg.range_max)
 
 
 class CloudLinkNode:
@@ -75,14 +88,14 @@ class CloudLinkNode:
         self.faults = (self.model.extra_loss, self.model.forced_down)
         self.scan_range = math.inf      # the offload agent's latest choice
 
-        self.cloud_scan_pub = rospy.Publisher("cloud/scan", LaserScan, queue_size=10)
-        # Maps as arrays: a tuple of 200 000 cells costs tens of ms to deserialise, measure and serialise
-        # again, a delay the link's model does not hold (the graph tests measure it against the model).
+        # Scans and maps as arrays: a tuple of 200 000 cells costs tens of ms to deserialise, measure and
+        # serialise again, a delay the link's model does not hold (the graph tests measure it against the model).
+        self.cloud_scan_pub = rospy.Publisher("cloud/scan", NumpyLaserScan, queue_size=10)
         self.cloud_map_pub = rospy.Publisher("cloud_map", NumpyOccupancyGrid, queue_size=1, latch=True)
         self.state_pub = rospy.Publisher("link_state", LinkState, queue_size=10)
         rospy.Subscriber("ground_truth/odom", Odometry, self.on_odom, queue_size=10)
         rospy.Subscriber("scan_range", Float32, self.on_scan_range, queue_size=1)
-        rospy.Subscriber("scan_cloud", LaserScan, self.on_scan, queue_size=10)
+        rospy.Subscriber("scan_cloud", NumpyLaserScan, self.on_scan, queue_size=10, buff_size=2 ** 22)
         rospy.Subscriber("cloud_slam/map", NumpyOccupancyGrid, self.on_map, queue_size=2,
                          buff_size=2 ** 24)
         if c.force == "auto":
@@ -128,12 +141,7 @@ class CloudLinkNode:
 
     def on_scan(self, msg: LaserScan) -> None:
         now = rospy.Time.now().to_sec()
-        if self.scan_range < msg.range_max:       # the step's range: what the link carries
-            ranges = clip_ranges(msg.ranges, self.scan_range)
-            size = scan_message_bytes(ranges, self.scan_range)
-            msg.ranges, msg.range_max = ranges.tolist(), self.scan_range
-        else:
-            size = scan_message_bytes(msg.ranges, msg.range_max)
+        size = prepare_scan(msg, self.scan_range)
         with self.lock:
             if msg.header.stamp.to_sec() < self.reset_stamp <= now:
                 return      # taken before the last ~reset: the old episode's

@@ -9,6 +9,7 @@ from nav_msgs.msg import MapMetaData, OccupancyGrid
 from rospy.numpy_msg import numpy_msg
 
 from offload_nav.core.grid import Grid
+from offload_nav.nodes.numpy_wire import wire_array
 
 _ROTATION_TOL = 1e-6
 
@@ -18,18 +19,10 @@ handles a Python int per cell (tens of ms for a 200 000-cell map). Same type and
 every subscriber takes it; publish with ``data`` = :func:`cells` (genpy's numpy writer needs it)."""
 
 
-class _Cells(np.ndarray):
-    """Flat int8 cells that genpy's numpy serialiser can write: it calls ``tostring``, which numpy 2
-    removed (ROS Noetic's generated code predates it)."""
-
-    def tostring(self) -> bytes:
-        return self.tobytes()
-
-
 def cells(data) -> np.ndarray:
     """``data`` (any shape, or a received message's read-only array) as flat int8 cells for a
     :data:`NumpyOccupancyGrid` to publish; not copied when already contiguous int8."""
-    return np.ascontiguousarray(data, dtype=np.int8).reshape(-1).view(_Cells)
+    return wire_array(data, np.int8)
 
 
 def _check_unrotated(q) -> None:
