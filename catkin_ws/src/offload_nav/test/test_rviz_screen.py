@@ -112,13 +112,20 @@ def test_rviz_opens_usable_beside_the_graph(config, launch, screen_size, tmp_pat
     try:
         with Xvfb(*screen_size) as screen, open(tmp_path / f"rviz_{name}.log", "w") as rviz_log:
             frame = "world" if config == "two_robots.rviz" else "map"
-            rviz = start(["rviz", "-d", str(cfg), "-f", frame], dict(env, **{"DISPLAY": screen.env["DISPLAY"]}),
-                         rviz_log)
-            try:
-                size = window_size(cfg, screen)
-                img, view = watch(screen, rviz, 60, scene_colours(cfg), size)
-            finally:
-                stop(rviz)
+            size = window_size(cfg, screen)
+            for attempt in (1, 2):
+                rviz = start(["rviz", "-d", str(cfg), "-f", frame], dict(env, **{"DISPLAY": screen.env["DISPLAY"]}),
+                             rviz_log)
+                try:
+                    img, view = watch(screen, rviz, 60, scene_colours(cfg), size)
+                    crashed = rviz.poll() is not None and rviz.returncode < 0     # by itself, of a signal
+                finally:
+                    stop(rviz)
+                # rviz's own crash (rviz#1792 is one), not our config's: one more rviz, said so
+                if not (crashed and attempt == 1 and view is not None and view.content_fraction < MIN_CONTENT_FRACTION):
+                    break
+                print(f"{config} at {name}: rviz died of signal {-rviz.returncode} before the map showed "
+                      f"({view}); started once more")
             assert img is not None, f"rviz exited at once: {(tmp_path / f'rviz_{name}.log').read_text()[-2000:]}"
             shot = OUT / f"{Path(config).stem}_{name}.png"
             write_png(shot, img)

@@ -5,6 +5,8 @@ ImageMagick. Used by the rviz screenshot test and `tools/rviz_screenshot.py` (th
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 import shutil
 import struct
@@ -38,14 +40,41 @@ class Xvfb:
     def __enter__(self) -> "Xvfb":
         self.proc = subprocess.Popen(
             ["Xvfb", f":{self.display}", "-screen", "0", f"{self.width}x{self.height}x24", "-fbdir", str(self.fbdir),
-             "-nolisten", "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             "-nolisten", "tcp", "-noreset"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.monotonic() + 10
         while not (self.fbdir / "Xvfb_screen0").exists():
             if self.proc.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f"Xvfb :{self.display} did not start (exit {self.proc.poll()})")
             time.sleep(0.1)
         self.env = dict(os.environ, DISPLAY=f":{self.display}")
+        self.park_pointer()
         return self
+
+    def park_pointer(self) -> None:
+        """Moves the pointer from the screen's centre (where Xvfb puts it, over rviz's 3D view) to its
+        bottom-right corner; -noreset keeps it there (a server reset, when the last client leaves, puts
+        it back). rviz 1.14.19 (Debian's) can crash picking under the pointer while a map updates
+        (ros-visualization/rviz#1792, fixed by #1793 in a later release); no one points at the view here."""
+        name = ctypes.util.find_library("X11")
+        if name is None:
+            raise RuntimeError("libX11 not found (Debian's libx11-6, which Xvfb and rviz need)")
+        x11 = ctypes.CDLL(name)
+        x11.XOpenDisplay.restype = ctypes.c_void_p
+        x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+        x11.XDefaultRootWindow.restype = ctypes.c_ulong
+        x11.XDefaultRootWindow.argtypes = [ctypes.c_void_p]
+        x11.XWarpPointer.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_int, ctypes.c_int,
+                                     ctypes.c_uint, ctypes.c_uint, ctypes.c_int, ctypes.c_int]
+        x11.XSync.argtypes = [ctypes.c_void_p, ctypes.c_int]
+        x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+        dpy = x11.XOpenDisplay(f":{self.display}".encode())
+        if not dpy:
+            raise RuntimeError(f"cannot open the X display :{self.display} to move its pointer")
+        try:
+            x11.XWarpPointer(dpy, 0, x11.XDefaultRootWindow(dpy), 0, 0, 0, 0, self.width - 1, self.height - 1)
+            x11.XSync(dpy, 0)
+        finally:
+            x11.XCloseDisplay(dpy)
 
     def __exit__(self, *exc) -> None:
         if self.proc is not None:
