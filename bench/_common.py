@@ -1,6 +1,7 @@
 """Shared by the benches: import path, one-core pinning, and writing figures."""
 import os
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,6 +34,27 @@ def pin_to_one_core() -> int:
         raise SystemExit(f"OFFLOAD_NAV_BENCH_CORE={core}: not one of this process's cores {sorted(ALL_CORES)}")
     os.sched_setaffinity(0, {core})
     return core
+
+
+def host_reference_ms(repeats: int = 5) -> float:
+    """Milliseconds of a fixed workload that none of our code is in: a Python loop (the env's glue runs
+    in the interpreter) and small and large numpy array operations, the best of ``repeats``. This host's
+    CPU speed swings about 2x over an hour (the same commit's env_rtf measured 47.6 and 94.5 half an
+    hour apart), so a bench figure is comparable to another only beside this one."""
+    import numpy as np
+    rng = np.random.default_rng(0)
+    small, large = rng.random(720), rng.random(200_000)
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        acc = 0.0
+        for i in range(60_000):
+            acc += (i * 0.5) % 7.0
+        for _ in range(2_000):
+            acc += float(np.minimum(small, 0.5).sum())
+        acc += float(np.sort(large)[100])
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3
 
 
 def report(name: str, figures: dict, notes: list[str] | None = None) -> None:

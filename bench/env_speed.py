@@ -11,6 +11,11 @@ them, in a second pass over the same episodes), and ``env_rtf_<component>_off`` 
 real-time factor with the component's time left out: sim seconds / (wall seconds - its seconds). It says what each part costs; leaving a part
 out for real (no lidar, no SLAM) would not be the same episode. ``share_<component>`` is its fraction
 of the wall time.
+Host speed: ``host_ref_ms``, a fixed workload none of our code is in (:func:`_common.host_reference_ms`),
+timed before, between and after the two passes (the median; ``host_ref_spread`` is max / min, a phase
+change of the host mid-run shows there). ``env_sim_s_per_host_ref`` = env_rtf x host_ref_ms / 1000, the sim
+seconds the env runs in one reference workload's time: this host's CPU speed swings about 2x within an
+hour, which moves env_rtf and host_ref_ms in opposite directions and leaves this product steadier.
 Inference: a saved policy file loaded as the offload node loads it, per decision. Training: the
 shipped default policy's recorded training time (its metadata), or, with --train-steps N, a fresh
 Double DQN run of N steps timed here.
@@ -25,7 +30,7 @@ import tempfile
 import time
 from collections import defaultdict
 
-from _common import PKG, pin_to_one_core, report
+from _common import PKG, host_reference_ms, pin_to_one_core, report
 
 import numpy as np
 
@@ -127,12 +132,16 @@ def play(env, episodes: int, timer=None):
     return sim_s, wall_s, steps, per_policy, cpu_s
 
 
-def bench_env(episodes: int):
-    """The real-time factor (plain episodes), then the same episodes with the components timed."""
+def bench_env(episodes: int, host_refs: list):
+    """The real-time factor (plain episodes), then the same episodes with the components timed; the
+    host reference workload timed before, between and after (appended to ``host_refs``)."""
     env = make_env("OffloadNav-DeadEnd-v0")
+    host_refs.append(host_reference_ms())
     sim_s, wall_s, steps, per_policy, cpu_s = play(env, episodes)
+    host_refs.append(host_reference_ms())
     timer = ComponentTimer()
     t_sim, t_wall, _, _, _ = play(env, episodes, timer)
+    host_refs.append(host_reference_ms())
     env.close()
     components = {name: (t_sim / (t_wall - sec), sec / t_wall) for name, sec in sorted(timer.seconds.items())}
     rest = t_wall - sum(timer.seconds.values())    # navigator logic, MDP state, reward, the env's loop
@@ -170,7 +179,9 @@ def main() -> None:
     args = ap.parse_args()
     core = pin_to_one_core()
     print(f"env speed on core {core}: dead_end world, 720 beams, both SLAMs, link, fusion, planner + DWA")
-    rtf, sps, per_policy, components, rtf_cpu = bench_env(args.episodes)
+    host_refs = []
+    rtf, sps, per_policy, components, rtf_cpu = bench_env(args.episodes, host_refs)
+    host_ref = float(np.median(host_refs))
     figures = {f"env_rtf_{k.replace('-', '_')}": round(v, 1) for k, v in per_policy.items()}
     for name, (rtf_off, share) in components.items():
         figures[f"env_rtf_{name}_off"] = round(rtf_off, 1)
@@ -196,7 +207,9 @@ def main() -> None:
             notes.append(f"train_default_minutes: recorded when {DEFAULT_POLICY.name} was trained "
                          f"({meta.get('extra', {}).get('command', '?')})")
     # the same per CPU second of this process: a shared VM's stolen time and other load leave it out
-    figures.update(env_rtf=round(rtf, 1), env_rtf_cpu=round(rtf_cpu, 1), env_steps_per_s=round(sps, 1),
+    figures.update(env_rtf=round(rtf, 1), env_rtf_cpu=round(rtf_cpu, 1), host_ref_ms=round(host_ref, 2),
+                   host_ref_spread=round(max(host_refs) / min(host_refs), 3),
+                   env_sim_s_per_host_ref=round(rtf * host_ref / 1000.0, 3), env_steps_per_s=round(sps, 1),
                    policy_inference_ms=round(inference, 4), train_default_minutes=round(train_minutes, 1))
     report("env_speed", figures, notes)
 
