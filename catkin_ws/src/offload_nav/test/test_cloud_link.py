@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from offload_nav.net.cloud_link import CloudLink
+from offload_nav.net.cloud_link import CloudLink, episode_link_rng
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.slam.grid_slam import MapSchedule
 from offload_nav.world.model import NetworkSpec
@@ -82,6 +82,22 @@ def test_reset_drops_what_is_in_flight_and_forgets_the_map():
     assert lk.deliver(100.0) == ([], []) and lk.latest_map.item == "m" and lk.model.bytes_carried["up"] == 0
     lk.reset()
     assert lk.latest_map is None and lk.offloading     # a reset empties the link, it decides nothing
+
+
+def test_a_seeded_reset_loses_what_a_fresh_episodes_link_loses():
+    """The ROS graph's cloud_link, reset with an episode seed, drops the scans the training env's link of
+    that episode (built fresh with episode_link_rng) drops."""
+    def losses(lk):
+        lk.set_offloading(True, 0.0, 1.0, 0.0)
+        return [lk.send_scan(i, SCAN, 0.1 * i, 0.1 * i, 1.0, 0.0) is None for i in range(40)]
+
+    fresh = losses(CloudLink(LinkConfig(loss_edge=0.0, extra_loss=0.5), AP, rng=episode_link_rng(11)))
+    used = link(extra_loss=0.5)
+    losses(used)                               # a previous episode's draws
+    used.reset(rng=episode_link_rng(11))
+    assert losses(used) == fresh and 5 < sum(fresh) < 35
+    used.reset()                               # unseeded: the generator runs on
+    assert losses(used) != fresh
 
 
 def test_a_link_down_drops_the_scan():

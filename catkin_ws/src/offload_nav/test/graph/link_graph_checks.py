@@ -22,6 +22,8 @@ from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.core.paths import resolve
 from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
+from offload_nav.srv import ResetLink, ResetLinkRequest
+from offload_nav.net.cloud_link import episode_link_rng
 from offload_nav.net.link_model import LinkConfig, LinkModel
 from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells
 from offload_nav.nodes.numpy_wire import NumpyLaserScan
@@ -188,6 +190,35 @@ class LinkGraph(unittest.TestCase):
         time.sleep(0.5)
         state = rospy.wait_for_message("/link_state", LinkState, timeout=10)
         self.assertAlmostEqual(state.distance, 5.0, places=6, msg="a NaN position must keep the previous one")
+
+    def test_zy_a_seeded_reset_draws_the_training_envs_losses(self):
+        """With ~extra_loss 0.5, the scans a seeded ~reset lets through are those the training env's link
+        of that episode seed lets through (the same generator, one draw a message), and again after a
+        second reset with the same seed."""
+        rospy.set_param("/cloud_link/extra_loss", 0.5)
+        time.sleep(1.5)                       # re-read every fault_poll_period (1 s)
+        reset = rospy.ServiceProxy("/cloud_link/reset", ResetLink)
+        try:
+            patterns = []
+            for _ in range(2):
+                res = reset(ResetLinkRequest(use_seed=True, seed=7))
+                self.assertTrue(res.success and "seed 7" in res.message, res.message)
+                time.sleep(0.2)               # scans stamped before the reset are dropped
+                got, sub = self.collect("/cloud/scan", NumpyLaserScan)
+                sent = self.send_scans([720] * 16, gap=0.1)
+                sub.unregister()
+                arrived = {m.header.stamp for _, m in got}
+                patterns.append([stamp in arrived for stamp in sorted(sent)])
+        finally:
+            rospy.set_param("/cloud_link/extra_loss", 0.0)
+        model = LinkModel(LinkConfig(extra_loss=0.5), load_world(resolve("test/worlds/wall_ahead.yaml")).network,
+                          rng=episode_link_rng(7))
+        expected = [model.send(size_of(self.scan(720, 0.0)), 0.1 * i, *ROBOT) is not None for i in range(16)]
+        self.assertIn(False, expected)
+        self.assertIn(True, expected)
+        self.assertEqual(patterns[0], expected, "the seeded reset's losses are not the training env's")
+        self.assertEqual(patterns[1], expected, "a second reset with the same seed lost other scans")
+        time.sleep(1.5)                       # extra_loss back to 0 before the next test
 
     def test_zz_auto_follows_offload_request(self):
         got, sub = self.collect("/auto/cloud/scan", LaserScan)

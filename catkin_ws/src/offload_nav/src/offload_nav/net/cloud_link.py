@@ -41,6 +41,12 @@ class Message:
     stamp: float
 
 
+def episode_link_rng(episode_seed: int) -> np.random.Generator:
+    """The message-loss generator of the episode seeded ``episode_seed``: the training env's, and the
+    ROS graph's when its ``cloud_link`` is reset with that seed (``~reset``, ResetLink)."""
+    return np.random.default_rng(int(episode_seed) + 1)
+
+
 class CloudLink:
     """See the module docstring. ``offloading`` is the initial state (the node's ``~force on``)."""
 
@@ -119,10 +125,13 @@ class CloudLink:
     def state_at(self, x: float, y: float) -> LinkStatus:
         return self.model.state_at(x, y)
 
-    def reset(self, forget_map: bool = True) -> None:
+    def reset(self, forget_map: bool = True, rng: Optional[np.random.Generator] = None) -> None:
         """Drops the messages in flight, zeroes the counters and the cloud's answer tracking; a new
-        episode also forgets the cloud's newest map (``forget_map``)."""
+        episode also forgets the cloud's newest map (``forget_map``), and draws its losses from ``rng``
+        when given (:func:`episode_link_rng`)."""
         self.model.reset()
+        if rng is not None:
+            self.model.rng = rng
         self.up_line.clear()
         self.down_line.clear()
         self.scan_throttle.reset()

@@ -31,19 +31,19 @@ import rospy
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool, Float32
-from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
 from offload_nav.core.scan import clip_ranges
 from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
-from offload_nav.net.cloud_link import CloudLink
+from offload_nav.net.cloud_link import CloudLink, episode_link_rng
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells
 from offload_nav.nodes.numpy_wire import NumpyLaserScan, wire_array
 from offload_nav.nodes.startup import run_node, shutdown_safe
+from offload_nav.srv import ResetLink, ResetLinkRequest, ResetLinkResponse
 from offload_nav.world import load_world
 
 
@@ -100,7 +100,7 @@ class CloudLinkNode:
                          buff_size=2 ** 24)
         if c.force == "auto":
             rospy.Subscriber("offload_request", Bool, self.on_request, queue_size=10)
-        rospy.Service("~reset", Trigger, self.on_reset)
+        rospy.Service("~reset", ResetLink, self.on_reset)
         self.fault_timer = rospy.Timer(rospy.Duration(c.fault_poll_period), shutdown_safe(self.poll_faults), reset=True)
         ch, net = self.model.channel, self.world.network
         mode = f"forced {c.force}" if c.force != "auto" else f"on request ({rospy.resolve_name('offload_request')})"
@@ -252,10 +252,11 @@ class CloudLinkNode:
         for m in maps:
             self.cloud_map_pub.publish(m.item)
 
-    def empty_link(self, forget_map: bool) -> None:
-        """Drops the messages in flight, zeroes the counters and the cloud's answer tracking."""
+    def empty_link(self, forget_map: bool, rng=None) -> None:
+        """Drops the messages in flight, zeroes the counters and the cloud's answer tracking (and draws
+        the losses from ``rng`` from now on, when given)."""
         with self.lock:
-            self.link.reset(forget_map)
+            self.link.reset(forget_map, rng)
 
     def restart(self) -> None:
         self.empty_link(forget_map=False)
@@ -263,13 +264,15 @@ class CloudLinkNode:
             self.reset_stamp = -math.inf
         rospy.logwarn("%s: sim time moved backwards: link emptied and counters reset", rospy.get_name())
 
-    def on_reset(self, _req) -> TriggerResponse:
-        """New episode: messages in flight are dropped, counters zeroed, the held map forgotten."""
-        self.empty_link(forget_map=True)
+    def on_reset(self, req: ResetLinkRequest) -> ResetLinkResponse:
+        """New episode: messages in flight are dropped, counters zeroed, the held map forgotten; with
+        ``use_seed`` the losses are drawn as the training env's episode of that seed draws them."""
+        self.empty_link(forget_map=True, rng=episode_link_rng(req.seed) if req.use_seed else None)
         with self.lock:
             self.reset_stamp = rospy.Time.now().to_sec()
-        rospy.loginfo("%s: reset", rospy.get_name())
-        return TriggerResponse(True, "link emptied, counters zeroed")
+        seeded = f", losses from episode seed {req.seed}" if req.use_seed else ""
+        rospy.loginfo("%s: reset%s", rospy.get_name(), seeded)
+        return ResetLinkResponse(True, "link emptied, counters zeroed" + seeded)
 
     def spin(self) -> None:
         rate = rospy.Rate(self.config.delivery_rate)

@@ -35,7 +35,7 @@ from offload_nav.offload import mdp
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.env import EnvConfig, own_task_episode_seed
-from offload_nav.srv import ResetSim, ResetSimRequest
+from offload_nav.srv import ResetLink, ResetLinkRequest, ResetSim, ResetSimRequest
 from offload_nav.world import load_world
 from offload_nav.world.model import World
 
@@ -66,9 +66,11 @@ class NavigationEnvROS(gym.Env):
         self.request = OffloadRequest()
         self.counters = GraphCounters()
         self.resets = {}
-        for name in ("robot_slam/reset", "cloud_slam/reset", "cloud_link/reset", "map_fusion/reset"):
+        for name in ("robot_slam/reset", "cloud_slam/reset", "map_fusion/reset"):
             rospy.wait_for_service(name, timeout=service_timeout)
             self.resets[name] = rospy.ServiceProxy(name, Trigger)
+        rospy.wait_for_service("cloud_link/reset", timeout=service_timeout)
+        self.link_reset = rospy.ServiceProxy("cloud_link/reset", ResetLink)
         rospy.wait_for_service("jackal_sim/reset", timeout=service_timeout)
         self.sim_reset = rospy.ServiceProxy("jackal_sim/reset", ResetSim)
         self.move_base = actionlib.SimpleActionClient("move_base", MoveBaseAction)
@@ -92,6 +94,7 @@ class NavigationEnvROS(gym.Env):
             raise RuntimeError(f"NavigationEnvROS: jackal_sim/reset failed: {res.message}")
         for name, srv in self.resets.items():
             srv()
+        self.link_reset(ResetLinkRequest(use_seed=True, seed=self.episode_seed))    # the fast env's losses
         self.start = self.world.start
         goal = MoveBaseGoal()
         goal.target_pose.header.frame_id = "map"

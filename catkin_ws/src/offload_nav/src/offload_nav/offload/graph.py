@@ -23,7 +23,7 @@ from offload_nav.core.scan import clip_ranges, front_clearance
 from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.nav.fusion import fuse
 from offload_nav.nav.navigator import Navigator, NavigatorConfig, NavStatus
-from offload_nav.net.cloud_link import CloudLink
+from offload_nav.net.cloud_link import CloudLink, episode_link_rng
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.offload import mdp
 from offload_nav.offload.actions import ScanPlan
@@ -56,7 +56,7 @@ class InProcessGraph:
         sim.reset(start, seed=episode_seed)
         self.robot_slam.reset()
         self.cloud_slam.reset()
-        self.link = CloudLink(self.link_config, network, rng=np.random.default_rng(episode_seed + 1),
+        self.link = CloudLink(self.link_config, network, rng=episode_link_rng(episode_seed),
                               source=sim.world.source)
         self.navigator = Navigator(self.navigator_config)
         gx, gy, _ = compose(inverse(start), (goal_world[0], goal_world[1], 0.0))
