@@ -144,6 +144,8 @@ class LinkGraph(unittest.TestCase):
             t_sent, expected, beams = sent[msg.header.stamp]
             self.assertEqual(len(msg.ranges), beams)
             latencies.setdefault((beams, expected), []).append(received - t_sent)
+        lost = sorted(i for i, stamp in enumerate(sorted(sent)) if stamp not in {m.header.stamp for _, m in on})
+        rospy.loginfo("link_graph_checks: scans lost (index in sending order): %s", lost)
         self.assertEqual(sorted(beams for beams, _ in latencies), [720, 20000])
         for (beams, expected), values in sorted(latencies.items()):
             self.assert_model_latency(f"{beams}-beam scan", values, expected)
