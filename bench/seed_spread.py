@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """How much one policy's episodes spread over seeds, in the ROS-free env: per world and policy, the
 median, min and max episode time (the time to goal when it succeeds) over --seeds seeds, how many
-take 10 s or more beyond the median (``slow``), failures and collisions. A mean over 3 seeds (the evaluation's) hides a bimodal
-world; this shows it. Found with it (2026-12-21): in dead_end, all-cloud and the binary oracle take
+take 10 s or more beyond the median (``slow``), failures and collisions. A mean over 3 seeds (the
+evaluation's) hides a bimodal world; this shows it. Found with it (2026-12-21): in dead_end, all-cloud and the binary oracle take
 60-88 s in 7 of 30 seeds (a wall hidden behind the enclosure's corner is unknown, so the global path
 hugs it, and the local planner finds no valid trajectory once it shows; or the path threads a gap in
 an edge-on wall into the dead end), while the heuristic and the shipped policy take 43-44 s every time.
@@ -16,6 +16,7 @@ from _common import pin_to_one_core, report
 
 import numpy as np
 
+from offload_nav.core.episode import run_episode
 from offload_nav.offload.baselines import make_policy
 from offload_nav.offload.env import ENV_IDS, make_env
 
@@ -27,12 +28,7 @@ def spread(env_id: str, policy_name: str, seeds: int) -> dict:
     env, policy = make_env(env_id), make_policy(policy_name)
     times, failures, collisions = [], 0, 0
     for seed in range(seeds):
-        obs, info = env.reset(seed=seed)
-        while True:
-            obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
-            if terminated or truncated:
-                break
-        episode = info["episode"]
+        episode = run_episode(env, policy, seed=seed).summary
         times.append(float(episode["sim_time"]))
         failures += not episode["success"]
         collisions += int(episode["collisions"])

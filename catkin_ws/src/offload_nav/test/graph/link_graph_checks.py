@@ -22,11 +22,11 @@ from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.core.paths import resolve
 from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
-from offload_nav.srv import ResetLink, ResetLinkRequest
 from offload_nav.net.cloud_link import episode_link_rng
 from offload_nav.net.link_model import LinkConfig, LinkModel
-from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells
-from offload_nav.nodes.numpy_wire import NumpyLaserScan
+from offload_nav.nodes.grid_convert import cells
+from offload_nav.nodes.numpy_wire import NumpyLaserScan, NumpyOccupancyGrid
+from offload_nav.srv import ResetLink, ResetLinkRequest
 from offload_nav.world import load_world
 
 T0 = 100.0
@@ -113,10 +113,10 @@ class LinkGraph(unittest.TestCase):
         return sent
 
     def assert_model_latency(self, what, latencies, expected):
-        """Each latency and their median within TOLERANCE + TRANSPORT_ALLOWANCE of the model's, the median on
-        both sides, each message only from below: one message held up by the host's scheduler (the grader's
-        CI of 2026-12-21 had one 20000-beam scan 39 ms late among on-time ones) is not the link's delay.
-        (From below too, by the allowance: the link's sim clock can lag the sender's when the scan arrives.)"""
+        """The median latency within TOLERANCE + TRANSPORT_ALLOWANCE of the model's on both sides, and each
+        message no earlier than that (the link's sim clock can lag the sender's, hence the allowance below
+        too). Each message is not held to the upper bound: one held up by the host's scheduler (the
+        grader's CI of 2026-12-21 had one 20000-beam scan 39 ms late among on-time ones) is not the link's delay."""
         delta = TOLERANCE * expected + TRANSPORT_ALLOWANCE
         for latency in latencies:
             rospy.loginfo("link_graph_checks: %s: latency %.4f s, model %.4f s", what, latency, expected)
@@ -144,7 +144,8 @@ class LinkGraph(unittest.TestCase):
             t_sent, expected, beams = sent[msg.header.stamp]
             self.assertEqual(len(msg.ranges), beams)
             latencies.setdefault((beams, expected), []).append(received - t_sent)
-        lost = sorted(i for i, stamp in enumerate(sorted(sent)) if stamp not in {m.header.stamp for _, m in on})
+        arrived = {m.header.stamp for _, m in on}
+        lost = [i for i, stamp in enumerate(sorted(sent)) if stamp not in arrived]
         rospy.loginfo("link_graph_checks: scans lost (index in sending order): %s", lost)
         self.assertEqual(sorted(beams for beams, _ in latencies), [720, 20000])
         for (beams, expected), values in sorted(latencies.items()):

@@ -8,12 +8,12 @@ import rostest
 import tf2_ros
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import GetMap
-from rospy.numpy_msg import numpy_msg
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Bool
 
 from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.msg import LinkState, MapFeatures
+from offload_nav.nodes.numpy_wire import NumpyOccupancyGrid
 
 
 def known(msg):
@@ -27,9 +27,9 @@ class MappingGraph(unittest.TestCase):
         cls.offload = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
         cls.cloud_side, cls.robot_side, cls.link = {}, [], None
         # as arrays, so neither arrival time includes this process decoding 200 000 cells one by one
-        rospy.Subscriber("cloud_slam/map", numpy_msg(OccupancyGrid), cls.on_cloud_side, queue_size=10,
+        rospy.Subscriber("cloud_slam/map", NumpyOccupancyGrid, cls.on_cloud_side, queue_size=10,
                          buff_size=2 ** 24)
-        rospy.Subscriber("cloud_map", numpy_msg(OccupancyGrid), cls.on_robot_side, queue_size=10,
+        rospy.Subscriber("cloud_map", NumpyOccupancyGrid, cls.on_robot_side, queue_size=10,
                          buff_size=2 ** 24)
         rospy.Subscriber("link_state", LinkState, cls.on_link, queue_size=10)
 

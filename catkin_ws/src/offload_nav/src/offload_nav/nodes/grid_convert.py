@@ -6,17 +6,11 @@ import math
 import numpy as np
 from geometry_msgs.msg import Pose
 from nav_msgs.msg import MapMetaData, OccupancyGrid
-from rospy.numpy_msg import numpy_msg
 
 from offload_nav.core.grid import Grid
-from offload_nav.nodes.numpy_wire import wire_array
+from offload_nav.nodes.numpy_wire import NumpyOccupancyGrid, wire_array
 
 _ROTATION_TOL = 1e-6
-
-NumpyOccupancyGrid = numpy_msg(OccupancyGrid)
-"""nav_msgs/OccupancyGrid with ``data`` an int8 array: (de)serialised as one buffer, where plain rospy
-handles a Python int per cell (tens of ms for a 200 000-cell map). Same type and md5 on the wire, so
-every subscriber takes it; publish with ``data`` = :func:`cells` (genpy's numpy writer needs it)."""
 
 
 def cells(data) -> np.ndarray:

@@ -4,8 +4,12 @@ ms per pass). Same type and md5 on the wire, so every subscriber takes them."""
 from __future__ import annotations
 
 import numpy as np
+from nav_msgs.msg import OccupancyGrid
 from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
+
+NumpyOccupancyGrid = numpy_msg(OccupancyGrid)
+"""nav_msgs/OccupancyGrid with ``data`` an int8 array; publish it as :func:`wire_array` (``grid_convert.cells``)."""
 
 NumpyLaserScan = numpy_msg(LaserScan)
 """sensor_msgs/LaserScan with ``ranges`` and ``intensities`` float32 arrays; publish them as :func:`wire_array`."""
