@@ -60,6 +60,7 @@ struct Lattice {
 // scoring's two passes and the end pose must share bit for bit.
 // (always_inline: a call, under other options than the clones', would stop GCC vectorising the passes)
 #define OFFLOAD_NAV_INLINE inline __attribute__((always_inline))
+#define OFFLOAD_NAV_LAMBDA_INLINE __attribute__((always_inline))
 OFFLOAD_NAV_INLINE double straight_coord(double x0, double v, double t, double dir) { return x0 + v * t * dir; }
 OFFLOAD_NAV_INLINE double arc_x(double x0, double radius, double sn, double s0) { return x0 + radius * (sn - s0); }
 OFFLOAD_NAV_INLINE double arc_y(double y0, double radius, double cs, double c0) { return y0 - radius * (cs - c0); }
@@ -93,13 +94,35 @@ Lattice lattice_of(const py::array& a, double ox, double oy, double res, const c
   return Lattice{ox, oy, res, static_cast<int64_t>(a.shape(0)), static_cast<int64_t>(a.shape(1))};
 }
 
+// dwa_critics' sum for one sample (the same expression, in the same order: see there).
+struct CriticWeights {
+  float path_weight;
+  double goal_weight, occdist_scale, twirling_scale, speed_bias, max_vel_x, max_vel_trans, min_vel_trans,
+      min_vel_theta;
+  static CriticWeights of(double path_distance_bias, double goal_distance_bias, double occdist_scale,
+                          double twirling_scale, double speed_bias, double max_vel_x, double max_vel_trans,
+                          double min_vel_trans, double min_vel_theta) {
+    return CriticWeights{static_cast<float>(0.5 * path_distance_bias), 0.5 * goal_distance_bias, occdist_scale,
+                         twirling_scale, speed_bias, max_vel_x, max_vel_trans, min_vel_trans, min_vel_theta};
+  }
+  float path(double pe, double pf) const { return path_weight * (static_cast<float>(pe) + static_cast<float>(pf)); }
+  double goal(double ge, double gf) const { return goal_weight * (ge + gf); }
+  double extra(double v, double w) const { return twirling_scale * std::fabs(w) + speed_bias * (1.0 - v / max_vel_x); }
+  double total(float p, double g, double occc, double e) const { return ((static_cast<double>(p) + g) + occc) + e; }
+  // valid apart from collision and a finite total
+  bool admissible(double v, double w) const {
+    const bool too_slow = std::fabs(v) < min_vel_trans && std::fabs(w) < min_vel_theta;
+    return std::fabs(v) <= max_vel_trans + 1e-9 && !too_slow;
+  }
+};
+
 OFFLOAD_NAV_AVX2_SSE41_CLONE
 py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<double> w_in,
                     Array<double> times_in, int steps, double forward_point_distance, bool score_front,
                     Array<uint8_t> cost_in, double cost_ox, double cost_oy, double cost_res, int unknown_cost,
                     int mode, Array<bool> stack_in, int64_t stack_r0, int64_t stack_c0,
                     py::object potential_obj, py::object path_distance_obj, double path_far,
-                    double plan_ox, double plan_oy, double plan_res) {
+                    double plan_ox, double plan_oy, double plan_res, py::object critics_obj) {
   if (v_in.ndim() != 1 || w_in.ndim() != 1 || v_in.shape(0) != w_in.shape(0))
     throw std::invalid_argument("dwa_score: v and w must be 1-D arrays of one length");
   if (times_in.ndim() != 1) throw std::invalid_argument("dwa_score: times must be 1-D");
@@ -126,6 +149,21 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       throw std::invalid_argument("dwa_score: path_distance must have the potential's shape");
     far = path_far;
   }
+  // With the critics' weights, a bound: a sample's cost is at least its cost with occ = 0 (occdist_scale
+  // >= 0, and float addition is monotone), so samples are rolled out in the order of that bound, and
+  // once it exceeds the best cost found the rest cannot win (ties: the lowest index, as argmin).
+  const bool prune = !critics_obj.is_none();
+  CriticWeights cw{};
+  if (prune) {
+    std::vector<double> k;
+    for (const auto& item : critics_obj.cast<py::sequence>()) k.push_back(item.cast<double>());
+    if (k.size() != 9)
+      throw std::invalid_argument("dwa_score: critics is (path_distance_bias, goal_distance_bias, occdist_scale, "
+                                  "twirling_scale, speed_bias, max_vel_x, max_vel_trans, min_vel_trans, "
+                                  "min_vel_theta)");
+    if (!(k[2] >= 0.0)) throw std::invalid_argument("dwa_score: pruning needs occdist_scale >= 0");
+    cw = CriticWeights::of(k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8]);
+  }
   const double inf = std::numeric_limits<double>::infinity();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double* v = v_in.data();
@@ -138,10 +176,11 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
 
   // an explicit shape: array_t(N) with an int64_t N gave stride-0 arrays with this pybind11
   const std::vector<py::ssize_t> shape{static_cast<py::ssize_t>(N)};
-  py::array_t<bool> collides_out(shape);
+  py::array_t<bool> collides_out(shape), scored_out(shape);
   py::array_t<double> occ_out(shape), path_end_out(shape), goal_end_out(shape), path_front_out(shape),
       goal_front_out(shape);
   bool* collides = collides_out.mutable_data();
+  bool* scored = scored_out.mutable_data();
   double* occ = occ_out.mutable_data();
   double *path_end = path_end_out.mutable_data(), *goal_end = goal_end_out.mutable_data();
   double *path_front = path_front_out.mutable_data(), *goal_front = goal_front_out.mutable_data();
@@ -150,30 +189,20 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
     py::gil_scoped_release release;
     const double s0 = std::sin(yaw), c0 = std::cos(yaw);
     const double bin_width = 2.0 * M_PI / static_cast<double>(bins > 0 ? bins : 1);
-    // sin and cos of yaw + w t and the heading bin for each distinct w (the window's samples repeat
-    // each w per v, in one order: the next sample's w is looked for after the last one found, not hashed)
+    const int64_t e = steps - 1;  // the end pose
+    // Per distinct w (the window's samples repeat each w per v, in one order: the next sample's w is
+    // looked for after the last one found, not hashed): sin and cos of the end heading yaw + w t[e]; and,
+    // once a sample with that w is rolled out, sin, cos and the heading bin at every time.
     struct Heading {
-      double w;
+      double w, end_sin, end_cos;
       std::vector<double> sin, cos;
       std::vector<int64_t> bin;
     };
     std::vector<Heading> headings;
+    std::vector<size_t> heading_of(N);
     size_t last_w = 0;
-    std::vector<double> col_f(T), row_f(T);  // a sample's poses' cells, floor()ed (pass one)
-    auto plan_lookup = [&](double px, double py_, double& to_path, double& to_goal) {
-      if (!have_plan) {
-        to_path = to_goal = inf;
-        return;
-      }
-      int64_t r, c;
-      const bool in = pl.cell(px, py_, r, c);
-      to_path = in ? static_cast<double>(path[r * pl.w + c]) : far;
-      to_goal = in ? potential[r * pl.w + c] : inf;
-    };
-    for (int64_t n = 0; n < N && !out_of_window; ++n) {
-      const double vn = v[n], wn = w[n];
-      const bool straight = std::fabs(wn) < 1e-6;
-      const double radius = vn / (straight ? 1.0 : wn);
+    for (int64_t n = 0; n < N; ++n) {
+      const double wn = w[n];
       size_t wi = headings.size();
       for (size_t j = 0; j < headings.size(); ++j) {
         size_t cand = last_w + 1 + j;  // (last_w + 1 + j) mod the count, without a division
@@ -184,19 +213,61 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
         }
       }
       if (wi == headings.size()) {
-        Heading hd{wn, std::vector<double>(T), std::vector<double>(T), std::vector<int64_t>(T)};
+        const double th = yaw + wn * t[e];
+        headings.push_back(Heading{wn, std::sin(th), std::cos(th), {}, {}, {}});
+      }
+      heading_of[n] = last_w = wi;
+    }
+    std::vector<double> col_f(T), row_f(T);  // a sample's poses' cells, floor()ed (pass one)
+    auto plan_lookup = [&](double px, double py_, double& to_path, double& to_goal) OFFLOAD_NAV_LAMBDA_INLINE {
+      if (!have_plan) {
+        to_path = to_goal = inf;
+        return;
+      }
+      int64_t r, c;
+      const bool in = pl.cell(px, py_, r, c);
+      to_path = in ? static_cast<double>(path[r * pl.w + c]) : far;
+      to_goal = in ? potential[r * pl.w + c] : inf;
+    };
+    // The plan terms at the end pose and the forward point (no rollout needed: the end pose is exact).
+    auto score_ends = [&](int64_t n) OFFLOAD_NAV_LAMBDA_INLINE {
+      const double vn = v[n], wn = w[n];
+      const bool straight = std::fabs(wn) < 1e-6;
+      const double radius = vn / (straight ? 1.0 : wn);
+      const Heading& hd = headings[heading_of[n]];
+      const double ec = hd.end_cos, es = hd.end_sin;
+      const double ex = straight ? straight_coord(x, vn, t[e], c0) : arc_x(x, radius, es, s0);
+      const double ey = straight ? straight_coord(y, vn, t[e], s0) : arc_y(y, radius, ec, c0);
+      plan_lookup(ex, ey, path_end[n], goal_end[n]);
+      if (score_front) {
+        const double fx = ex + forward_point_distance * ec;
+        const double fy = ey + forward_point_distance * es;
+        double gf;
+        plan_lookup(fx, fy, path_front[n], gf);
+        goal_front[n] = std::isfinite(gf) ? gf : goal_end[n];
+      } else {
+        path_front[n] = path_end[n];
+        goal_front[n] = goal_end[n];
+      }
+    };
+    // Rolls sample n out to its first collision: collides[n] and occ[n] (the highest cost over the first
+    // `steps` poses); a colliding sample's terms are NaN. Pass one, over every pose (vectorised: no
+    // branch, no lookup): the cells. Pass two walks them in order with the lookups.
+    auto roll_out = [&](int64_t n) OFFLOAD_NAV_LAMBDA_INLINE {
+      scored[n] = true;
+      const double vn = v[n], wn = w[n];
+      const bool straight = std::fabs(wn) < 1e-6;
+      const double radius = vn / (straight ? 1.0 : wn);
+      Heading& hd = headings[heading_of[n]];
+      if (hd.sin.empty()) {
+        hd.sin.resize(T), hd.cos.resize(T), hd.bin.resize(T);
         for (int64_t k = 0; k < T; ++k) {
           const double th = yaw + wn * t[k];
           hd.sin[k] = std::sin(th), hd.cos[k] = std::cos(th);
           // the heading bin (numpy's rint: half to even, then mod), also a function of (w, t) only
           hd.bin[k] = bins > 0 ? ((static_cast<int64_t>(std::nearbyint(th / bin_width)) % bins) + bins) % bins : 0;
         }
-        headings.push_back(std::move(hd));
       }
-      last_w = wi;
-      const Heading& hd = headings[wi];
-      // Pass one, over every pose (vectorised: no branch, no lookup): the cells. Pass two walks them in
-      // order with the lookups, to the first collision.
       if (straight)
         straight_cells(x, y, vn, c0, s0, t, T, cm, col_f.data(), row_f.data());
       else
@@ -226,31 +297,57 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
       collides[n] = hit;
       if (hit) {
         occ[n] = path_end[n] = goal_end[n] = path_front[n] = goal_front[n] = nan;
-        continue;
+        return;
       }
       occ[n] = static_cast<double>(worst);
-      // the end pose, its heading's cos and sin (the arithmetic of pass one)
-      const int64_t e = steps - 1;
-      const double ec = hd.cos[e], es = hd.sin[e];
-      const double ex = straight ? straight_coord(x, vn, t[e], c0) : arc_x(x, radius, es, s0);
-      const double ey = straight ? straight_coord(y, vn, t[e], s0) : arc_y(y, radius, ec, c0);
-      plan_lookup(ex, ey, path_end[n], goal_end[n]);
-      if (score_front) {
-        const double fx = ex + forward_point_distance * ec;
-        const double fy = ey + forward_point_distance * es;
-        double gf;
-        plan_lookup(fx, fy, path_front[n], gf);
-        goal_front[n] = std::isfinite(gf) ? gf : goal_end[n];
-      } else {
-        path_front[n] = path_end[n];
-        goal_front[n] = goal_end[n];
+    };
+    if (!prune) {
+      for (int64_t n = 0; n < N && !out_of_window; ++n) {
+        roll_out(n);
+        if (!collides[n]) score_ends(n);
       }
+    } else {
+      std::fill(scored, scored + N, false);
+      std::fill(collides, collides + N, false);
+      std::fill(occ, occ + N, nan);
+      std::vector<double> bound(N);
+      std::vector<int64_t> order;
+      order.reserve(N);
+      for (int64_t n = 0; n < N; ++n) {
+        score_ends(n);
+        const float p = cw.path(path_end[n], path_front[n]);
+        bound[n] = cw.total(p, cw.goal(goal_end[n], goal_front[n]), 0.0, cw.extra(v[n], w[n]));
+        if (cw.admissible(v[n], w[n]) && std::isfinite(bound[n])) order.push_back(n);
+      }
+      std::sort(order.begin(), order.end(),
+                [&](int64_t a, int64_t b) { return bound[a] < bound[b] || (bound[a] == bound[b] && a < b); });
+      int64_t best = -1;
+      double best_cost = inf;
+      for (int64_t n : order) {
+        if (best >= 0 && (bound[n] > best_cost || (bound[n] == best_cost && n > best))) break;
+        const double pe = path_end[n], ge = goal_end[n], pf = path_front[n], gf = goal_front[n];
+        roll_out(n);
+        if (out_of_window) break;
+        if (collides[n]) continue;
+        const double total = cw.total(cw.path(pe, pf), cw.goal(ge, gf), cw.occdist_scale * occ[n], cw.extra(v[n], w[n]));
+        if (std::isfinite(total) && (total < best_cost || (total == best_cost && n < best))) best = n, best_cost = total;
+      }
+      // No valid sample: every one is rolled out, as without the bound (the caller's fallbacks ask
+      // whether every sample collides).
+      if (best < 0)
+        for (int64_t n = 0; n < N && !out_of_window; ++n) {
+          if (scored[n]) continue;
+          roll_out(n);
+        }
+      // Samples not rolled out keep their plan terms; occ NaN makes their cost in dwa_critics NaN, so
+      // they are invalid there (inf), never chosen.
     }
   }
   if (out_of_window)
     throw std::out_of_range("dwa_score: a trajectory leaves the collision stack's window (the caller must "
                             "build the window over every pose reachable within the horizon)");
-  return py::make_tuple(collides_out, occ_out, path_end_out, goal_end_out, path_front_out, goal_front_out);
+  return py::make_tuple(collides_out, occ_out, path_end_out, goal_end_out, path_front_out, goal_front_out,
+                        scored_out);
 }
 
 // The dynamic window's samples, as nav/dwa.py built them with numpy: np.linspace's values (i * step +
@@ -516,15 +613,20 @@ PYBIND11_MODULE(_nav_core, m) {
         py::arg("unknown_cost"), py::arg("mode"), py::arg("stack"), py::arg("stack_row0"),
         py::arg("stack_col0"), py::arg("potential"), py::arg("path_distance"), py::arg("path_far"),
         py::arg("plan_origin_x"),
-        py::arg("plan_origin_y"), py::arg("plan_resolution"),
+        py::arg("plan_origin_y"), py::arg("plan_resolution"), py::arg("critics") = py::none(),
         "Rolls out constant-velocity arcs (N samples v, w at `times`) from (x, y, yaw) and scores them: "
-        "returns (collides, occ, path_end, goal_end, path_front, goal_front), arrays of N (the last five NaN "
-        "for a colliding sample, whose scoring stops at the collision). collides: over "
+        "returns (collides, occ, path_end, goal_end, path_front, goal_front, scored), arrays of N (occ to "
+        "goal_front NaN for a colliding sample, whose scoring stops at the collision). collides: over "
         "all times, mode 0 by the footprint stack (bins, h, w) whose cell (0, 0) is costmap cell "
         "(stack_row0, stack_col0), mode 1 by the centre's cost >= 253; occ: highest cost over the first "
         "`steps` poses; the plan terms at the end pose (index steps - 1) and the point "
         "forward_point_distance ahead of it (= the end's when score_front is false); path_far: the path "
-        "distance of points outside the plan's grid (its largest).");
+        "distance of points outside the plan's grid (its largest). critics: None rolls every sample "
+        "out (scored all true); dwa_critics' weights (path_distance_bias, goal_distance_bias, "
+        "occdist_scale, twirling_scale, speed_bias, max_vel_x, max_vel_trans, min_vel_trans, "
+        "min_vel_theta) roll out only the samples that can still beat the best (bounded by their cost "
+        "with occ = 0): the others have scored false, collides false and occ NaN (invalid in "
+        "dwa_critics), and dwa_critics then chooses the sample it chooses without the bound.");
   m.def("dwa_samples", &dwa_samples, py::arg("lo_v"), py::arg("hi_v"), py::arg("lo_w"), py::arg("hi_w"),
         py::arg("nv"), py::arg("nw"),
         "(N, 2) samples (v, w) of the window [lo_v, hi_v] x [lo_w, hi_w]: nv x nw evenly spaced (plus w = 0 "

@@ -78,7 +78,7 @@ def scenes(world_file: str, n: int, seed: int):
 
 @pytest.mark.parametrize("world_file", WORLDS)
 def test_the_cpp_scoring_equals_the_numpy_scoring_on_every_world(world_file):
-    dwa = DWAPlanner()
+    dwa = DWAPlanner(score_all=True)
     modes = {"touching": 0, "free": 0}
     for cm, plan, pose, velocity in scenes(world_file, 25, seed=len(world_file)):
         res = dwa.compute(pose, velocity, cm, plan)
@@ -96,11 +96,42 @@ def test_the_cpp_scoring_equals_the_numpy_scoring_on_every_world(world_file):
     assert modes["free"] > 0
 
 
+@pytest.mark.parametrize("world_file", WORLDS)
+def test_the_bounded_scoring_chooses_what_scoring_every_sample_chooses(world_file):
+    """Rolling out only the samples whose bound (their cost with occ = 0) can still beat the best: the
+    same choice and cost, every rolled-out sample scored as in full, and most samples skipped."""
+    full, bounded = DWAPlanner(score_all=True), DWAPlanner()
+    skipped = total = 0
+    for cm, plan, pose, velocity in scenes(world_file, 25, seed=len(world_file)) + \
+            scenes(world_file, 10, seed=7 + len(world_file)):
+        for near_goal in (False, True):
+            a = full.compute(pose, velocity, cm, plan, near_goal=near_goal)
+            b = bounded.compute(pose, velocity, cm, plan, near_goal=near_goal)
+            assert (b.best, b.valid, b.vx, b.wz) == (a.best, a.valid, a.vx, a.wz), (world_file, pose)
+            assert a.rolled_out.all()
+            r = b.rolled_out
+            assert r[b.best] if b.best >= 0 else r.all()
+            assert np.array_equal(b.costs[r], a.costs[r]) and np.array_equal(b.collides[r], a.collides[r])
+            assert np.isinf(b.costs[~r]).all() and not b.valid_mask[~r].any()
+            # a skipped sample's bound (its plan terms are kept) is above the chosen cost, or equal at a
+            # higher index, or it could not be valid (an infinite bound, or too slow)
+            bound = (b.terms["path"].astype(np.float64) + b.terms["goal"]) + b.terms["extra"]
+            skip = np.nonzero(~r)[0]
+            v, w = b.samples[skip, 0], b.samples[skip, 1]
+            c = bounded.config
+            too_slow = (np.abs(v) < c.min_vel_trans) & (np.abs(w) < c.min_vel_theta)
+            assert ((bound[skip] > a.costs[a.best]) | ((bound[skip] == a.costs[a.best]) & (skip > a.best))
+                    | ~np.isfinite(bound[skip]) | too_slow).all(), (world_file, pose)
+            skipped += int((~r).sum())
+            total += r.size
+    assert skipped > 0, "the bound never skipped a sample"
+
+
 def test_a_robot_touching_a_wall_is_scored_by_its_centre_like_the_numpy_scoring():
     world = load_world(resolve("dead_end.yaml", "worlds"))
     cm = Costmap(world_grid(world), CostmapConfig(), include=[(0.0, 0.0)])
     rows, cols = np.nonzero(cm.lethal)
-    dwa = DWAPlanner()
+    dwa = DWAPlanner(score_all=True)
     checked = 0
     for k in range(0, rows.size, max(1, rows.size // 40)):
         # a pose beside a lethal cell, facing it: beyond the inscribed radius (the centre is not in

@@ -6,7 +6,9 @@ acceleration limits, clipped to the velocity limits. Every sample is forward-sim
 velocity over ``sim_time`` (exact arcs, steps of ``sim_granularity`` m / ``angular_sim_granularity``
 rad) and scored in one pass of the C++ core (the same arithmetic as :func:`rollout`,
 :meth:`Costmap.footprint_collides` and the plan's distances, which the tests compare it with), with
-dwa_local_planner's critics:
+dwa_local_planner's critics (the plan terms need no rollout, and bound a sample's cost from below: the
+core rolls samples out in the order of that bound and stops once it exceeds the best cost found, unless
+``score_all`` asks for every sample's cost, for display):
 
 ``cost = path_distance_bias * 0.5 * (path_dist(end) + path_dist(front))``
 ``     + goal_distance_bias * 0.5 * (goal_dist(end) + goal_dist(front))``
@@ -113,6 +115,8 @@ class DWAResult:
     collides: np.ndarray              # (N,) the footprint hits an obstacle
     rollout_of: tuple                 # (x, y, yaw, times): where the trajectories start, their times
     terms: dict = field(default_factory=dict)   # per-critic (N,) arrays
+    rolled_out: Optional[np.ndarray] = None     # (N,) the sample was rolled out and costed; the others
+    #                                             could not beat the best (their costs are inf, valid false)
 
     @property
     def trajectories(self) -> np.ndarray:
@@ -154,11 +158,15 @@ def _largest_magnitude(lo: float, hi: float, n: int) -> float:
 class DWAPlanner:
     """Samples, simulates and scores velocities; see the module docstring."""
 
-    def __init__(self, config: DWAConfig | None = None):
+    def __init__(self, config: DWAConfig | None = None, score_all: bool = False):
+        """score_all: roll out and cost every sample (for display: the navigator node's ~trajectories).
+        Without it only the samples that can still beat the best are rolled out (each sample's cost
+        with occ = 0 bounds its cost), which chooses the same sample and cost."""
         if dwa_score is None:
             raise ImportError("offload_nav._nav_core is not built: run `make setup` "
                               f"(import failed: {_CORE_ERROR})") from _CORE_ERROR
         self.config = config or DWAConfig()
+        self.score_all = score_all
 
     @property
     def period(self) -> float:
@@ -205,7 +213,7 @@ class DWAPlanner:
         dt_sim = c.sim_time / steps
         extra = int(math.ceil(c.stop_time_buffer / dt_sim - 1e-9)) if c.stop_time_buffer > 0 else 0
         times = dt_sim * np.arange(1, steps + extra + 1)
-        scored = self._score(costmap, plan, x, y, yaw, v, w, vmax, times, steps, near_goal)
+        *scored, rolled_out = self._score(costmap, plan, x, y, yaw, v, w, vmax, times, steps, near_goal)
         collides = scored[0]
         costs, valid, best, path_cost, goal_cost, occ_cost, extra_cost = dwa_critics(
             v, w, *scored, c.path_distance_bias, c.goal_distance_bias, c.occdist_scale, c.twirling_scale,
@@ -213,13 +221,14 @@ class DWAPlanner:
         terms = {"path": path_cost, "goal": goal_cost, "occ": occ_cost, "extra": extra_cost}
         rollout_of = (x, y, yaw, times[:steps])
         if best < 0:
-            return DWAResult(0.0, 0.0, False, -1, samp, costs, valid, collides, rollout_of, terms)
+            return DWAResult(0.0, 0.0, False, -1, samp, costs, valid, collides, rollout_of, terms, rolled_out)
         return DWAResult(float(v[best]), float(w[best]), True, best, samp, costs, valid, collides, rollout_of,
-                         terms)
+                         terms, rolled_out)
 
     def _score(self, costmap: Costmap, plan: Plan, x: float, y: float, yaw: float, v: np.ndarray,
                w: np.ndarray, vmax: float, times: np.ndarray, steps: int, near_goal: bool):
-        """(collides, occ, path_end, goal_end, path_front, goal_front) of every sample, by the C++ core:
+        """(collides, occ, path_end, goal_end, path_front, goal_front, rolled_out) of every sample, by the
+        C++ core (unless score_all, bounded: see __init__):
         collision of the padded footprint over all ``times``; if the robot already touches an obstacle,
         by the centre only (so it can leave); if every motion grazes the padding, by the escape padding."""
         c = self.config
@@ -227,6 +236,9 @@ class DWAPlanner:
         box = (x - reach, y - reach, x + reach, y + reach)
         score_front = not (near_goal or c.forward_point_distance == 0.0)
         have_plan = plan.potential is not None and plan.path_distance is not None
+        critics = None if self.score_all else (
+            c.path_distance_bias, c.goal_distance_bias, c.occdist_scale, c.twirling_scale, c.speed_bias,
+            c.max_vel_x, c.max_vel_trans, c.min_vel_trans, c.min_vel_theta)
 
         def run(mode: int, padding: Optional[float]):
             r0, c0, stack = costmap.collision_window(box, padding) if mode == 0 else (0, 0, _NO_STACK)
@@ -235,7 +247,7 @@ class DWAPlanner:
                              costmap.config.unknown_cost, mode, stack, r0, c0,
                              plan.potential if have_plan else None, plan.path_distance if have_plan else None,
                              plan.path_distance_far if have_plan else 0.0, plan.origin_x, plan.origin_y,
-                             plan.resolution if have_plan else 1.0)
+                             plan.resolution if have_plan else 1.0, critics)
 
         if costmap.pose_collides(x, y, yaw):
             scored = run(1, None)
