@@ -319,11 +319,15 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
         bound[n] = cw.total(p, cw.goal(goal_end[n], goal_front[n]), 0.0, cw.extra(v[n], w[n]));
         if (cw.admissible(v[n], w[n]) && std::isfinite(bound[n])) order.push_back(n);
       }
-      std::sort(order.begin(), order.end(),
-                [&](int64_t a, int64_t b) { return bound[a] < bound[b] || (bound[a] == bound[b] && a < b); });
+      // a heap, not a sort: usually the first sample or two settle it
+      const auto later = [&](int64_t a, int64_t b) { return bound[a] > bound[b] || (bound[a] == bound[b] && a > b); };
+      std::make_heap(order.begin(), order.end(), later);
       int64_t best = -1;
       double best_cost = inf;
-      for (int64_t n : order) {
+      while (!order.empty()) {
+        std::pop_heap(order.begin(), order.end(), later);
+        const int64_t n = order.back();
+        order.pop_back();
         if (best >= 0 && (bound[n] > best_cost || (bound[n] == best_cost && n > best))) break;
         const double pe = path_end[n], ge = goal_end[n], pf = path_front[n], gf = goal_front[n];
         roll_out(n);

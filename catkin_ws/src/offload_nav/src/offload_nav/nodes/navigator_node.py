@@ -251,6 +251,8 @@ class NavigatorNode:
                     self.warn(f"no map for {self.cfg.map_timeout:g} s: robot stopped")
                 self.stop_robot()
                 return
+            # every trajectory's cost only for a cycle whose markers someone will see (the choice is the same)
+            self.nav.dwa.score_all = self.markers_due(now) and self.marker_pub.get_num_connections() > 0
             out = self.nav.step(self.grid, pose, self.velocity, None, now.to_sec())
             source = self.goal_source
             if out.status.terminal or out.status == NavStatus.IDLE:
@@ -286,10 +288,12 @@ class NavigatorNode:
             fb.base_position.pose.position.x, fb.base_position.pose.position.y = pose[0], pose[1]
             fb.base_position.pose.orientation = convert.yaw_to_quaternion(pose[2])
             self.server.publish_feedback(fb)
-        if self.marker_pub is not None and out.dwa is not None and \
-                (now - self.last_markers).to_sec() >= 1.0 / MARKER_RATE:
+        if out.dwa is not None and self.markers_due(now):
             self.last_markers = now
             self.marker_pub.publish(self.trajectory_markers(out, now, frame))
+
+    def markers_due(self, now: rospy.Time) -> bool:
+        return self.marker_pub is not None and (now - self.last_markers).to_sec() >= 1.0 / MARKER_RATE
 
     @staticmethod
     def path_msg(points: np.ndarray, stamp, frame: str) -> Path:
