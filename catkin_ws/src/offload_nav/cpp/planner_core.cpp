@@ -80,15 +80,20 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
       bucket[0].emplace_back(0.0, g);
       size_t pending = 1;
       std::vector<std::pair<double, int64_t>> work;
-      for (int64_t b = 0; pending > 0; ++b) {
-        auto& here = bucket[static_cast<size_t>(b) % nb];
+      // Bucket b lives in slot b mod nb; a relaxation from bucket b lands in [b, b + nb - 1), so its
+      // slot is found from the current one without a division.
+      size_t slot = 0;
+      for (int64_t b = 0; pending > 0; ++b, slot = slot + 1 == nb ? 0 : slot + 1) {
+        auto& here = bucket[slot];
         work.swap(here);
         here.clear();
         pending -= work.size();
         for (const auto& [d, i] : work) {
           if (d > pd[i]) continue;  // a stale entry: the cell was settled cheaper
           relax(i, d, [&](double nd, int64_t j) {
-            bucket[static_cast<size_t>(std::floor(nd)) % nb].emplace_back(nd, j);
+            size_t s = slot + static_cast<size_t>(static_cast<int64_t>(std::floor(nd)) - b);
+            if (s >= nb) s -= nb;
+            bucket[s].emplace_back(nd, j);
             ++pending;
           });
         }
