@@ -76,10 +76,13 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
       // order within a bucket changes nothing, and each cell's value is the same minimum over its
       // neighbours as the binary heap's (the same sums, in the same floating-point arithmetic).
       const size_t nb = static_cast<size_t>(std::ceil(diag * max_step)) + 2;
-      std::vector<std::vector<std::pair<double, int64_t>>> bucket(nb);
-      bucket[0].emplace_back(0.0, g);
+      // A bucket holds cell indices; a cell is queued once per bucket it enters (a cheaper value in
+      // the same bucket updates pd only) and expanded once, with its value then (final, as above).
+      std::vector<std::vector<int64_t>> bucket(nb);
+      std::vector<uint8_t> done(pd.size(), 0);
+      bucket[0].push_back(g);
       size_t pending = 1;
-      std::vector<std::pair<double, int64_t>> work;
+      std::vector<int64_t> work;
       // Bucket b lives in slot b mod nb; a relaxation from bucket b lands in [b, b + nb - 1), so its
       // slot is found from the current one without a division.
       size_t slot = 0;
@@ -88,14 +91,27 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
         work.swap(here);
         here.clear();
         pending -= work.size();
-        for (const auto& [d, i] : work) {
-          if (d > pd[i]) continue;  // a stale entry: the cell was settled cheaper
-          relax(i, d, [&](double nd, int64_t j) {
-            size_t s = slot + static_cast<size_t>(static_cast<int64_t>(std::floor(nd)) - b);
-            if (s >= nb) s -= nb;
-            bucket[s].emplace_back(nd, j);
+        for (const int64_t i : work) {
+          if (done[i]) continue;  // expanded from a lower bucket already
+          done[i] = 1;
+          const double ci = pc[i];
+          if (!(ci < blocked)) continue;  // only a blocked goal: nothing leaves it
+          const double d = pd[i];
+          for (int k = 0; k < 8; ++k) {
+            const int64_t j = i + off[k];
+            const double cj = pc[j];
+            if (!(cj < blocked)) continue;
+            const double nd = d + 0.5 * len[k] * (ci + cj);
+            const double old = pd[j];
+            if (!(nd < old)) continue;
+            pd[j] = nd;
+            const int64_t nbk = static_cast<int64_t>(std::floor(nd));
+            if (old != inf && static_cast<int64_t>(std::floor(old)) == nbk) continue;  // queued there already
+            size_t sl = slot + static_cast<size_t>(nbk - b);
+            if (sl >= nb) sl -= nb;
+            bucket[sl].push_back(j);
             ++pending;
-          });
+          }
         }
         work.clear();
       }
