@@ -41,13 +41,14 @@ using Array = py::array_t<T, py::array::c_style | py::array::forcecast>;
 struct Lattice {
   double ox, oy, res;
   int64_t h, w;
-  // (row, col) clipped into the grid; returns whether the point lies inside
-  bool cell(double x, double y, int64_t& row, int64_t& col) const {
+  // (row, col) clipped into the grid; returns whether the point lies inside (inlined: called in
+  // dwa_score's clones, where floor is an instruction, not a libm call)
+  __attribute__((always_inline)) bool cell(double x, double y, int64_t& row, int64_t& col) const {
     return clip(static_cast<int64_t>(std::floor((y - oy) / res)), static_cast<int64_t>(std::floor((x - ox) / res)),
                 row, col);
   }
   // an unclipped (row, col) clipped into the grid; returns whether it lies inside
-  bool clip(int64_t row_in, int64_t col_in, int64_t& row, int64_t& col) const {
+  __attribute__((always_inline)) bool clip(int64_t row_in, int64_t col_in, int64_t& row, int64_t& col) const {
     const bool inside = row_in >= 0 && row_in < h && col_in >= 0 && col_in < w;
     row = std::min(std::max<int64_t>(row_in, 0), h - 1);
     col = std::min(std::max<int64_t>(col_in, 0), w - 1);
