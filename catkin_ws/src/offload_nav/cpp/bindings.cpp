@@ -82,20 +82,10 @@ struct KdBounded
 // nanoflann's own tree and search (reference: the tree MRPT's kdTreeClosestPoint2D builds, leaves
 // of 10, searched with max_d2 as the initial worst distance), for the tests to compare the two.
 py::tuple kd_nearest(py::array_t<float, py::array::c_style | py::array::forcecast> points,
-					 py::array_t<float, py::array::c_style | py::array::forcecast> queries, float max_d2, bool reference,
-					 py::object hints_obj)
+					 py::array_t<float, py::array::c_style | py::array::forcecast> queries, float max_d2, bool reference)
 {
 	if (points.ndim() != 2 || points.shape(1) != 2 || queries.ndim() != 2 || queries.shape(1) != 2)
 		throw py::value_error("kd_nearest: points and queries must be (N, 2) arrays");
-	py::array_t<int64_t, py::array::c_style | py::array::forcecast> hints;
-	if (!hints_obj.is_none())
-	{
-		hints = hints_obj.cast<py::array_t<int64_t, py::array::c_style | py::array::forcecast>>();
-		if (reference || hints.ndim() != 1 || hints.shape(0) != queries.shape(0))
-			throw py::value_error("kd_nearest: hints are one point index per query (-1: none), for our tree");
-		for (py::ssize_t j = 0; j < hints.shape(0); ++j)
-			if (hints.at(j) >= points.shape(0)) throw py::value_error("kd_nearest: a hint is not a point's index");
-	}
 	using Point = offload_nav::KdTree2::Point;
 	std::vector<Point> pts(static_cast<size_t>(points.shape(0)));
 	for (size_t i = 0; i < pts.size(); ++i) pts[i] = {points.at(i, 0), points.at(i, 1)};
@@ -125,10 +115,7 @@ py::tuple kd_nearest(py::array_t<float, py::array::c_style | py::array::forcecas
 		{
 			size_t i;
 			float d;
-			const int64_t h = hints_obj.is_none() ? -1 : hints.at(j);
-			const bool hit = h >= 0 ? ours.nearest_near(q[0], q[1], max_d2, pts[h][0], pts[h][1], i, d)
-									: ours.nearest(q[0], q[1], max_d2, i, d);
-			if (hit) index[j] = static_cast<int64_t>(i), d2[j] = d;
+			if (ours.nearest(q[0], q[1], max_d2, i, d)) index[j] = static_cast<int64_t>(i), d2[j] = d;
 		}
 	}
 	// an explicit shape and strides: array_t(count, ptr) gave stride-0 arrays with this pybind11
@@ -149,10 +136,9 @@ PYBIND11_MODULE(_slam_core, m)
 	// static's guard and the GIL. Done here, at import, it happens once under the import lock.
 	py::detail::npy_api::get();
 	m.def("kd_nearest", &kd_nearest, py::arg("points"), py::arg("queries"), py::arg("max_d2"),
-		  py::arg("reference") = false, py::arg("hints") = py::none(),
+		  py::arg("reference") = false,
 		  "(index int64, d2 float32) of the nearest point within max_d2 of each query (-1, nan: none), by the "
-		  "SLAM's KD-tree or (reference=True) by nanoflann's: for tests. hints: a point index per query "
-		  "(-1: none) for the SLAM tree's hinted search (KdTree2::nearest_near), which ICP uses.");
+		  "SLAM's KD-tree or (reference=True) by nanoflann's: for tests.");
 
 	py::class_<GridSlam>(m, "GridSlam", R"doc(
 Grid SLAM (on MRPT's maps, ICP and pose-graph optimiser) fed with laser scans and wheel odometry.

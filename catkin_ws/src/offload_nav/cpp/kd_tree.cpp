@@ -186,16 +186,6 @@ bool KdTree2::nearest(float x, float y, float max_d2, size_t& index, float& d2) 
 	return true;
 }
 
-bool KdTree2::nearest_near(float x, float y, float max_d2, float hx, float hy, size_t& index, float& d2) const
-{
-	const float dx = x - hx, dy = y - hy;
-	// a margin above the hint's squared distance: the search's float sums (the cut distances summed
-	// into a box's distance) may round a little differently from this one
-	const float tight = (dx * dx + dy * dy) * 1.001f + 1e-12f;
-	if (tight < max_d2 && nearest(x, y, tight, index, d2)) return true;
-	return nearest(x, y, max_d2, index, d2);
-}
-
 void KdTree2::search(int32_t id, const float* q, float mindistsq, std::array<float, 2>& dists, float& worst,
 					 uint32_t& best, bool& found) const
 {

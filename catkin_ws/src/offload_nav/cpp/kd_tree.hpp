@@ -29,12 +29,6 @@ class KdTree2
 	// The nearest point to (x, y) whose squared distance is below max_d2 (the first found on a tie, as
 	// nanoflann finds it): its index in the points built over and the squared distance.
 	bool nearest(float x, float y, float max_d2, size_t& index, float& d2) const;
-	// The same answer as nearest(x, y, max_d2), given any point (hx, hy) of the tree (a hint: the
-	// query's nearest point a moment ago, say). The search starts with a bound just above the hint's
-	// distance instead of max_d2: it visits the same nodes in the same order, minus subtrees that
-	// bound rules out, none of which holds a point as near as the hint; so it finds the same point (on
-	// a tie, the first found, as before). With nothing below that bound, the plain search.
-	bool nearest_near(float x, float y, float max_d2, float hx, float hy, size_t& index, float& d2) const;
 
    private:
 	struct Bound

@@ -68,25 +68,15 @@ namespace
 float above(double bound) { return std::nextafter(static_cast<float>(bound), std::numeric_limits<float>::infinity()); }
 }  // namespace
 
-const KdTree2& NormalCloud::tree() const
+bool NormalCloud::nearest(float x, float y, float max_d2, size_t& index, float& d2) const
 {
+	if (xy.empty()) return false;
 	if (!tree_)
 	{
 		tree_ = std::make_unique<KdTree2>();
 		tree_->build(xy);
 	}
-	return *tree_;
-}
-
-bool NormalCloud::nearest(float x, float y, float max_d2, size_t& index, float& d2) const
-{
-	return !xy.empty() && tree().nearest(x, y, max_d2, index, d2);
-}
-
-bool NormalCloud::nearest_near(float x, float y, float max_d2, size_t hint, size_t& index, float& d2) const
-{
-	if (hint >= xy.size()) return nearest(x, y, max_d2, index, d2);
-	return tree().nearest_near(x, y, max_d2, xy[hint][0], xy[hint][1], index, d2);
+	return tree_->nearest(x, y, max_d2, index, d2);
 }
 
 void NormalCloud::add(const std::vector<Point2>& pts, const std::vector<Point2>& nrm, const std::vector<uint8_t>& valid,
@@ -115,27 +105,19 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 	const double wpx = o.prior_std_xy > 0 ? 1.0 / (o.prior_std_xy * o.prior_std_xy) : 0;
 	const double wpp = o.prior_std_phi > 0 ? 1.0 / (o.prior_std_phi * o.prior_std_phi) : 0;
 	mrpt::math::CMatrixDouble33 H;
-	// Each scan point's nearest map point in the last iteration, the search's hint (see nearest_near).
-	std::vector<size_t> hint(scan.size(), kNoHint);
 	for (int it = 0; it < o.max_iterations; ++it)
 	{
 		const double c = std::cos(th), s = std::sin(th);
 		H.setZero();
 		double b[3] = {0, 0, 0};
 		size_t used = 0;
-		for (size_t i = 0; i < scan.size(); ++i)
+		for (const auto& p : scan)
 		{
-			const auto& p = scan[i];
 			const double wx = x + c * p[0] - s * p[1], wy = y + s * p[0] + c * p[1];
 			float d2;
 			size_t j;
 			// the bound one float above thr^2: the test below decides, as it did on the nearest point
-			if (!ref.nearest_near(static_cast<float>(wx), static_cast<float>(wy), above(thr * thr), hint[i], j, d2))
-			{
-				hint[i] = kNoHint;
-				continue;
-			}
-			hint[i] = j;
+			if (!ref.nearest(static_cast<float>(wx), static_cast<float>(wy), above(thr * thr), j, d2)) continue;
 			if (!(d2 < thr * thr) || !ref.ok[j]) continue;
 			const float qx = ref.xy[j][0], qy = ref.xy[j][1];
 			const double nx = ref.normals[j][0], ny = ref.normals[j][1];
@@ -182,15 +164,13 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 	// Goodness: share of the scan's points with a map point within the final pairing distance.
 	const double c = std::cos(th), s = std::sin(th);
 	size_t near = 0;
-	for (size_t i = 0; i < scan.size(); ++i)
+	for (const auto& p : scan)
 	{
-		const auto& p = scan[i];
 		float d2;
 		size_t j;
 		const double bound = o.min_pair_dist * o.min_pair_dist;
-		near += ref.nearest_near(static_cast<float>(x + c * p[0] - s * p[1]),
-								 static_cast<float>(y + s * p[0] + c * p[1]), above(bound), hint[i], j, d2) &&
-				d2 < bound;
+		near += ref.nearest(static_cast<float>(x + c * p[0] - s * p[1]), static_cast<float>(y + s * p[0] + c * p[1]),
+							above(bound), j, d2) && d2 < bound;
 	}
 	res.goodness = double(near) / scan.size();
 	res.pose = mrpt::poses::CPose2D(x, y, th);

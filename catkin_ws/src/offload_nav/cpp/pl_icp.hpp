@@ -27,8 +27,6 @@ using Point2 = std::array<float, 2>;
 void line_normals(const std::vector<Point2>& pts, const std::vector<float>& spacing, int half,
 				  std::vector<Point2>& normals, std::vector<uint8_t>& ok);
 
-constexpr size_t kNoHint = static_cast<size_t>(-1);
-
 // A reference cloud with normals.
 struct NormalCloud
 {
@@ -67,14 +65,10 @@ struct NormalCloud
 	// finds the same point whenever that point is closer than the bound, pruning the rest (a scan
 	// point far from the map costs a few nodes, not a descent to the nearest wall).
 	bool nearest(float x, float y, float max_d2, size_t& index, float& d2) const;
-	// The same answer, faster from a hint: the index of a point near (x, y) (kNoHint: none), such as the
-	// query's nearest point in the last ICP iteration (see KdTree2::nearest_near).
-	bool nearest_near(float x, float y, float max_d2, size_t hint, size_t& index, float& d2) const;
 	// The points as an MRPT points map, built on first use (MRPT's CICP aligns against it, on a fallback).
 	const mrpt::maps::CSimplePointsMap& points_map() const;
 
    private:
-	const KdTree2& tree() const;  // built on first use
 	mutable std::unique_ptr<KdTree2> tree_;
 	mutable std::unique_ptr<mrpt::maps::CSimplePointsMap> map_;
 };

@@ -37,28 +37,6 @@ def test_nearest_points_equal_nanoflanns(bound):
             np.testing.assert_allclose(d2[found], best[found], rtol=1e-5, atol=1e-7, err_msg=name)
 
 
-@pytest.mark.parametrize("bound", [0.01, 0.09, 4.0, np.inf])
-def test_a_hinted_search_finds_what_nanoflann_finds(bound):
-    """ICP's search from each point's last nearest map point: the same point, ties included, whether the
-    hint is the nearest point itself, one of a tie, a neighbour (the query moved a little) or far off."""
-    rng = np.random.default_rng(11)
-    for name, pts in clouds(rng):
-        if not len(pts):
-            continue
-        queries = (rng.normal(size=(600, 2)) * 6).astype(np.float32)
-        queries[:200] = pts[rng.integers(0, len(pts), 200)]
-        queries[200:400] = pts[rng.integers(0, len(pts), 200)] + rng.normal(size=(200, 2)).astype(np.float32) * 0.03
-        ref, ref_d2 = core.kd_nearest(pts, queries, bound, reference=True)
-        nearest_any, _ = core.kd_nearest(pts, queries, np.inf, reference=True)
-        moved, _ = core.kd_nearest(pts, queries + np.float32(0.02), np.inf, reference=True)
-        for kind, hints in (("the nearest", nearest_any), ("the moved query's nearest", moved),
-                            ("random", rng.integers(0, len(pts), len(queries))),
-                            ("none", np.full(len(queries), -1))):
-            ours, d2 = core.kd_nearest(pts, queries, bound, hints=hints.astype(np.int64))
-            np.testing.assert_array_equal(ours, ref, err_msg=f"{name}, bound {bound}, hint {kind}: other points")
-            np.testing.assert_array_equal(d2, ref_d2, err_msg=f"{name}, bound {bound}, hint {kind}: other distances")
-
-
 def test_bad_shapes_are_refused():
     with pytest.raises(ValueError, match=r"\(N, 2\)"):
         core.kd_nearest(np.zeros((4, 3), np.float32), np.zeros((1, 2), np.float32), 1.0)
