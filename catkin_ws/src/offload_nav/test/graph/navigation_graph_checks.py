@@ -15,6 +15,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from std_msgs.msg import String
+from visualization_msgs.msg import Marker, MarkerArray
 
 from offload_nav.msg import Collision
 
@@ -34,12 +35,13 @@ class NavigationGraph(unittest.TestCase):
         cls.client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
         assert cls.client.wait_for_server(rospy.Duration(60)), "no move_base action server"
         cls.simple = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1)
-        cls.collisions, cls.truth, cls.status, cls.cmd, cls.plans = [], None, "", None, []
+        cls.collisions, cls.truth, cls.status, cls.cmd, cls.plans, cls.markers = [], None, "", None, [], []
         rospy.Subscriber("collision", Collision, cls.collisions.append)
         rospy.Subscriber("ground_truth/odom", Odometry, lambda m: setattr(cls, "truth", m), queue_size=1)
         rospy.Subscriber("navigator/status", String, lambda m: setattr(cls, "status", m.data), queue_size=10)
         rospy.Subscriber("cmd_vel", Twist, lambda m: setattr(cls, "cmd", m), queue_size=10)
         rospy.Subscriber("navigator/global_plan", Path, cls.plans.append, queue_size=10)
+        rospy.Subscriber("navigator/trajectories", MarkerArray, cls.markers.append, queue_size=5)
         rospy.wait_for_message("map", OccupancyGrid, timeout=60)
         rospy.sleep(2.0)          # the cloud map reaches the fused map
 
@@ -72,6 +74,11 @@ class NavigationGraph(unittest.TestCase):
         rospy.sleep(0.5)
         self.assertLess(self.speed(), 0.05, "the robot did not stop at the goal")
         rospy.loginfo("open_room: action goal reached in %.1f sim s", took)
+        # with a subscriber the DWA costs every sample for the markers (else it rolls out only the few
+        # that can beat the best): many trajectories are coloured by their cost, not greyed out
+        costed = [sum(1 for m in a.markers if m.action == Marker.ADD and m.color.b != 0.5) for a in self.markers]
+        self.assertTrue(costed, "no ~trajectories markers")
+        self.assertGreater(max(costed), 10, f"costed trajectories per marker array: {costed[-20:]}")
 
     def test_2_simple_goal_is_followed(self):
         n_plans = len(self.plans)

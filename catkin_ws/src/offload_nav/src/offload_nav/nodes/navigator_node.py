@@ -5,7 +5,8 @@ cancel) and from ``move_base_simple/goal`` (geometry_msgs/PoseStamped, rviz's 2D
 ``map`` (nav_msgs/OccupancyGrid, the fused map in the global frame), the pose comes from tf
 (``global_frame`` -> ``robot_base_frame``), the velocity from ``odom``. Every ``1 / controller_frequency``
 (sim) seconds the navigator publishes ``cmd_vel``, ``~local_plan``, ``~status`` (std_msgs/String) and, on
-each replan, ``~global_plan``; optionally ``~trajectories`` (the DWA's scored trajectories as markers).
+each replan, ``~global_plan``; optionally ``~trajectories`` (the DWA's scored trajectories as markers:
+the cycles whose markers a subscriber gets cost every sample, the others only those that can win).
 """
 from __future__ import annotations
 
