@@ -248,10 +248,9 @@ class Costmap:
                                  reach)
         for r0, c0, r1, c1 in rects:
             self._inflation[r0:r1, c0:c1] = inflate_costs(self.lethal, r0, c0, r1, c1, table, reach)
-        cost = self._inflation.copy()
-        unk = self.unknown & (cost < c.unknown_cost)
-        cost[unk] = c.unknown_cost
-        return cost
+        # unknown cells cost at least unknown_cost: two whole-grid passes, no boolean indexing
+        floor = self.unknown.view(np.uint8) * np.uint8(c.unknown_cost)
+        return np.maximum(self._inflation, floor, out=floor)
 
     def _reach_cells(self) -> int:
         """Cells beyond which an obstacle cannot change a cell's cost."""
