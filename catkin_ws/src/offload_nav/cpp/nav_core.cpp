@@ -95,7 +95,10 @@ Lattice lattice_of(const py::array& a, double ox, double oy, double res, const c
   return Lattice{ox, oy, res, static_cast<int64_t>(a.shape(0)), static_cast<int64_t>(a.shape(1))};
 }
 
-// dwa_critics' sum for one sample (the same expression, in the same order: see there).
+// dwa_local_planner's critics for one sample, with numpy's arithmetic of the Python version: the path
+// critic in float32 (the planner's path distances are float32 and numpy keeps that type for float32
+// array * Python float), the others in float64, summed path + goal + occ + extra. One definition for
+// dwa_critics and for dwa_score's bound, which must agree with it bit for bit.
 struct CriticWeights {
   float path_weight;
   double goal_weight, occdist_scale, twirling_scale, speed_bias, max_vel_x, max_vel_trans, min_vel_trans,
@@ -382,9 +385,7 @@ py::array_t<double> dwa_samples(double lo_v, double hi_v, double lo_w, double hi
   return out;
 }
 
-// dwa_local_planner's critics over the scored samples, with numpy's arithmetic of the Python version:
-// the path critic in float32 (the planner's path distances are float32 and numpy keeps that type for
-// float32 array * Python float), the others in float64, summed path + goal + occ + extra.
+// dwa_local_planner's critics over the scored samples (CriticWeights) and the choice.
 py::tuple dwa_critics(Array<double> v_in, Array<double> w_in, Array<bool> collides_in, Array<double> occ_in,
                       Array<double> path_end_in, Array<double> goal_end_in, Array<double> path_front_in,
                       Array<double> goal_front_in, double path_distance_bias, double goal_distance_bias,
@@ -409,18 +410,17 @@ py::tuple dwa_critics(Array<double> v_in, Array<double> w_in, Array<bool> collid
          *extra = extra_out.mutable_data();
   float* path = path_out.mutable_data();
   bool* valid = valid_out.mutable_data();
-  const float path_weight = static_cast<float>(0.5 * path_distance_bias);
-  const double goal_weight = 0.5 * goal_distance_bias;
+  const CriticWeights cw = CriticWeights::of(path_distance_bias, goal_distance_bias, occdist_scale, twirling_scale,
+                                             speed_bias, max_vel_x, max_vel_trans, min_vel_trans, min_vel_theta);
   const double inf = std::numeric_limits<double>::infinity();
   int64_t best = -1;
   for (int64_t n = 0; n < N; ++n) {
-    path[n] = path_weight * (static_cast<float>(pe[n]) + static_cast<float>(pf[n]));
-    goal[n] = goal_weight * (ge[n] + gf[n]);
-    occc[n] = occdist_scale * occ[n];
-    extra[n] = twirling_scale * std::fabs(w[n]) + speed_bias * (1.0 - v[n] / max_vel_x);
-    const double total = ((static_cast<double>(path[n]) + goal[n]) + occc[n]) + extra[n];
-    const bool too_slow = std::fabs(v[n]) < min_vel_trans && std::fabs(w[n]) < min_vel_theta;
-    valid[n] = !collides[n] && std::isfinite(total) && std::fabs(v[n]) <= max_vel_trans + 1e-9 && !too_slow;
+    path[n] = cw.path(pe[n], pf[n]);
+    goal[n] = cw.goal(ge[n], gf[n]);
+    occc[n] = cw.occdist_scale * occ[n];
+    extra[n] = cw.extra(v[n], w[n]);
+    const double total = cw.total(path[n], goal[n], occc[n], extra[n]);
+    valid[n] = !collides[n] && std::isfinite(total) && cw.admissible(v[n], w[n]);
     costs[n] = valid[n] ? total : inf;
     if (valid[n] && (best < 0 || costs[n] < costs[best])) best = n;  // the first of equal minima, as argmin
   }
