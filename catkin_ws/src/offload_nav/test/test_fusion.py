@@ -248,6 +248,29 @@ def test_known_fraction_near_counts_cells_outside_as_unknown():
     assert known_fraction_near(g, 0.7, 0.7, 0.1) == 1.0
 
 
+def test_known_fraction_near_equals_counting_every_cell():
+    """Against a count over every cell of the grid, for windows inside, across and beyond its edges."""
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        h, w, res = rng.integers(1, 40), rng.integers(1, 40), float(rng.choice([0.05, 0.1, 0.5]))
+        g = Grid(rng.choice(np.array([-1, 0, 100], np.int8), size=(h, w)), res, rng.uniform(-2, 2), rng.uniform(-2, 2))
+        x = g.origin_x + rng.uniform(-0.3, 1.3) * w * res
+        y = g.origin_y + rng.uniform(-0.3, 1.3) * h * res
+        radius = rng.uniform(0.6, 8.0) * res
+        rows, cols = np.mgrid[0:h, 0:w]
+        near = ((g.origin_x + (cols + 0.5) * res - x) ** 2 + (g.origin_y + (rows + 0.5) * res - y) ** 2
+                <= radius * radius)
+        lo_c, hi_c = math.floor((x - radius - g.origin_x) / res), math.floor((x + radius - g.origin_x) / res)
+        lo_r, hi_r = math.floor((y - radius - g.origin_y) / res), math.floor((y + radius - g.origin_y) / res)
+        cc, rr = np.arange(lo_c, hi_c + 1), np.arange(lo_r, hi_r + 1)
+        total = int(((g.origin_y + (rr[:, None] + 0.5) * res - y) ** 2
+                     + (g.origin_x + (cc[None, :] + 0.5) * res - x) ** 2 <= radius * radius).sum())
+        if total == 0:
+            continue
+        expected = int((near & (g.data >= 0)).sum()) / total
+        assert known_fraction_near(g, x, y, radius) == pytest.approx(expected, abs=1e-12)
+
+
 def test_features_newly_known_with_extent_growth_and_cloud_age():
     t = MapFeatureTracker(radius=1.0)
     g1 = grid([[0, -1], [100, -1]], 0.5, 0.0, 0.0)           # 2 known

@@ -48,10 +48,13 @@ def known_fraction_near(grid: Grid, x: float, y: float, radius: float) -> float:
     if total == 0:  # radius below half a cell: the cell under the robot
         row, col = grid.world_to_cell(x, y)
         return float(bool(grid.contains_cell(row, col)) and grid.data[row, col] >= 0)
-    col_ok = (cols >= 0) & (cols < grid.width)
-    row_ok = (rows >= 0) & (rows < grid.height)
-    sub_known = grid.known_mask()[np.ix_(rows[row_ok], cols[col_ok])]
-    known = int((sub_known & inside[np.ix_(row_ok, col_ok)]).sum())
+    # the window's part inside the grid (cells outside are unknown), read as a slice: not the whole grid
+    r0, r1 = max(r_lo, 0), min(r_hi + 1, grid.height)
+    c0, c1 = max(c_lo, 0), min(c_hi + 1, grid.width)
+    if r0 >= r1 or c0 >= c1:
+        return 0.0
+    sub_known = grid.data[r0:r1, c0:c1] >= 0
+    known = int((sub_known & inside[r0 - r_lo:r1 - r_lo, c0 - c_lo:c1 - c_lo]).sum())
     return known / total
 
 
