@@ -333,11 +333,11 @@ py::tuple dwa_score(double x, double y, double yaw, Array<double> v_in, Array<do
         const int64_t n = order.back();
         order.pop_back();
         if (best >= 0 && (bound[n] > best_cost || (bound[n] == best_cost && n > best))) break;
-        const double pe = path_end[n], ge = goal_end[n], pf = path_front[n], gf = goal_front[n];
-        roll_out(n);
+        roll_out(n);  // a sample that does not collide keeps its plan terms
         if (out_of_window) break;
         if (collides[n]) continue;
-        const double total = cw.total(cw.path(pe, pf), cw.goal(ge, gf), cw.occdist_scale * occ[n], cw.extra(v[n], w[n]));
+        const double total = cw.total(cw.path(path_end[n], path_front[n]), cw.goal(goal_end[n], goal_front[n]),
+                                      cw.occdist_scale * occ[n], cw.extra(v[n], w[n]));
         if (std::isfinite(total) && (total < best_cost || (total == best_cost && n < best))) best = n, best_cost = total;
       }
       // No valid sample: every one is rolled out, as without the bound (the caller's fallbacks ask

@@ -56,6 +56,7 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
     const double len[8] = {1.0, 1.0, 1.0, 1.0, diag, diag, diag, diag};
     const int64_t g = (goal_row + 1) * PW + goal_col + 1;
     pd[g] = 0.0;
+    // Lowers each neighbour j of i that d (i's cost-to-go) improves; push(nd, old, j) queues it.
     auto relax = [&](int64_t i, double d, auto&& push) {
       const double ci = pc[i];
       if (!(ci < blocked)) return;  // only a blocked goal: nothing leaves it
@@ -64,9 +65,10 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
         const double cj = pc[j];
         if (!(cj < blocked)) continue;
         const double nd = d + 0.5 * len[k] * (ci + cj);
-        if (nd < pd[j]) {
+        const double old = pd[j];
+        if (nd < old) {
           pd[j] = nd;
-          push(nd, j);
+          push(nd, old, j);
         }
       }
     };
@@ -94,24 +96,14 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
         for (const int64_t i : work) {
           if (done[i]) continue;  // expanded from a lower bucket already
           done[i] = 1;
-          const double ci = pc[i];
-          if (!(ci < blocked)) continue;  // only a blocked goal: nothing leaves it
-          const double d = pd[i];
-          for (int k = 0; k < 8; ++k) {
-            const int64_t j = i + off[k];
-            const double cj = pc[j];
-            if (!(cj < blocked)) continue;
-            const double nd = d + 0.5 * len[k] * (ci + cj);
-            const double old = pd[j];
-            if (!(nd < old)) continue;
-            pd[j] = nd;
+          relax(i, pd[i], [&](double nd, double old, int64_t j) {
             const int64_t nbk = static_cast<int64_t>(std::floor(nd));
-            if (old != inf && static_cast<int64_t>(std::floor(old)) == nbk) continue;  // queued there already
+            if (old != inf && static_cast<int64_t>(std::floor(old)) == nbk) return;  // queued there already
             size_t sl = slot + static_cast<size_t>(nbk - b);
             if (sl >= nb) sl -= nb;
             bucket[sl].push_back(j);
             ++pending;
-          }
+          });
         }
         work.clear();
       }
@@ -123,7 +115,7 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
         const auto [d, i] = open.top();
         open.pop();
         if (d > pd[i]) continue;  // a stale entry: the cell was settled cheaper
-        relax(i, d, [&](double nd, int64_t j) { open.emplace(nd, j); });
+        relax(i, d, [&](double nd, double, int64_t j) { open.emplace(nd, j); });
       }
     }
     for (int64_t r = 0; r < H; ++r)
