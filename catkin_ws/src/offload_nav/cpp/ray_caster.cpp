@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <limits>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace py = pybind11;
@@ -143,6 +144,39 @@ class SegmentCaster {
   std::vector<std::vector<int32_t>> buckets_;
 };
 
+// A lidar's readings from the true distances (REP 117), as sim/lidar.py's PlanarLidar.cast describes
+// them: the same float64 arithmetic per beam as its numpy steps, one pass instead of eight arrays.
+py::array_t<float> lidar_readings(Array<double> true_in, py::object noise_in, py::object draw_in,
+                                  double dropout_prob, double range_min, double range_max) {
+  if (true_in.ndim() != 1) throw std::invalid_argument("lidar_readings: distances must be 1-D");
+  const int64_t n = true_in.shape(0);
+  auto optional = [n](py::object o, const char* what) -> Array<double> {
+    if (o.is_none()) return Array<double>();
+    Array<double> a = Array<double>::ensure(o);
+    if (!a || a.ndim() != 1 || a.shape(0) != n)
+      throw std::invalid_argument(std::string("lidar_readings: ") + what + " must be 1-D, one per beam");
+    return a;
+  };
+  const Array<double> noise = optional(noise_in, "noise"), draw = optional(draw_in, "draw");
+  const double* t = true_in.data();
+  const double* nz = noise_in.is_none() ? nullptr : noise.data();
+  const double* dr = draw_in.is_none() ? nullptr : draw.data();
+  py::array_t<float> out(std::vector<py::ssize_t>{static_cast<py::ssize_t>(n)});
+  float* o = out.mutable_data();
+  const double inf = std::numeric_limits<double>::infinity();
+  for (int64_t k = 0; k < n; ++k) {
+    bool hit = t[k] < range_max;
+    double r = hit ? t[k] : range_max;
+    if (nz) r = r + (hit ? 1.0 : 0.0) * nz[k];  // numpy's ranges + hit * noise
+    if (dr) hit = hit && dr[k] >= dropout_prob;
+    double v = hit ? r : inf;
+    if (hit && r >= range_max) v = inf;
+    if (hit && r < range_min) v = -inf;
+    o[k] = static_cast<float>(v);
+  }
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_sim_core, m) {
@@ -155,4 +189,9 @@ PYBIND11_MODULE(_sim_core, m) {
       .def("cast", &SegmentCaster::cast, py::arg("x"), py::arg("y"), py::arg("angles"), py::arg("range_max"),
            "Distance (float64, one per angle) from (x, y) along each world-frame angle to the first "
            "segment within range_max; inf where there is none.");
+  m.def("lidar_readings", &lidar_readings, py::arg("distances"), py::arg("noise"), py::arg("draw"),
+        py::arg("dropout_prob"), py::arg("range_min"), py::arg("range_max"),
+        "Readings (float32) from true distances: misses and returns at or beyond range_max +inf, returns "
+        "below range_min -inf; `noise` (or None) added to returns, a return whose `draw` (or None) is "
+        "below dropout_prob dropped (+inf).");
 }

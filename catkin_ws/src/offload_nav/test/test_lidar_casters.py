@@ -84,3 +84,28 @@ def test_slicing_a_unit_cube_gives_its_square_outline():
     assert inside[0] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="z = 0.5"):
         caster.distances(0.0, 0.0, 0.7, np.array([0.0]), 12.0)
+
+
+@pytest.mark.parametrize("noise_std,dropout", [(0.0, 0.0), (0.02, 0.0), (0.0, 0.1), (0.3, 0.25)])
+def test_readings_of_the_core_equal_the_numpy_steps_bit_for_bit(noise_std, dropout):
+    """PlanarLidar.cast's one C++ pass gives the numpy steps' readings: misses, returns at and around
+    range_max and range_min, noise that pushes a return past either, dropped-out beams."""
+    from offload_nav._sim_core import lidar_readings
+    from offload_nav.sim.lidar import PlanarLidar
+    rng = np.random.default_rng(3)
+    lidar = PlanarLidar(None, 720, 0.15, 12.0, noise_std, dropout, rng)
+    for _ in range(20):
+        d = rng.uniform(0.0, 14.0, 720)
+        d[rng.random(720) < 0.2] = np.inf
+        d[:6] = (12.0, np.nextafter(12.0, 0.0), 0.15, np.nextafter(0.15, 0.0), 0.0, np.inf)
+        noise = rng.normal(0.0, noise_std, 720) if noise_std > 0 else None
+        draw = rng.random(720) if dropout > 0 else None
+        got = lidar_readings(d, noise, draw, dropout, 0.15, 12.0)
+        want = lidar.readings_numpy(d, noise, draw)
+        assert got.dtype == np.float32 and want.dtype == np.float32
+        np.testing.assert_array_equal(got, want)
+        assert np.isposinf(got[d >= 12.0]).all()
+        if noise is None and draw is None:
+            assert np.isneginf(got[d < 0.15]).all()
+    with pytest.raises(ValueError, match="noise must be 1-D"):
+        lidar_readings(np.zeros(4), np.zeros(3), None, 0.0, 0.15, 12.0)

@@ -167,6 +167,7 @@ class DWAPlanner:
                               f"(import failed: {_CORE_ERROR})") from _CORE_ERROR
         self.config = config or DWAConfig()
         self.score_all = score_all
+        self._times_cache: dict = {}
 
     @property
     def period(self) -> float:
@@ -212,7 +213,7 @@ class DWAPlanner:
                                   c.sim_time * wmax / c.angular_sim_granularity, 1.0)))
         dt_sim = c.sim_time / steps
         extra = int(math.ceil(c.stop_time_buffer / dt_sim - 1e-9)) if c.stop_time_buffer > 0 else 0
-        times = dt_sim * np.arange(1, steps + extra + 1)
+        times = self._times(dt_sim, steps + extra)
         *scored, rolled_out = self._score(costmap, plan, x, y, yaw, v, w, vmax, times, steps, near_goal)
         collides = scored[0]
         costs, valid, best, path_cost, goal_cost, occ_cost, extra_cost = dwa_critics(
@@ -224,6 +225,17 @@ class DWAPlanner:
             return DWAResult(0.0, 0.0, False, -1, samp, costs, valid, collides, rollout_of, terms, rolled_out)
         return DWAResult(float(v[best]), float(w[best]), True, best, samp, costs, valid, collides, rollout_of,
                          terms, rolled_out)
+
+    def _times(self, dt_sim: float, n: int) -> np.ndarray:
+        """The rollouts' times dt_sim * (1 .. n), read-only: a window's sizes repeat cycle after cycle."""
+        key = (dt_sim, n)
+        times = self._times_cache.get(key)
+        if times is None:
+            if len(self._times_cache) >= 64:
+                self._times_cache.clear()
+            times = self._times_cache[key] = dt_sim * np.arange(1, n + 1)
+            times.flags.writeable = False
+        return times
 
     def _score(self, costmap: Costmap, plan: Plan, x: float, y: float, yaw: float, v: np.ndarray,
                w: np.ndarray, vmax: float, times: np.ndarray, steps: int, near_goal: bool):
@@ -253,7 +265,7 @@ class DWAPlanner:
             scored = run(1, None)
         else:
             scored = run(0, None)
-            if scored[0].all():
+            if np.count_nonzero(scored[0]) == len(scored[0]):     # every sample collides (.all(), cheaper)
                 scored = run(0, costmap.config.escape_padding)
         return scored
 

@@ -14,10 +14,10 @@ from typing import Optional
 import numpy as np
 
 try:
-    from offload_nav._sim_core import SegmentCaster
+    from offload_nav._sim_core import SegmentCaster, lidar_readings
     _CORE_ERROR: Optional[ImportError] = None
 except ImportError as _exc:  # pragma: no cover - depends on the build
-    SegmentCaster = None
+    SegmentCaster = lidar_readings = None
     _CORE_ERROR = _exc
 
 CASTERS = ("planar", "bullet")
@@ -116,14 +116,26 @@ class PlanarLidar:
         return self.caster.distances(x, y, z, self.angles + yaw, self.range_max)
 
     def cast(self, x: float, y: float, z: float, yaw: float) -> np.ndarray:
-        """Ranges (float32, one per beam) from a sensor at (x, y, z) facing yaw."""
-        ranges = self.true_ranges(x, y, z, yaw)
-        hit = ranges < self.range_max
-        ranges = np.where(hit, ranges, self.range_max)
-        if self.noise_std > 0:
-            ranges = ranges + hit * self.rng.normal(0.0, self.noise_std, self.beams)
-        if self.dropout_prob > 0:
-            hit &= self.rng.random(self.beams) >= self.dropout_prob
+        """Ranges (float32, one per beam) from a sensor at (x, y, z) facing yaw: a return (below
+        range_max) gets the noise, a dropped-out one reads +inf, then returns at or beyond range_max
+        read +inf and those below range_min -inf (the C++ core's one pass; :meth:`readings_numpy`
+        is the same in numpy). The noise, then the dropout, are drawn for every beam."""
+        distances = self.true_ranges(x, y, z, yaw)
+        noise = self.rng.normal(0.0, self.noise_std, self.beams) if self.noise_std > 0 else None
+        draw = self.rng.random(self.beams) if self.dropout_prob > 0 else None
+        if lidar_readings is None:
+            return self.readings_numpy(distances, noise, draw)
+        return lidar_readings(distances, noise, draw, self.dropout_prob, self.range_min, self.range_max)
+
+    def readings_numpy(self, distances: np.ndarray, noise: Optional[np.ndarray],
+                       draw: Optional[np.ndarray]) -> np.ndarray:
+        """:meth:`cast`'s readings from the true distances and the draws, in numpy."""
+        hit = distances < self.range_max
+        ranges = np.where(hit, distances, self.range_max)
+        if noise is not None:
+            ranges = ranges + hit * noise
+        if draw is not None:
+            hit &= draw >= self.dropout_prob
         out = np.where(hit, ranges, np.inf)
         out[hit & (ranges >= self.range_max)] = np.inf
         out[hit & (ranges < self.range_min)] = -np.inf
