@@ -6,6 +6,7 @@
 #include <mrpt/poses/CPosePDFGaussianInf.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -19,6 +20,24 @@ using mrpt::obs::CObservation2DRangeScan;
 using mrpt::poses::CPose2D;
 using mrpt::poses::CPose3D;
 
+const BeamTrig& beam_trig(size_t n, double angle_min, double angle_inc)
+{
+	thread_local std::array<BeamTrig, 4> cache;
+	thread_local size_t next = 0;
+	for (const auto& b : cache)
+		if (b.n == n && b.angle_min == angle_min && b.angle_inc == angle_inc && b.cos.size() == n) return b;
+	BeamTrig& b = cache[next];
+	next = (next + 1) % cache.size();
+	b.n = n, b.angle_min = angle_min, b.angle_inc = angle_inc;
+	b.cos.resize(n), b.sin.resize(n);
+	for (size_t i = 0; i < n; ++i)
+	{
+		const double a = angle_min + i * angle_inc;
+		b.cos[i] = std::cos(a), b.sin[i] = std::sin(a);
+	}
+	return b;
+}
+
 void fill_wall_gaps(COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min, double angle_inc,
 					double range_min, double range_max, double ray_limit, const CPose2D& laser)
 {
@@ -27,9 +46,10 @@ void fill_wall_gaps(COccupancyGridMap2D& g, const float* ranges, size_t n, doubl
 	// The update of a hit: MRPT applies its occupied log-odds three times per hit (see slam_*.ini).
 	const float p_free = 1.0f - g.insertionOptions.maxOccupancyUpdateCertainty;
 	const double c = std::cos(laser.phi()), s = std::sin(laser.phi());
+	const BeamTrig& trig = beam_trig(n, angle_min, angle_inc);
 	const auto end_point = [&](size_t i, double& x, double& y) {
-		const double a = angle_min + i * angle_inc, r = ranges[i];
-		const double lx = r * std::cos(a), ly = r * std::sin(a);
+		const double r = ranges[i];
+		const double lx = r * trig.cos[i], ly = r * trig.sin[i];
 		x = laser.x() + c * lx - s * ly, y = laser.y() + s * lx + c * ly;
 	};
 	const auto wall = [&](size_t i) { return is_hit(ranges[i], range_min, range_max) && ranges[i] < ray_limit; };
@@ -118,6 +138,7 @@ std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min,
 	out.reserve(n);
 	n_hits = 0;
 	const double cl = std::cos(laser.yaw), sl = std::sin(laser.yaw);
+	const BeamTrig& trig = beam_trig(n, angle_min, angle_inc);
 	double lx = std::numeric_limits<double>::quiet_NaN(), ly = lx;
 	const double d2min = geo.point_spacing * geo.point_spacing;
 	for (size_t i = 0; i < n; ++i)
@@ -125,8 +146,7 @@ std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min,
 		const float r = ranges[i];
 		if (!is_hit(r, range_min, range_max)) continue;
 		++n_hits;
-		const double a = angle_min + i * angle_inc;
-		const double px = r * std::cos(a), py = r * std::sin(a);
+		const double px = r * trig.cos[i], py = r * trig.sin[i];
 		const double bx = laser.x + cl * px - sl * py, by = laser.y + sl * px + cl * py;
 		if (!std::isnan(lx) && (bx - lx) * (bx - lx) + (by - ly) * (by - ly) < d2min) continue;
 		out.push_back({static_cast<float>(bx), static_cast<float>(by)});

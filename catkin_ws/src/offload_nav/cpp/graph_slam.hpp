@@ -77,6 +77,16 @@ struct LaserMount
 	double x = 0, y = 0, yaw = 0;
 };
 
+// cos and sin of each beam's angle angle_min + i * angle_inc, i < n: a scanner's angles repeat scan after
+// scan, so they are computed once (per thread, for the last few geometries), with the same arithmetic.
+struct BeamTrig
+{
+	size_t n = 0;
+	double angle_min = 0, angle_inc = 0;
+	std::vector<double> cos, sin;
+};
+const BeamTrig& beam_trig(size_t n, double angle_min, double angle_inc);
+
 // A scan's hits as points in the base frame, thinned to geo.point_spacing (beam order); n_hits counts
 // every hit; `spacing` gets each point's expected distance to the next on a surface.
 std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min, double angle_inc, double range_min,

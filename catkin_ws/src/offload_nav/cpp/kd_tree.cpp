@@ -11,19 +11,18 @@ namespace offload_nav
 {
 void KdTree2::build(const std::vector<Point>& pts)
 {
-	pts_ = pts;
-	index_.resize(pts_.size());
-	std::iota(index_.begin(), index_.end(), 0u);
+	pts_.resize(pts.size());
+	for (size_t k = 0; k < pts.size(); ++k) pts_[k] = {{pts[k][0], pts[k][1]}, static_cast<uint32_t>(k)};
 	nodes_.clear();
 	root_ = -1;
 	if (pts_.empty()) return;
 	nodes_.reserve(2 * (pts_.size() / kLeafMaxSize) + 1);
-	for (int i = 0; i < 2; ++i) root_box_[i].low = root_box_[i].high = pts_[0][i];
+	for (int i = 0; i < 2; ++i) root_box_[i].low = root_box_[i].high = pts_[0].xy[i];
 	for (size_t k = 1; k < pts_.size(); ++k)
 		for (int i = 0; i < 2; ++i)
 		{
-			if (pts_[k][i] < root_box_[i].low) root_box_[i].low = pts_[k][i];
-			if (pts_[k][i] > root_box_[i].high) root_box_[i].high = pts_[k][i];
+			if (pts_[k].xy[i] < root_box_[i].low) root_box_[i].low = pts_[k].xy[i];
+			if (pts_[k].xy[i] > root_box_[i].high) root_box_[i].high = pts_[k].xy[i];
 		}
 	root_ = divide(0, pts_.size(), root_box_);
 }
@@ -37,12 +36,12 @@ int32_t KdTree2::divide(size_t left, size_t right, Box& box)
 		nodes_[id].left = static_cast<uint32_t>(left);
 		nodes_[id].right = static_cast<uint32_t>(right);
 		if (left < pts_.size())
-			for (int i = 0; i < 2; ++i) box[i].low = box[i].high = pts_[left][i];
+			for (int i = 0; i < 2; ++i) box[i].low = box[i].high = pts_[left].xy[i];
 		for (size_t k = left + 1; k < right; ++k)
 			for (int i = 0; i < 2; ++i)
 			{
-				if (box[i].low > pts_[k][i]) box[i].low = pts_[k][i];
-				if (box[i].high < pts_[k][i]) box[i].high = pts_[k][i];
+				if (box[i].low > pts_[k].xy[i]) box[i].low = pts_[k].xy[i];
+				if (box[i].high < pts_[k].xy[i]) box[i].high = pts_[k].xy[i];
 			}
 		return id;
 	}
@@ -114,10 +113,10 @@ void KdTree2::middle_split(size_t ind, size_t count, size_t& index, int& cutfeat
 
 void KdTree2::min_max(size_t ind, size_t count, int dim, float& lo, float& hi) const
 {
-	lo = hi = pts_[ind][dim];
+	lo = hi = pts_[ind].xy[dim];
 	for (size_t i = 1; i < count; ++i)
 	{
-		const float v = pts_[ind + i][dim];
+		const float v = pts_[ind + i].xy[dim];
 		if (v < lo) lo = v;
 		if (v > hi) hi = v;
 	}
@@ -126,12 +125,11 @@ void KdTree2::min_max(size_t ind, size_t count, int dim, float& lo, float& hi) c
 void KdTree2::swap(size_t a, size_t b)
 {
 	std::swap(pts_[a], pts_[b]);
-	std::swap(index_[a], index_[b]);
 }
 
 void KdTree2::plane_split(size_t ind, size_t count, int cutfeat, float cutval, size_t& lim1, size_t& lim2)
 {
-	auto at = [&](size_t i) { return pts_[ind + i][cutfeat]; };
+	auto at = [&](size_t i) { return pts_[ind + i].xy[cutfeat]; };
 	// below cutval to the front ...
 	size_t left = 0, right = count - 1;
 	for (;;)
@@ -197,11 +195,11 @@ void KdTree2::search(int32_t id, const float* q, float mindistsq, std::array<flo
 		for (uint32_t i = node.left; i < node.right; ++i)
 		{
 			float dist = 0.0f;
-			const float dx = q[0] - pts_[i][0];
+			const float dx = q[0] - pts_[i].xy[0];
 			dist += dx * dx;
-			const float dy = q[1] - pts_[i][1];
+			const float dy = q[1] - pts_[i].xy[1];
 			dist += dy * dy;
-			if (dist < worst_at_entry && dist < worst) worst = dist, best = index_[i], found = true;
+			if (dist < worst_at_entry && dist < worst) worst = dist, best = pts_[i].index, found = true;
 		}
 		return;
 	}

@@ -52,8 +52,13 @@ class KdTree2
 	void search(int32_t node, const float* q, float mindistsq, std::array<float, 2>& dists, float& worst,
 				uint32_t& best, bool& found) const;
 
-	std::vector<Point> pts_;	   // the points in tree order
-	std::vector<uint32_t> index_;  // their indices in the points built over
+	// A point in tree order with its index in the points built over: moved as one by the partitions.
+	struct Entry
+	{
+		float xy[2];
+		uint32_t index;
+	};
+	std::vector<Entry> pts_;
 	std::vector<Node> nodes_;
 	int32_t root_ = -1;
 	Box root_box_{};

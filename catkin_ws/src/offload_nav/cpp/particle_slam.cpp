@@ -102,6 +102,13 @@ double ParticleSlam::effective_sample_size() const
 
 void ParticleSlam::weigh_and_resample(const std::vector<Point2>& pts)
 {
+	if (particles_.size() == 1)
+	{
+		// One particle (icp): its weight, normalised below, is 0 whatever the likelihood is.
+		particles_[0].logw = 0;
+		best_ = 0;
+		return;
+	}
 	for (auto& p : particles_)
 		if (p.local) p.logw += o_.likelihood_points * log_likelihood(*p.local, pts, p.pose);
 	double mx = -std::numeric_limits<double>::infinity();

@@ -66,6 +66,31 @@ namespace
 {
 // The float just above a double bound: every float distance below the bound is below it.
 float above(double bound) { return std::nextafter(static_cast<float>(bound), std::numeric_limits<float>::infinity()); }
+
+// One scan point's last search: where it was (as the float query), its bound and what it found. Near
+// convergence a step moves a point by less than its float's spacing, so it asks the same query again,
+// and the bound only shrinks (unless min_pair_dist > max_pair_dist): the nearest point below the old
+// bound is then the one below the new (the search is exact, ties are found in the same visiting
+// order), if it lies below the new bound at all.
+struct LastQuery
+{
+	float x = 0, y = 0, bound = 0;
+	bool asked = false, found = false;
+	size_t index = 0;
+	float d2 = 0;
+};
+
+bool nearest_again(const NormalCloud& ref, LastQuery& last, float x, float y, float bound, size_t& index, float& d2)
+{
+	if (!(last.asked && last.x == x && last.y == y && bound <= last.bound))
+	{
+		last.asked = true, last.x = x, last.y = y, last.bound = bound;
+		last.found = ref.nearest(x, y, bound, last.index, last.d2);
+	}
+	if (!last.found || !(last.d2 < bound)) return false;
+	index = last.index, d2 = last.d2;
+	return true;
+}
 }  // namespace
 
 bool NormalCloud::nearest(float x, float y, float max_d2, size_t& index, float& d2) const
@@ -105,19 +130,22 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 	const double wpx = o.prior_std_xy > 0 ? 1.0 / (o.prior_std_xy * o.prior_std_xy) : 0;
 	const double wpp = o.prior_std_phi > 0 ? 1.0 / (o.prior_std_phi * o.prior_std_phi) : 0;
 	mrpt::math::CMatrixDouble33 H;
+	std::vector<LastQuery> last(scan.size());  // each scan point's last search (nearest_again)
 	for (int it = 0; it < o.max_iterations; ++it)
 	{
 		const double c = std::cos(th), s = std::sin(th);
 		H.setZero();
 		double b[3] = {0, 0, 0};
 		size_t used = 0;
-		for (const auto& p : scan)
+		const float bound = above(thr * thr);
+		for (size_t i = 0; i < scan.size(); ++i)
 		{
+			const auto& p = scan[i];
 			const double wx = x + c * p[0] - s * p[1], wy = y + s * p[0] + c * p[1];
 			float d2;
 			size_t j;
 			// the bound one float above thr^2: the test below decides, as it did on the nearest point
-			if (!ref.nearest(static_cast<float>(wx), static_cast<float>(wy), above(thr * thr), j, d2)) continue;
+			if (!nearest_again(ref, last[i], static_cast<float>(wx), static_cast<float>(wy), bound, j, d2)) continue;
 			if (!(d2 < thr * thr) || !ref.ok[j]) continue;
 			const float qx = ref.xy[j][0], qy = ref.xy[j][1];
 			const double nx = ref.normals[j][0], ny = ref.normals[j][1];
@@ -164,13 +192,14 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 	// Goodness: share of the scan's points with a map point within the final pairing distance.
 	const double c = std::cos(th), s = std::sin(th);
 	size_t near = 0;
-	for (const auto& p : scan)
+	const double bound = o.min_pair_dist * o.min_pair_dist;
+	for (size_t i = 0; i < scan.size(); ++i)
 	{
+		const auto& p = scan[i];
 		float d2;
 		size_t j;
-		const double bound = o.min_pair_dist * o.min_pair_dist;
-		near += ref.nearest(static_cast<float>(x + c * p[0] - s * p[1]), static_cast<float>(y + s * p[0] + c * p[1]),
-							above(bound), j, d2) && d2 < bound;
+		near += nearest_again(ref, last[i], static_cast<float>(x + c * p[0] - s * p[1]),
+							  static_cast<float>(y + s * p[0] + c * p[1]), above(bound), j, d2) && d2 < bound;
 	}
 	res.goodness = double(near) / scan.size();
 	res.pose = mrpt::poses::CPose2D(x, y, th);

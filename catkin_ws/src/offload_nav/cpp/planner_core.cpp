@@ -97,8 +97,9 @@ py::array_t<double> cost_to_go(py::array_t<double, py::array::c_style | py::arra
           if (done[i]) continue;  // expanded from a lower bucket already
           done[i] = 1;
           relax(i, pd[i], [&](double nd, double old, int64_t j) {
-            const int64_t nbk = static_cast<int64_t>(std::floor(nd));
-            if (old != inf && static_cast<int64_t>(std::floor(old)) == nbk) return;  // queued there already
+            // floor by truncation: values here are >= 0 and below 1e15 (no libm call per relaxation)
+            const int64_t nbk = static_cast<int64_t>(nd);
+            if (old != inf && static_cast<int64_t>(old) == nbk) return;  // queued there already
             size_t sl = slot + static_cast<size_t>(nbk - b);
             if (sl >= nb) sl -= nb;
             bucket[sl].push_back(j);
