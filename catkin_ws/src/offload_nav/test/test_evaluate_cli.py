@@ -54,8 +54,9 @@ MEASURED = ("wall_s", "robot_slam_cpu_s")
 
 
 def test_two_workers_give_the_rows_of_the_serial_run(tmp_path):
-    """--workers 2 (Ray, a fresh env per episode, rows in the order they finish) against the serial run
-    (one env per world, reused): the same episodes, field by field, and the same summary."""
+    """--workers 2 (Ray, each worker keeping its envs between episodes, rows in the order they finish)
+    against the serial run (one env per world, reused): the same episodes, field by field, and the same
+    summary."""
     ray = pytest.importorskip("ray")
     from offload_nav.core.paths import package_dir
     policies = ["all-cloud", "heuristic"] + [str(p) for p in sorted((package_dir() / "models").glob("offload_ddqn.pt"))]
@@ -101,3 +102,37 @@ def test_serial_evaluation_does_not_import_ray(tmp_path):
             "assert 'ray' not in sys.modules, 'ray imported'; raise SystemExit(rc)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_a_worker_keeps_its_envs_between_tasks_and_drops_one_that_raised(monkeypatch):
+    """play_remote's envs: one per (options, world, range, ranges), reused by the worker's next task, at
+    most WORKER_ENVS_KEPT (the least recently used closed); an episode that raises closes its env."""
+    from offload_nav.cli import evaluate as ev
+
+    class FakeEnv:
+        def __init__(self, world):
+            self.world, self.closed = world, False
+
+        def close(self):
+            self.closed = True
+
+    made = []
+    monkeypatch.setattr(ev, "_WORKER_ENVS", {})
+    monkeypatch.setattr(ev, "make_eval_env", lambda args, world, net_range, ranges: made.append(FakeEnv(world)) or made[-1])
+    _, a = ev._worker_env({"max_episode_time": 5}, "a.yaml", 18.0, None)
+    _, again = ev._worker_env({"max_episode_time": 5}, "a.yaml", 18.0, None)
+    assert again is a and len(made) == 1
+    _, other = ev._worker_env({"max_episode_time": 6}, "a.yaml", 18.0, None)     # other options: another env
+    assert other is not a
+    for k in range(ev.WORKER_ENVS_KEPT):
+        ev._worker_env({}, f"w{k}.yaml", 18.0, None)
+    assert a.closed and other.closed and len(ev._WORKER_ENVS) == ev.WORKER_ENVS_KEPT
+
+    def failing_play(env, policy, job):
+        raise RuntimeError("episode failed")
+    monkeypatch.setattr(ev, "play", failing_play)
+    monkeypatch.setattr(ev, "_policy_from", lambda name, blob: type("P", (), {"ranges": None})())
+    with pytest.raises(RuntimeError, match="episode failed"):
+        ev.play_remote({}, ("train", "w0.yaml", 18.0, "x", 0), "x", None)
+    assert made[2].world == "w0.yaml" and made[2].closed
+    assert all(k[1] != "w0.yaml" for k in ev._WORKER_ENVS)

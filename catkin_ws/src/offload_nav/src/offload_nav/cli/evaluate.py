@@ -338,17 +338,38 @@ def _policy_from(name: str, blob: Optional[bytes]):
     return make_policy(str(path))
 
 
+# A worker's envs, kept between its tasks (most recently used last), as run_jobs keeps the serial run's:
+# building one (the pybullet world, both SLAMs, the lidar's slice) costs about as much as a short
+# episode, and an episode depends only on its seed, not on what the env played before.
+_WORKER_ENVS: dict = {}
+WORKER_ENVS_KEPT = 6
+
+
+def _worker_env(options: dict, world: str, net_range: float, ranges):
+    key = (tuple(sorted(options.items())), world, net_range, ranges)
+    env = _WORKER_ENVS.pop(key, None)
+    if env is None:
+        env = make_eval_env(argparse.Namespace(ros=False, **options), options_world(world), net_range, ranges)
+    _WORKER_ENVS[key] = env
+    while len(_WORKER_ENVS) > WORKER_ENVS_KEPT:
+        _WORKER_ENVS.pop(next(iter(_WORKER_ENVS))).close()
+    return key, env
+
+
 def play_remote(options: dict, job: tuple, name: str, blob: Optional[bytes]):
-    """A Ray task: one job's episode in a fresh env built as make_eval_env builds it."""
+    """A Ray task: one job's episode in an env built as make_eval_env builds it (the worker's own, kept
+    for its next tasks; one that raised is closed and dropped)."""
     from offload_nav.cli.ray_cluster import pin_threads
     pin_threads()
     policy = _policy_from(name, blob)
     split, world, net_range, _, _ = job
-    env = make_eval_env(argparse.Namespace(ros=False, **options), options_world(world), net_range, policy.ranges)
+    key, env = _worker_env(options, world, net_range, policy.ranges)
     try:
         return play(env, policy, job)
-    finally:
+    except BaseException:
+        _WORKER_ENVS.pop(key, None)
         env.close()
+        raise
 
 
 def options_world(world: str) -> str:
