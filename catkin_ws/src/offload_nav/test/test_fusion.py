@@ -406,3 +406,14 @@ def test_the_c_fusion_block_applies_the_rule_to_every_cell_value():
         want = np.where(conf(c) > conf(r), c, r)
         assert np.array_equal(out[2:-2, 3:-3], want)
         assert (out[:2] == 7).all() and (out[-2:] == 7).all() and (out[:, :3] == 7).all() and (out[:, -3:] == 7).all()
+
+
+def test_grids_compare_by_geometry_and_cells():
+    data = np.array([[-1, 0, 50, 100]], dtype=np.int8)
+    a = Grid(data, 0.05, 1, -2)
+    assert a == Grid(data.copy(), 0.05, 1.0, -2.0)
+    assert a != Grid(np.array([[-1, 0, 50, 99]], dtype=np.int8), 0.05, 1, -2)
+    assert a != Grid(data, 0.05, 1, -2.05) and a != Grid(data.reshape(4, 1), 0.05, 1, -2)
+    assert a != "a grid"
+    with pytest.raises(TypeError):
+        hash(a)

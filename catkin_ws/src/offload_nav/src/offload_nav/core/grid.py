@@ -33,13 +33,23 @@ def _check_data(data: np.ndarray) -> None:
                          f"e.g. {int(data[r, c])} at row {r}, col {c}")
 
 
-@dataclass
+@dataclass(eq=False)
 class Grid:
     """An axis-aligned occupancy grid (see the module docstring for the layout)."""
     data: np.ndarray
     resolution: float
     origin_x: float = 0.0
     origin_y: float = 0.0
+
+    def __eq__(self, other) -> bool:
+        """The same geometry and cells. (A dataclass' own ``==`` compares the arrays with ``==``, which
+        Python 3.13's field-by-field comparison turns into an ambiguous truth value.)"""
+        if not isinstance(other, Grid):
+            return NotImplemented
+        return (self.resolution, self.origin_x, self.origin_y) == (other.resolution, other.origin_x, other.origin_y) \
+            and self.data.shape == other.data.shape and bool(np.array_equal(self.data, other.data))
+
+    __hash__ = None     # mutable: no hash, as the dataclass had
 
     def __post_init__(self):
         _check_data(self.data)
