@@ -45,6 +45,14 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 if [ "$(cat "$STAMP" 2>/dev/null)" != "$want" ]; then
   say "installing Python requirements (torch CPU wheel pinned) into the venv"
+  pyver="$("$VENV/bin/python" -c 'import sys; print(f"{sys.version_info[0]}{sys.version_info[1]}")')"
+  if [ "$pyver" != 311 ]; then
+    # Debian 13's Python 3.13: PyPI has no pybullet 3.2.7 wheel for it, and its torch 2.13.0 for it is
+    # the CUDA build (the CPU wheel is not on PyPI): pip takes longer and downloads more, but works.
+    say "note: Python ${pyver:0:1}.${pyver:1}: pip compiles pybullet 3.2.7 from source (about 15 min on 2 cores)"
+    compgen -G "/opt/wheels/torch-*+cpu-cp${pyver}-*.whl" > /dev/null \
+      || say "note: no torch CPU wheel for cp${pyver} in /opt/wheels: pip takes PyPI's torch 2.13.0 (the CUDA build, several GB)"
+  fi
   FIND_LINKS=(); [ -d /opt/wheels ] && FIND_LINKS=(--find-links /opt/wheels)
   # (this machine's pip config names local index folders that may not exist: hide those warnings)
   "$VENV/bin/pip" install -q --disable-pip-version-check "${FIND_LINKS[@]}" -r "$REQ" 2>&1 \

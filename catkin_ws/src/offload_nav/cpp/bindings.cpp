@@ -66,6 +66,7 @@ struct KdSource
 // The result set NormalCloud::nearest used with nanoflann.
 struct KdBounded
 {
+	using DistanceType = float;	 // (nanoflann >= 1.5 asks for it, and for sort())
 	float worst;
 	size_t index = 0;
 	bool found = false;
@@ -76,6 +77,7 @@ struct KdBounded
 		if (dist < worst) worst = dist, index = i, found = true;
 		return true;
 	}
+	void sort() {}	// one point
 };
 
 // The nearest point within max_d2 of each query: by offload_nav::KdTree2 (what the SLAM uses), or by

@@ -16,6 +16,16 @@ if(PYTHON_EXECUTABLE)
   endif()
 endif()
 
+# catkin of ROS 1.17+ (Debian 13) finds the interpreter with CMake's FindPython, and pybind11 then takes
+# the headers from that search too: ask it for them (Debian 12's catkin uses FindPythonInterp, and
+# pybind11 its own search).
+if(Python_FOUND AND NOT TARGET Python::Module)
+  find_package(Python COMPONENTS Interpreter Development.Module)
+  if(NOT TARGET Python::Module)
+    message(FATAL_ERROR "_slam_core: the Python headers of ${Python_EXECUTABLE} were not found: install "
+                        "the Debian package 'python3-dev':  sudo apt-get install python3-dev")
+  endif()
+endif()
 find_package(pybind11 2.6 CONFIG QUIET)
 if(NOT pybind11_FOUND)
   message(FATAL_ERROR "_slam_core: pybind11 (CMake config) not found: install the Debian package "
