@@ -3,7 +3,10 @@
 
 eval: the README's evaluation, `evaluate --seeds 3 --held-out` (every default policy: 189 episodes with the shipped models),
 with --workers 1 (serial, no Ray) and --workers 2 (a local Ray started by the command), each into a
-fresh folder; episodes per second of the whole command, Ray's start included, and the speedup. Ray's
+fresh folder; episodes per second of the whole command, Ray's start included, and the speedup. The
+runs take turns in --reps pairs (1 then 2 workers, then 2 then 1, ...) and the speedup is the median of
+the pairs' ratios (eval_speedup_2_pairs lists them): this host's speed drifts by up to 45 % within
+minutes, more than one pair run minutes apart could tell from the speedup. Ray's
 start (ray.init) is also timed alone, so the speedup after it can be read off:
 eval_speedup_2_after_start. eval_small: 3 policies x 4 worlds x --seeds, where Ray's fixed start and
 stop (about 7 s) weigh more.
@@ -12,10 +15,11 @@ env steps (decisions) per wall second of the whole command (imports and starting
 included: a few seconds, so N should be well above learning_starts, 1000).
 ray: round trip of one trivial task (submit and get, one after the other), in ms, on a local Ray.
 Both cores are used (no pinning). Run it on an otherwise idle machine.
-Usage: python bench/scale.py [--seeds 6] [--train-steps 1500]
+Usage: python bench/scale.py [--seeds 6] [--train-steps 1500] [--reps 2]
 """
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -33,21 +37,29 @@ def timed(cmd: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def bench_eval(tmp: str, name: str, eval_args: list[str]) -> dict:
-    """The same `evaluate` with --workers 1 and 2, each into a fresh folder: wall seconds and episodes."""
-    out = {}
-    for workers in (1, 2):
-        folder = os.path.join(tmp, f"{name}_{workers}")
-        cmd = [sys.executable, str(PKG / "scripts" / "evaluate"), *eval_args, "--workers", str(workers),
-               "--out", folder, "--quiet"]
-        wall = timed(cmd)
-        with open(os.path.join(folder, "episodes.csv")) as f:
-            episodes = sum(1 for _ in f) - 1
-        out[workers] = (wall, episodes)
-        print(f"  evaluate ({name}) --workers {workers}: {episodes} episodes in {wall:.1f} s", flush=True)
-    if out[1][1] != out[2][1]:
-        raise SystemExit(f"{name}: {out[1][1]} episodes serial, {out[2][1]} with 2 workers")
-    return {"episodes": out[1][1], "wall_1": out[1][0], "wall_2": out[2][0]}
+def bench_eval(tmp: str, name: str, eval_args: list[str], reps: int) -> dict:
+    """The same `evaluate` with --workers 1 and 2, each into a fresh folder, `reps` pairs taking turns
+    (1 then 2, then 2 then 1, ...): this host's speed drifts by up to 45 % within minutes, so each pair's
+    ratio is of two runs side by side, and the median of the pairs' ratios is the figure. Wall seconds
+    (the medians) and episodes."""
+    walls, ratios, episodes = {1: [], 2: []}, [], set()
+    for rep in range(reps):
+        pair = {}
+        for workers in ((1, 2) if rep % 2 == 0 else (2, 1)):
+            folder = os.path.join(tmp, f"{name}_{workers}_{rep}")
+            cmd = [sys.executable, str(PKG / "scripts" / "evaluate"), *eval_args, "--workers", str(workers),
+                   "--out", folder, "--quiet"]
+            pair[workers] = wall = timed(cmd)
+            walls[workers].append(wall)
+            with open(os.path.join(folder, "episodes.csv")) as f:
+                n = sum(1 for _ in f) - 1
+            episodes.add(n)
+            print(f"  evaluate ({name}) --workers {workers}: {n} episodes in {wall:.1f} s", flush=True)
+        ratios.append(pair[1] / pair[2])
+    if len(episodes) != 1:
+        raise SystemExit(f"{name}: the runs played different numbers of episodes: {sorted(episodes)}")
+    return {"episodes": episodes.pop(), "wall_1": statistics.median(walls[1]),
+            "wall_2": statistics.median(walls[2]), "speedup": statistics.median(ratios), "ratios": ratios}
 
 
 def bench_train(tmp: str, steps: int) -> dict:
@@ -87,6 +99,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=6, help="evaluation seeds per (policy, world)")
     ap.add_argument("--train-steps", type=int, default=1500, help="training steps per run")
+    ap.add_argument("--reps", type=int, default=2, help="serial / 2-worker pairs per evaluation (alternating)")
     args = ap.parse_args()
     print(f"scaling on {os.cpu_count()} cores", flush=True)
     ray_figures = bench_ray()
@@ -94,19 +107,21 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         # the README's evaluation (every default policy, the training and held-out worlds), then a
         # smaller one, where Ray's fixed start weighs more
-        ev = bench_eval(tmp, "standard", ["--seeds", "3", "--held-out"])
+        ev = bench_eval(tmp, "standard", ["--seeds", "3", "--held-out"], args.reps)
         small = bench_eval(tmp, "small", ["--policies", *EVAL_POLICIES, "--worlds", *EVAL_WORLDS,
-                                          "--seeds", str(args.seeds)])
+                                          "--seeds", str(args.seeds)], args.reps)
         tr = bench_train(tmp, args.train_steps)
     n, m = ev["episodes"], small["episodes"]
     figures = {
         "eval_episodes": n,
         "eval_episodes_per_s_1": round(n / ev["wall_1"], 3),
         "eval_episodes_per_s_2": round(n / ev["wall_2"], 3),
-        "eval_speedup_2": round(ev["wall_1"] / ev["wall_2"], 2),
+        "eval_speedup_2": round(ev["speedup"], 2),
+        "eval_speedup_2_pairs": " ".join(f"{r:.2f}" for r in ev["ratios"]),
         "eval_speedup_2_after_start": round(ev["wall_1"] / max(1e-9, ev["wall_2"] - ray_figures["init_s"]), 2),
         "eval_small_episodes": m,
-        "eval_small_speedup_2": round(small["wall_1"] / small["wall_2"], 2),
+        "eval_small_speedup_2": round(small["speedup"], 2),
+        "eval_small_speedup_2_pairs": " ".join(f"{r:.2f}" for r in small["ratios"]),
         "train_steps_per_s_envs_1": round(tr[1], 2),
         "train_steps_per_s_envs_2": round(tr[2], 2),
         "train_speedup_envs_2": round(tr[2] / tr[1], 2),
@@ -114,7 +129,8 @@ def main() -> None:
         "ray_task_overhead_ms": round(ray_figures["per_task_ms"], 2),
     }
     notes = ["eval: `evaluate --seeds 3 --held-out` (every default policy), whole command (Ray's start "
-             "included in --workers 2)",
+             f"included in --workers 2); speedups: the median of {args.reps} side-by-side pairs' ratios "
+             "(_pairs), episodes per second and _after_start from the median walls",
              f"eval_small: {len(EVAL_POLICIES)} policies x {len(EVAL_WORLDS)} worlds x {args.seeds} seeds",
              f"train: ddqn on OffloadNav-Mixed-v0, {args.train_steps} steps, whole command"]
     report("scale", figures, notes)
