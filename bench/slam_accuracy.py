@@ -14,7 +14,7 @@ Cartographer, best <= 10 ms per scan.
 The best run's map of each dataset is written as a PNG (known free white, occupied black, unknown grey,
 trajectory red, y up, cropped to the known area).
 
-Datasets: $OFFLOAD_NAV_DATASETS, else shared/datasets/slam beside the clone (as the tests find them).
+Datasets: the package's data/slam, or $OFFLOAD_NAV_DATASETS (as the tests find them).
 Usage: python bench/slam_accuracy.py [--datasets aces fr079] [--methods icp rbpf graph] [--max-scans N]
                                      [--png DIR]
 With --max-scans only the relations inside the slice are scored (their count is reported); the
@@ -32,6 +32,7 @@ import numpy as np
 
 from _common import RESULTS, ROOT, pin_to_one_core, report
 
+from offload_nav.core.paths import slam_datasets
 from offload_nav.core.file_io import write_bytes_atomic, write_text_atomic
 from offload_nav.slam.carmen import read_log
 from offload_nav.slam.grid_slam import METHODS, GridSlam, SlamConfig
@@ -60,14 +61,11 @@ def say(msg: str) -> None:
 
 
 def datasets_dir() -> Path:
-    """$OFFLOAD_NAV_DATASETS, else <clone>/../shared/datasets/slam (the logic of test/datasets.py)."""
-    env = os.environ.get("OFFLOAD_NAV_DATASETS")
-    path = Path(env) if env else ROOT.parent / "shared" / "datasets" / "slam"
-    if not path.is_dir():
-        how = f"$OFFLOAD_NAV_DATASETS={env}" if env else f"{path} (beside the clone {ROOT})"
-        raise SystemExit(f"slam_accuracy: no SLAM datasets at {how}; set OFFLOAD_NAV_DATASETS to the folder "
-                         "holding aces/ and fr079/")
-    return path
+    """The package's data/slam, or $OFFLOAD_NAV_DATASETS (as the tests find them)."""
+    try:
+        return slam_datasets()
+    except FileNotFoundError as exc:
+        raise SystemExit(f"slam_accuracy: {exc}")
 
 
 def relations_inside(relations: list, stamps: np.ndarray) -> list:

@@ -37,7 +37,7 @@ catkin_install_python(PROGRAMS
   scripts/train
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
-install(DIRECTORY config launch models rviz urdf worlds
+install(DIRECTORY config data launch models rviz urdf worlds
   DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)

@@ -1,7 +1,7 @@
 """A deployment as a ROS user does it: `catkin_make install` from a fresh build directory, then only
 `source install/setup.bash` (no devel space, no source tree on any path), and the package works from there:
 
-  * everything lands in install/: launch, config, worlds, models, urdf, rviz, every script, both C++ modules;
+  * everything lands in install/: launch, config, data, worlds, models, urdf, rviz, every script, both C++ modules;
   * `roslaunch offload_nav offload_nav.launch mission:=true record:=true` reaches the goal and records the
     mission's topics to out_dir/mission.bag;
   * `roslaunch offload_nav replay.launch bag:=...` plays that bag with --clock into rviz (Xvfb), which
@@ -30,7 +30,7 @@ WS = PKG.parents[1]
 REPO = WS.parent
 VENV_BIN = REPO / ".venv" / "bin"
 SCRIPTS = sorted(p.name for p in (PKG / "scripts").iterdir())
-SHARE_DIRS = ("config", "launch", "models", "rviz", "urdf", "worlds")
+SHARE_DIRS = ("config", "data", "launch", "models", "rviz", "urdf", "worlds")
 RTF = "2.0"
 
 pytestmark = pytest.mark.skipif(
@@ -111,6 +111,7 @@ def test_install_space_holds_the_package(installed):
         assert (share / d).is_dir() and any((share / d).iterdir()), f"install/share/offload_nav/{d} missing or empty"
     assert (share / "models" / "offload_ddqn.pt").is_file()
     assert (share / "launch" / "replay.launch").is_file()
+    assert (share / "data" / "slam" / "fr079" / "fr079.relations").is_file()
     for s in SCRIPTS:
         exe = installed.prefix / "lib" / "offload_nav" / s
         assert exe.is_file() and os.access(exe, os.X_OK), f"script {s} not installed as an executable"

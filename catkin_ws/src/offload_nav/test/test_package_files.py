@@ -59,3 +59,18 @@ def test_installed_scripts_are_the_scripts_folder():
     installed = listed.group(1).split()
     on_disk = sorted(f"scripts/{p.name}" for p in (PKG / "scripts").iterdir() if p.is_file())
     assert installed == on_disk, f"CMakeLists.txt installs {installed}; scripts/ holds {on_disk}"
+
+
+def test_the_slam_datasets_ship_with_the_package(monkeypatch, tmp_path):
+    from offload_nav.core.paths import DATASETS_ENV, slam_datasets
+    monkeypatch.delenv(DATASETS_ENV, raising=False)
+    data = slam_datasets()
+    assert data == PKG / "data" / "slam"
+    for name in ("aces", "fr079"):
+        assert (data / name / f"{name}.clf.bz2").stat().st_size > 100_000
+        assert len((data / name / f"{name}.relations").read_text().splitlines()) > 1000
+    assert "Creative Commons" in (data / "LICENSE.CC-BY-3.0").read_text()
+    # the override wins, and a folder without the logs is named in the error
+    monkeypatch.setenv(DATASETS_ENV, str(tmp_path))
+    with pytest.raises(FileNotFoundError, match=str(tmp_path)):
+        slam_datasets()

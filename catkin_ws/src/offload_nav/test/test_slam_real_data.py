@@ -8,7 +8,7 @@ not do: on ACES' first 1500 (210 relations, all under ~1 s apart) the odometry's
 and graph's is 0.041 m (only its rotation is better there, 0.28 against 0.77 degrees).
 
 Every method's process() is fed ACES' first 1500 scans (the 180-beam laser), fr079's first 200 scans are
-read for the log's geometry. Needs the built extension; skipped only when the datasets folder is absent.
+read for the log's geometry. Needs the built extension.
 No timing assertions (bench/slam_accuracy.py measures the whole logs and the ms per scan).
 """
 from __future__ import annotations
@@ -41,10 +41,7 @@ RBPF_PARTICLES = 4
 
 @pytest.fixture(scope="module")
 def datasets():
-    try:
-        return slam_datasets()
-    except FileNotFoundError as exc:
-        pytest.skip(f"SLAM datasets folder absent: {exc}")
+    return slam_datasets()      # shipped in data/slam: absent is a failure, not a skip
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,5 @@
-"""Where the package's data (worlds, urdf, config) lives, in the source tree or an install space."""
+"""Where the package's data (worlds, urdf, config, the real SLAM logs) lives, in the source tree or an
+install space."""
 from __future__ import annotations
 
 import os
@@ -28,3 +29,19 @@ def resolve(path: str | os.PathLike, subdir: str = "") -> Path:
         if candidate.exists():
             return candidate
     return pkg / subdir / p if subdir else pkg / p
+
+
+DATASETS_ENV = "OFFLOAD_NAV_DATASETS"
+
+
+def slam_datasets() -> Path:
+    """The folder of the real 2D SLAM logs (``aces/``, ``fr079/`` with their ``.relations``):
+    ``$OFFLOAD_NAV_DATASETS`` when set, else the package's ``data/slam``. FileNotFoundError naming where
+    it looked when ``aces/aces.clf.bz2`` is not there."""
+    env = os.environ.get(DATASETS_ENV)
+    path = Path(env) if env else package_dir() / "data" / "slam"
+    if not (path / "aces" / "aces.clf.bz2").is_file():
+        how = f"${DATASETS_ENV}={env}" if env else str(path)
+        raise FileNotFoundError(f"no SLAM datasets at {how}: expected aces/aces.clf.bz2 there; set "
+                                f"{DATASETS_ENV} to the folder holding aces/ and fr079/")
+    return path
