@@ -23,7 +23,7 @@ loss_edge: 0.3
 loss_exponent: 4.0
 # A message that would wait longer than this, s, for the transmitter is dropped (full buffer) [>= 0.0; <= 3600.0]
 max_queue_delay: 2.0
-# Node only: auto follows the offload_request topic; on / off force offloading [one of auto, on, off]
+# Node only: auto follows the offload agent's scan_plan (or an older client's offload_request); on / off force offloading [one of auto, on, off]
 force: auto
 # Node only: world file (its network section: access point, range, channel); relative names are looked up in worlds/
 world: dead_end.yaml

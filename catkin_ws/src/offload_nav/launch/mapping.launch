@@ -4,7 +4,7 @@
   <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
   <arg name="start" default="[]" doc="start pose [x, y, yaw] replacing the world's"/>
   <arg name="real_time_factor" default="1.0"/>
-  <arg name="link" default="auto" doc="cloud link: auto (follow offload_request), on, off"/>
+  <arg name="link" default="auto" doc="cloud link: auto (follow scan_plan, or offload_request from older clients), on, off"/>
   <arg name="slam_method" default="icp" doc="icp (scan-to-map ICP, fast), rbpf (gmapping-like particle filter) or graph (pose graph with loop closures)"/>
   <arg name="cloud_slam_method" default="$(arg slam_method)" doc="cloud_slam's back-end (icp, rbpf, graph); default: slam_method"/>
   <arg name="rviz" default="false"/>

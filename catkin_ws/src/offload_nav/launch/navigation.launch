@@ -6,7 +6,7 @@
   <arg name="world" default="dead_end.yaml" doc="world file: a name in worlds/ or a path (.yaml or .sdf)"/>
   <arg name="start" default="[]" doc="start pose [x, y, yaw] replacing the world's"/>
   <arg name="real_time_factor" default="1.0"/>
-  <arg name="link" default="auto" doc="cloud link: auto (follow offload_request), on (12 m scans reach the map), off (1.2 m only)"/>
+  <arg name="link" default="auto" doc="cloud link: auto (follow the agent's scan_plan), on (12 m scans reach the map), off (1.2 m only)"/>
   <arg name="slam_method" default="icp"/>
   <arg name="max_vel_x" default="0.5" doc="navigator speed limit, m/s (Jackal: 0.5 .. 2.0)"/>
   <arg name="rviz" default="false"/>

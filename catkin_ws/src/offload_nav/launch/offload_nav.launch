@@ -2,7 +2,7 @@
      the navigator (move_base drop-in) and the offload agent running a policy. Headless by default.
        roslaunch offload_nav offload_nav.launch world:=dead_end.yaml policy:=offload_ddqn.pt rviz:=true
      then give a goal with rviz's 2D Nav Goal, or mission:=true to send the world's goal and report.
-     agent:=false leaves offload_request to someone else (NavigationEnvROS, evaluate with the ros option).
+     agent:=false leaves scan_plan to someone else (NavigationEnvROS, evaluate with the ros option).
      record:=true records the mission to out_dir/mission.bag; roslaunch offload_nav replay.launch plays it. -->
 <launch>
   <arg name="cloud_slam" default="true" doc="run cloud_slam here; false when it runs on a server"/>
@@ -20,7 +20,7 @@
   <arg name="operator_marker" default="$(arg rviz)" doc="the operator's menu in rviz: an interactive marker on the robot that overrides the agent (force cloud / robot, release); on with rviz"/>
   <arg name="record" default="false" doc="record the mission's topics to out_dir/mission.bag (replay.launch plays it)"/>
   <arg name="record_topics" doc="what record:=true records (names relative to ns)"
-       default="scan scan_local scan_cloud cloud/scan odom ground_truth/odom /tf /tf_static map robot_slam/map cloud_map map_features navigator/global_plan navigator/local_plan navigator/status navigator/current_goal move_base/goal move_base/result move_base_simple/goal cmd_vel offload_request scan_range offload_agent/decision offload_agent/markers link_state jackal_sim/world_markers collision"/>
+       default="scan scan_local scan_cloud cloud/scan odom ground_truth/odom /tf /tf_static map robot_slam/map cloud_map map_features navigator/global_plan navigator/local_plan navigator/status navigator/current_goal move_base/goal move_base/result move_base_simple/goal cmd_vel scan_plan offload_agent/decision offload_agent/markers link_state jackal_sim/world_markers collision"/>
 
   <group ns="$(arg ns)">
     <include file="$(find offload_nav)/launch/navigation.launch">

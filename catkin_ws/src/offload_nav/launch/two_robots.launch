@@ -11,7 +11,7 @@
   <arg name="robot1_start" default="[]" doc="robot1's start [x, y, yaw]; [] = the world's"/>
   <arg name="robot2_start" default="[14.5, 7.0, 1.5708]" doc="robot2's start [x, y, yaw] (default: inside the dead end's enclosure, facing north)"/>
   <arg name="real_time_factor" default="1.0" doc="set on robot1's simulator (robot2 follows its /clock)"/>
-  <arg name="link" default="auto" doc="both cloud links: auto (follow each robot's offload_request), on, off"/>
+  <arg name="link" default="auto" doc="both cloud links: auto (follow each robot's scan_plan), on, off"/>
   <arg name="slam_method" default="icp"/>
   <arg name="cloud_slam_method" default="$(arg slam_method)" doc="cloud_slam's back-end (icp, rbpf, graph); default: slam_method"/>
   <arg name="beams" default="720"/>

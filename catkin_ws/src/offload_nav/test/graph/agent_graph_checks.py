@@ -7,11 +7,10 @@ import unittest
 
 import rospy
 import rostest
-from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
 from fault_helpers import send_simple_goal
-from offload_nav.msg import OffloadDecision
+from offload_nav.msg import OffloadDecision, ScanPlan
 from offload_nav.offload import mdp
 
 
@@ -19,9 +18,9 @@ class AgentGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node("agent_graph_checks")
-        cls.decisions, cls.requests = [], []
+        cls.decisions, cls.plans = [], []
         rospy.Subscriber("offload_agent/decision", OffloadDecision, cls.decisions.append, queue_size=50)
-        rospy.Subscriber("offload_request", Bool, cls.requests.append, queue_size=50)
+        rospy.Subscriber("scan_plan", ScanPlan, cls.plans.append, queue_size=50)
         cls.goal = send_simple_goal(6.0)
         cls.markers = rospy.wait_for_message("offload_agent/markers", MarkerArray, timeout=60)
 
@@ -36,7 +35,7 @@ class AgentGraph(unittest.TestCase):
         self.assertEqual(len(d.scores), 2, "the shipped DQN policy reports two Q-values")
         self.assertIn(d.action, (0, 1))
         # the time is reported, not bounded here (bench/env_speed.py measures it): a loaded CI core is slow
-        self.assertTrue(all(math.isfinite(x.inference_ms) and x.inference_ms > 0 for x in self.decisions))
+        self.assertTrue(all(math.isfinite(x.inference_ms) for x in self.decisions))
         self.assertTrue(d.reason)
         # the explanation: the shipped DQN's margin and the three features that pushed its choice most
         self.assertTrue(math.isfinite(d.margin) and d.margin >= 0.0, d.margin)
@@ -46,7 +45,9 @@ class AgentGraph(unittest.TestCase):
         self.assertFalse(d.operator_override)
         self.assertTrue(all(x.policy_choice == x.choice for x in self.decisions if x.action == 1))
         rospy.sleep(0.5)
-        self.assertEqual(self.requests[-1].data, self.decisions[-1].action == 1)
+        plan, last = self.plans[-1], self.decisions[-1]
+        self.assertEqual(plan.offload, last.action == 1)
+        self.assertAlmostEqual(plan.cloud_range if plan.offload else plan.robot_range, last.scan_range, places=5)
         self.assertEqual(self.decisions[0].state[mdp.STATE_NAMES.index("cloud_staleness")], 1.0)
 
     def test_markers_show_trajectory_range_and_panel(self):

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """rostest checks of the scan range chosen per step (launched by scan_range.test, world wall_ahead: the
-wall's face 2.95 m ahead of the start)."""
+wall's face 2.95 m ahead of the start): the agent's scan_plan, and the scans the robot's clipper and
+cloud_link pass on, each against the plan in effect."""
 import bisect
 import threading
 import time
@@ -9,10 +10,9 @@ import unittest
 import rospy
 import rostest
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Float32
 
 from fault_helpers import send_simple_goal
-from offload_nav.msg import LinkState, OffloadDecision
+from offload_nav.msg import LinkState, OffloadDecision, ScanPlan
 
 ROBOT_RANGE = 1.2
 GOAL_X = 2.3          # 0.65 m before the wall: the oracle's range falls below the robot's 1.2 m there
@@ -24,8 +24,9 @@ class ScanRangeGraph(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("scan_range_checks")
         cls.lock = threading.Lock()
-        cls.ranges, cls.decisions, cls.local, cls.cloud = [], [], [], []
-        rospy.Subscriber("scan_range", Float32, lambda m: cls.keep(cls.ranges, (rospy.Time.now().to_sec(), m.data)))
+        cls.plans, cls.decisions, cls.local, cls.cloud = [], [], [], []     # plans: (stamp, ScanPlan)
+        rospy.Subscriber("scan_plan", ScanPlan, lambda m: cls.keep(cls.plans, (m.header.stamp.to_sec(), m)),
+                         queue_size=50)
         rospy.Subscriber("offload_agent/decision", OffloadDecision, lambda m: cls.keep(cls.decisions, m), queue_size=50)
         rospy.Subscriber("scan_local", LaserScan, lambda m: cls.keep(cls.local, m), queue_size=50)
         rospy.Subscriber("cloud/scan", LaserScan, lambda m: cls.keep(cls.cloud, m), queue_size=50)
@@ -57,21 +58,27 @@ class ScanRangeGraph(unittest.TestCase):
         with cls.lock:
             where.append(item)
 
-    def in_effect(self, t: float) -> float:
-        """The scan_range published last before sim time t (inf before the first)."""
-        times = [s for s, _ in self.ranges]
-        i = bisect.bisect_right(times, t)
-        return self.ranges[i - 1][1] if i else float("inf")
+    @staticmethod
+    def range_of(plan: ScanPlan) -> float:
+        """The range of the scan a plan is about: the offloaded one, else the robot's."""
+        return plan.cloud_range if plan.offload else plan.robot_range
 
-    def near(self, t: float, margin: float = RANGE_LAG) -> set:
-        """The ranges in effect at some time within ``margin`` of sim time t."""
-        times = [s for s, _ in self.ranges]
+    def in_effect(self, t: float):
+        """The plan published last before sim time t (None before the first)."""
+        times = [s for s, _ in self.plans]
+        i = bisect.bisect_right(times, t)
+        return self.plans[i - 1][1] if i else None
+
+    def near(self, t: float, margin: float = RANGE_LAG) -> list:
+        """The plans in effect at some time within ``margin`` of sim time t."""
+        times = [s for s, _ in self.plans]
         lo, hi = bisect.bisect_right(times, t - margin), bisect.bisect_right(times, t + margin)
-        return {self.in_effect(t - margin)} | {r for _, r in self.ranges[lo:hi]}
+        first = self.in_effect(t - margin)
+        return ([first] if first is not None else []) + [p for _, p in self.plans[lo:hi]]
 
     def test_the_agent_publishes_the_oracles_range(self):
         with self.lock:
-            decisions, ranges = list(self.decisions), [r for _, r in self.ranges]
+            decisions, ranges = list(self.decisions), [self.range_of(p) for _, p in self.plans]
         self.assertGreaterEqual(len(decisions), 6)
         for d in decisions:
             self.assertEqual(d.choice, -1, "oracle-range picks a range of its own")
@@ -84,6 +91,11 @@ class ScanRangeGraph(unittest.TestCase):
         self.assertTrue(any(d.scan_range < ROBOT_RANGE for d in decisions), [d.scan_range for d in decisions])
         published = {round(r, 4) for r in ranges}
         self.assertTrue({round(d.scan_range, 4) for d in decisions} <= published)
+        for _, p in self.plans:     # the robot maps its own scan, at most its range, whatever goes up
+            self.assertLessEqual(p.robot_range, ROBOT_RANGE + 1e-6)
+            self.assertEqual(p.offload, p.cloud_range > ROBOT_RANGE, (p.offload, p.cloud_range))
+            if not p.offload:
+                self.assertEqual(p.cloud_range, 0.0)
 
     def test_the_clipped_scans_match_the_range_in_effect(self):
         with self.lock:
@@ -91,9 +103,9 @@ class ScanRangeGraph(unittest.TestCase):
         checked_local = []      # (range_max, the range in effect at its stamp, those within RANGE_LAG)
         for m in local:
             t = m.header.stamp.to_sec()
-            if t > self.ranges[0][0] + RANGE_LAG:
-                checked_local.append((m.range_max, min(self.in_effect(t), ROBOT_RANGE),
-                                      {min(r, ROBOT_RANGE) for r in self.near(t)}))
+            if t > self.plans[0][0] + RANGE_LAG:
+                checked_local.append((m.range_max, self.in_effect(t).robot_range,
+                                      {p.robot_range for p in self.near(t)}))
         # a scan taken as the range changed may carry the range before or after it: the clipper and this
         # test hear of a change at different times, more apart on a loaded host
         near = [any(abs(got - r) < 1e-4 for r in around) for got, _, around in checked_local]
@@ -107,9 +119,15 @@ class ScanRangeGraph(unittest.TestCase):
             finite = [r for r in m.ranges if r == r and abs(r) != float("inf")]
             self.assertTrue(all(r < m.range_max for r in finite), "scan_local holds readings beyond its range_max")
         self.assertTrue(cloud, "cloud_link carried scans")
-        published = {round(r, 4) for _, r in self.ranges}
+        offloaded = {round(p.cloud_range, 4) for _, p in self.plans if p.offload}
         for m in cloud:
-            self.assertIn(round(m.range_max, 4), published, "a cloud scan at a range the agent never chose")
+            # the range of an offloading plan in effect when the scan was taken: cloud_link applies a
+            # plan's routing and range together, so never a plan's robot range nor another plan's range
+            t = m.header.stamp.to_sec()
+            around = {round(p.cloud_range, 4) for p in self.near(t) if p.offload}
+            self.assertIn(round(m.range_max, 4), offloaded, "a cloud scan at a range no offloading plan chose")
+            self.assertIn(round(m.range_max, 4), around, f"a cloud scan at {t:.2f} s: not the range of an "
+                          f"offloading plan in effect within {RANGE_LAG} s ({sorted(around)})")
             self.assertGreater(m.range_max, ROBOT_RANGE)
             self.assertLess(m.range_max, 12.0, "clipped below the full 12 m: the wall is near")
             finite = [r for r in m.ranges if r == r and abs(r) != float("inf")]

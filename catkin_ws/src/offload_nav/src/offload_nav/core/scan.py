@@ -68,9 +68,9 @@ class ClipperConfig:
     """Parameters of the ``scan_clipper`` node; see config/scan_clipper.yaml."""
     max_range: float = param(1.2, "Readings at or beyond this range, m, become +inf; range_max is set to it",
                              lo=0.0, lo_open=True, hi=100.0)
-    follow_scan_range: bool = param(False, "Also clip to the offload agent's latest scan_range "
-                                    "(std_msgs/Float32), when it is shorter than max_range: the robot's "
-                                    "clipper follows the range each step chooses")
+    follow_scan_range: bool = param(False, "Also clip to the robot range of the offload agent's latest "
+                                    "scan_plan (offload_nav/ScanPlan), when it is shorter than max_range: "
+                                    "the robot's clipper follows the range each step chooses")
     warn_period: float = param(5.0, "Seconds between repeated warnings about malformed scans", lo=0.1, hi=3600.0)
 
     def __post_init__(self):

@@ -86,7 +86,8 @@ class LinkConfig:
                                  hi=100.0)
     max_queue_delay: float = param(2.0, "A message that would wait longer than this, s, for the transmitter "
                                         "is dropped (full buffer)", lo=0.0, hi=3600.0)
-    force: str = param("auto", "Node only: auto follows the offload_request topic; on / off force offloading",
+    force: str = param("auto", "Node only: auto follows the offload agent's scan_plan (or an older "
+                       "client's offload_request); on / off force offloading",
                        choices=("auto", "on", "off"))
     world: str = param("dead_end.yaml", "Node only: world file (its network section: access point, range, "
                                         "channel); relative names are looked up in worlds/")

@@ -3,8 +3,12 @@
 
 While offloading, each scan on ``scan_cloud`` (robot side) is sent up and published on ``cloud/scan``
 (cloud side) when it arrives, and each map on ``cloud_slam/map`` (cloud side) is sent down and
-published on ``cloud_map`` (robot side, latched). A scan is clipped to the offload agent's latest
-``scan_range`` (std_msgs/Float32) when that is shorter than its own range, and its size on the link is
+published on ``cloud_map`` (robot side, latched). With ``~force auto`` the offload agent's latched
+``scan_plan`` (offload_nav/ScanPlan) says whether to offload and at which range: a scan is clipped to
+the plan's cloud range when that is shorter than its own range. Both come from one message and are
+applied together, so a scan never carries one decision's range and another's routing. Older clients
+may publish ``offload_request`` (std_msgs/Bool: offload at the scan's full range) instead; once a
+``scan_plan`` has arrived, ``offload_request`` is ignored (logged once). A scan's size on the link is
 that of the clipped scan's wire format (:func:`offload_nav.core.scan_codec.scan_message_bytes`, as in
 the training env); maps count their serialized size. Arrival times are sim time; header stamps are left
 unchanged, so consumers compute staleness from them. The link's physics uses the robot's true
@@ -30,18 +34,19 @@ import numpy as np
 import rospy
 from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Bool, Float32
+from std_msgs.msg import Bool
 
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
 from offload_nav.core.scan import clip_ranges
 from offload_nav.core.scan_codec import scan_message_bytes
-from offload_nav.msg import LinkState
+from offload_nav.msg import LinkState, ScanPlan
 from offload_nav.net.cloud_link import CloudLink, episode_link_rng
 from offload_nav.net.link_model import LinkConfig
 from offload_nav.nodes import convert
 from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells
 from offload_nav.nodes.numpy_wire import NumpyLaserScan, wire_array
+from offload_nav.nodes.scan_plan import TOPIC as PLAN_TOPIC, plan_of
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.srv import ResetLink, ResetLinkRequest, ResetLinkResponse
 from offload_nav.world import load_world
@@ -86,7 +91,8 @@ class CloudLinkNode:
         self.was_available = None
         self.reset_stamp = -math.inf    # scans and maps stamped before the last ~reset are dropped
         self.faults = (self.model.extra_loss, self.model.forced_down)
-        self.scan_range = math.inf      # the offload agent's latest choice
+        self.cloud_range = math.inf     # the latest plan's, changed with the offloading state under the lock
+        self.planned = False            # a scan_plan arrived: offload_request is ignored from then on
 
         # Scans and maps as arrays: a tuple of 200 000 cells costs tens of ms to deserialise, measure and
         # serialise again, a delay the link's model does not hold (the graph tests measure it against the model).
@@ -94,16 +100,16 @@ class CloudLinkNode:
         self.cloud_map_pub = rospy.Publisher("cloud_map", NumpyOccupancyGrid, queue_size=1, latch=True)
         self.state_pub = rospy.Publisher("link_state", LinkState, queue_size=10)
         rospy.Subscriber("ground_truth/odom", Odometry, self.on_odom, queue_size=10)
-        rospy.Subscriber("scan_range", Float32, self.on_scan_range, queue_size=1)
         rospy.Subscriber("scan_cloud", NumpyLaserScan, self.on_scan, queue_size=10, buff_size=2 ** 22)
         rospy.Subscriber("cloud_slam/map", NumpyOccupancyGrid, self.on_map, queue_size=2,
                          buff_size=2 ** 24)
         if c.force == "auto":
+            rospy.Subscriber(PLAN_TOPIC, ScanPlan, self.on_plan, queue_size=10)
             rospy.Subscriber("offload_request", Bool, self.on_request, queue_size=10)
         rospy.Service("~reset", ResetLink, self.on_reset)
         self.fault_timer = rospy.Timer(rospy.Duration(c.fault_poll_period), shutdown_safe(self.poll_faults), reset=True)
         ch, net = self.model.channel, self.world.network
-        mode = f"forced {c.force}" if c.force != "auto" else f"on request ({rospy.resolve_name('offload_request')})"
+        mode = f"forced {c.force}" if c.force != "auto" else f"on plan ({rospy.resolve_name(PLAN_TOPIC)})"
         rospy.loginfo("%s: world '%s' (%s): access point (%.2f, %.2f), range %.1f m; B %.3g Hz, P %.3g W, "
                       "alpha %.3g, N %.3g, sigma^2 %.3g W: %.2f Mbit/s at 1 m, %.2f Mbit/s at the edge; "
                       "offloading %s; robot assumed at the world's start until %s",
@@ -127,24 +133,29 @@ class CloudLinkNode:
             state = self.model.state_at(x, y)
         self.log_up_down(state)
 
+    def on_plan(self, msg: ScanPlan) -> None:
+        plan = plan_of(msg, self.config.warn_period)
+        if plan is not None:
+            self.set_offloading(plan.offloading, PLAN_TOPIC, plan.cloud_range, from_plan=True)
+
     def on_request(self, msg: Bool) -> None:
+        if self.planned:
+            rospy.logwarn_once("%s: ignoring %s: %s carries the offload agent's decisions"
+                               % (rospy.get_name(), rospy.resolve_name("offload_request"),
+                                  rospy.resolve_name(PLAN_TOPIC)))
+            return
         self.set_offloading(bool(msg.data), "offload_request")
 
     @property
     def offloading(self) -> bool:
         return self.link.offloading
 
-    def on_scan_range(self, msg: Float32) -> None:
-        r = convert.scan_range_of(msg, self.config.warn_period)
-        if r is not None:
-            self.scan_range = r
-
     def on_scan(self, msg: LaserScan) -> None:
         now = rospy.Time.now().to_sec()
-        size = prepare_scan(msg, self.scan_range)
-        with self.lock:
-            if msg.header.stamp.to_sec() < self.reset_stamp <= now:
-                return      # taken before the last ~reset: the old episode's
+        with self.lock:     # the range and the offloading state of one plan
+            if msg.header.stamp.to_sec() < self.reset_stamp <= now or not self.link.offloading:
+                return      # taken before the last ~reset (the old episode's), or not offloading
+            size = prepare_scan(msg, self.cloud_range)
             self.link.send_scan(msg, size, msg.header.stamp.to_sec(), now, *self.position)
 
     def on_map(self, msg: OccupancyGrid) -> None:
@@ -191,10 +202,14 @@ class CloudLinkNode:
                                       self.cloud_scan_pub.resolved_name)
 
     # --- state -----------------------------------------------------------------------------
-    def set_offloading(self, on: bool, why: str) -> None:
+    def set_offloading(self, on: bool, why: str, cloud_range: float = math.inf, from_plan: bool = False) -> None:
+        """Offloading on or off, with the offloaded scans' range (inf: unclipped), as one change."""
         with self.lock:
-            if self.config.force != "auto" or \
-                    not self.link.set_offloading(on, rospy.Time.now().to_sec(), *self.position):
+            if self.config.force != "auto":
+                return
+            self.planned |= from_plan
+            self.cloud_range = cloud_range if on else math.inf
+            if not self.link.set_offloading(on, rospy.Time.now().to_sec(), *self.position):
                 return
         rospy.loginfo("%s: offloading %s (%s)", rospy.get_name(), "started" if on else "stopped", why)
         self.publish_state()

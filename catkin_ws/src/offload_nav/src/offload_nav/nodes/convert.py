@@ -1,26 +1,12 @@
 """Message <-> numpy conversions at the node boundary."""
 from __future__ import annotations
 
-import math
-from typing import Optional
-
 import numpy as np
 import rospy
 from geometry_msgs.msg import Quaternion, TransformStamped
 from sensor_msgs.msg import LaserScan
 
 from offload_nav.core import geometry
-
-
-def scan_range_of(msg, warn_period: float) -> Optional[float]:
-    """The range of a ``scan_range`` message (std_msgs/Float32), or None with a throttled warning when it
-    is not a positive finite range."""
-    r = float(msg.data)
-    if math.isfinite(r) and r > 0.0:
-        return r
-    rospy.logwarn_throttle(warn_period, "%s: ignored scan_range %r on %s (a positive range, m)"
-                           % (rospy.get_name(), msg.data, rospy.resolve_name("scan_range")))
-    return None
 
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:

@@ -1,9 +1,9 @@
 """The offload agent: runs any offloading policy on the live state and drives the cloud link.
 
 At ``~decision_rate`` (sim time) it builds the state with :class:`LiveState` (the training env's own
-:func:`offload_nav.offload.mdp.build_state`), asks the policy, publishes ``scan_range`` (std_msgs/Float32,
-latched: the range of the scan this step processes, which the robot's clipper and cloud_link follow),
-``offload_request`` (std_msgs/Bool, for cloud_link), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, reason) and
+:func:`offload_nav.offload.mdp.build_state`), asks the policy, publishes ``scan_plan`` (offload_nav/ScanPlan,
+latched: the robot's range and whether and at which range the scan is offloaded, one message that the
+robot's clipper and cloud_link follow), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, reason) and
 ``~markers`` (visualization_msgs/MarkerArray: the trajectory coloured by action, the access point and
 its range, a text panel with the state and scores). A policy file that is missing, corrupt or made for
 another state size or another number of actions than ``~ranges`` stops the node at start with a
@@ -60,7 +60,7 @@ from offload_nav.core.paths import resolve
 from offload_nav.msg import OffloadDecision, OperatorCommand as OperatorCommandMsg
 from offload_nav.nodes import convert
 from offload_nav.nodes.live_state import LiveState
-from offload_nav.nodes.offload_request import OffloadRequest
+from offload_nav.nodes.scan_plan import ScanPlanPublisher
 from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.nodes.step_meter import StepMeter
 from offload_nav.offload import mdp
@@ -87,7 +87,7 @@ class OffloadAgentNode:
         self.actions = self.action_set(c)
         self.state = LiveState(mdp.StateConfig(), optimal_temperature=self.world.temperature.optimal,
                                map_frame=c.map_frame, base_frame=c.base_frame, warn_period=c.warn_period)
-        self.request = OffloadRequest()
+        self.plan_pub = ScanPlanPublisher()
         self.decision_pub = rospy.Publisher("~decision", OffloadDecision, queue_size=10)
         self.marker_pub = rospy.Publisher("~markers", MarkerArray, queue_size=1)
         self.last_plan = self.actions.plan(self.actions.on_board())
@@ -167,13 +167,13 @@ class OffloadAgentNode:
 
     def adopt_link_state(self) -> None:
         """Once link_state is known: the last action is what cloud_link is doing (a restarted agent keeps
-        the offloading state instead of switching it off), and offload_request says it (latched)."""
+        the offloading state instead of switching it off), and scan_plan says it (latched)."""
         link = self.state.link
         if self.adopted or link is None:
             return
         self.adopted = True
         self.last_plan = self.actions.plan(self.actions.n - 1 if link.offloading else self.actions.on_board())
-        self.request.publish(self.last_plan)
+        self.plan_pub.publish(self.last_plan)
         if link.offloading:
             rospy.loginfo("%s: cloud_link is offloading: continuing from the cloud action", rospy.get_name())
 
@@ -242,7 +242,7 @@ class OffloadAgentNode:
             self.record_correction(state, policy_choice, scores, choice, t, reason)
         action = plan.kind
         self.decisions[action] += 1
-        self.request.publish(plan)
+        self.plan_pub.publish(plan)
         msg = OffloadDecision()
         msg.header.stamp, msg.header.frame_id = now, self.config.map_frame
         msg.action, msg.policy, msg.reason, msg.inference_ms = action, self.policy.name, reason, ms

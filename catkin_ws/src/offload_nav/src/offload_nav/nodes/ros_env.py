@@ -4,7 +4,7 @@ The same observation (:class:`LiveState`, i.e. :func:`offload_nav.offload.mdp.bu
 (:func:`offload_nav.offload.mdp.compute_reward`) as :class:`offload_nav.offload.env.OffloadNavEnv`, but every quantity
 comes from topics of the live graph (``launch/offload_nav.launch`` with ``agent:=false``): reset calls
 the simulator's, both SLAMs', the link's and the fusion's ``~reset`` services and sends the goal to
-``move_base``; a step publishes ``scan_range`` and ``offload_request`` (as the offload agent does) and
+``move_base``; a step publishes ``scan_plan`` (as the offload agent does) and
 waits ``decision_period`` seconds of sim time. The actions are the fast env's (``ranges``; a
 :class:`offload_nav.offload.actions.ScanRange` too). A reset seeds the simulator's sensor and odometry
 noise as the fast env seeds its own (:func:`offload_nav.offload.env.own_task_episode_seed`), so the same
@@ -30,7 +30,7 @@ from offload_nav.core.paths import resolve
 from offload_nav.net.link_model import LinkConfig, effective_channel
 from offload_nav.nodes.graph_counters import TOPICS, GraphCounters
 from offload_nav.nodes.live_state import LiveState
-from offload_nav.nodes.offload_request import OffloadRequest
+from offload_nav.nodes.scan_plan import ScanPlanPublisher
 from offload_nav.offload import mdp
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
@@ -63,7 +63,7 @@ class NavigationEnvROS(gym.Env):
         self.live = LiveState(self.state_config, optimal_temperature=world.temperature.optimal)
         self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
                                             c.max_episode_time, c.goal_tolerance, c.success_radius, world.name)
-        self.request = OffloadRequest()
+        self.plan_pub = ScanPlanPublisher()
         self.counters = GraphCounters()
         self.resets = {}
         for name in ("robot_slam/reset", "cloud_slam/reset", "map_fusion/reset"):
@@ -87,7 +87,7 @@ class NavigationEnvROS(gym.Env):
             super().reset(seed=self.config.seed)       # as the fast env: its config's seed
         self._seeded = True
         self.episode_seed = own_task_episode_seed(self.np_random)
-        self.request.publish(self.actions.plan(self.actions.on_board()))
+        self.plan_pub.publish(self.actions.plan(self.actions.on_board()))
         self.move_base.cancel_all_goals()
         res = self.sim_reset(ResetSimRequest(use_seed=True, seed=self.episode_seed))
         if not res.success:
@@ -131,7 +131,7 @@ class NavigationEnvROS(gym.Env):
         d_before = math.hypot(self.live.goal[0] - pose0[0], self.live.goal[1] - pose0[1])
         link = self.live.link
         self.accounting.decide(plan.kind, link.up)
-        self.request.publish(plan)
+        self.plan_pub.publish(plan)
         rospy.sleep(self.decision_period)
         now = rospy.Time.now().to_sec()
         obs, info = self.live.take_state(plan, now)
@@ -164,7 +164,7 @@ class NavigationEnvROS(gym.Env):
                     success=r.success, true_goal_distance=m.true_goal_distance)
         if r.episode is not None:
             info["episode"] = r.episode
-            self.request.publish(self.actions.plan(self.actions.on_board()))
+            self.plan_pub.publish(self.actions.plan(self.actions.on_board()))
             self.move_base.cancel_all_goals()     # arrived by its own estimate: stop there, as the env does
         return obs, r.reward, r.terminated, r.truncated, info
 

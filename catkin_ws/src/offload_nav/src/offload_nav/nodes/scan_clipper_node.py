@@ -1,16 +1,17 @@
 """ROS wrapper of :func:`offload_nav.core.scan.clip_ranges`: republishes a scan limited to ~max_range
-(and, with ~follow_scan_range, to the offload agent's latest ``scan_range`` when shorter)."""
+(and, with ~follow_scan_range, to the robot range of the offload agent's latest ``scan_plan`` when shorter)."""
 from __future__ import annotations
 
 import math
 
 import rospy
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Float32
 
 from offload_nav.core.params import from_mapping
 from offload_nav.core.scan import ClipperConfig, ScanError, check_scan, clip_ranges, sanitize_ranges
+from offload_nav.msg import ScanPlan
 from offload_nav.nodes import convert
+from offload_nav.nodes.scan_plan import TOPIC as PLAN_TOPIC, plan_of
 from offload_nav.nodes.startup import run_node
 
 
@@ -20,16 +21,16 @@ class ScanClipperNode:
         self.dropped = 0
         self.scan_range = math.inf
         if self.config.follow_scan_range:
-            rospy.Subscriber("scan_range", Float32, self.on_scan_range, queue_size=1)
+            rospy.Subscriber(PLAN_TOPIC, ScanPlan, self.on_plan, queue_size=1)
         self.pub = rospy.Publisher("scan_out", LaserScan, queue_size=5)
         rospy.Subscriber("scan_in", LaserScan, self.on_scan, queue_size=5)
         rospy.loginfo("%s: clipping %s to %.2f m on %s", rospy.get_name(), rospy.resolve_name("scan_in"),
                       self.config.max_range, rospy.resolve_name("scan_out"))
 
-    def on_scan_range(self, msg: Float32) -> None:
-        r = convert.scan_range_of(msg, self.config.warn_period)
-        if r is not None:
-            self.scan_range = r
+    def on_plan(self, msg: ScanPlan) -> None:
+        plan = plan_of(msg, self.config.warn_period)
+        if plan is not None:
+            self.scan_range = plan.robot_range
 
     def on_scan(self, msg: LaserScan) -> None:
         try:
