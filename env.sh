@@ -12,7 +12,7 @@ if [ -f "$_offload_nav_root/catkin_ws/devel/setup.bash" ]; then
 else
   echo "offload_nav: workspace not built yet; run 'make setup' in $_offload_nav_root" >&2
 fi
-# A ROS 1 master has no authentication: bind to loopback unless you deliberately expose it (see README).
+# A ROS 1 master has no authentication: bind to loopback unless you deliberately expose it (see docs/deployment.md).
 export ROS_MASTER_URI="${ROS_MASTER_URI:-http://127.0.0.1:11311}"
 export ROS_IP="${ROS_IP:-127.0.0.1}"
 unset _offload_nav_root

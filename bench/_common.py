@@ -38,9 +38,9 @@ def pin_to_one_core() -> int:
 
 def host_reference_ms(repeats: int = 5) -> float:
     """Milliseconds of a fixed workload that none of our code is in: a Python loop (the env's glue runs
-    in the interpreter) and small and large numpy array operations, the best of ``repeats``. This host's
-    CPU speed swings about 2x over an hour (the same commit's env_rtf measured 47.6 and 94.5 half an
-    hour apart), so a bench figure is comparable to another only beside this one."""
+    in the interpreter) and small and large numpy array operations, the best of ``repeats``. A shared host's
+    CPU speed can swing about 2x within an hour, so a bench figure is comparable to another only beside
+    this one."""
     import numpy as np
     rng = np.random.default_rng(0)
     small, large = rng.random(720), rng.random(200_000)

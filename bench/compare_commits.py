@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Speed of this checkout against another commit's, run alternately on one core.
 
-The shared hosts these benches run on change speed by up to 45 % within minutes, so two benches run
+A shared host's speed can drift by tens of percent within minutes, so two benches run
 one after the other (or at once, one core each) can disagree by more than a change gains. Here a worker
 process of each checkout waits on the same core, and they run by turns, the same work each turn
 (env episodes, or a recorded SLAM drive): both see the same phases of the host. Each turn's figure is

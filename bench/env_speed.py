@@ -4,8 +4,8 @@
 env: OffloadNavEnv in the dead-end world on one core, episodes of the all-cloud policy (both SLAMs,
 the link, the fusion, the planner and DWA all running) and of the heuristic; sim seconds per wall
 second and decisions per wall second.
-env_rtf_cpu: the same per CPU second of the process instead of per wall second (a shared VM's stolen
-time and other load left out: steadier between runs).
+env_rtf_cpu: the same per CPU second of the process instead of per wall second (time stolen by other
+processes or a hypervisor left out: steadier between runs).
 Components: every component's entry points are timed during the same episodes (wall seconds inside
 them, in a second pass over the same episodes), and ``env_rtf_<component>_off`` is that pass's
 real-time factor with the component's time left out: sim seconds / (wall seconds - its seconds). It says what each part costs; leaving a part
@@ -14,8 +14,8 @@ of the wall time.
 Host speed: ``host_ref_ms``, a fixed workload none of our code is in (:func:`_common.host_reference_ms`),
 timed before, between and after the two passes (the median; ``host_ref_spread`` is max / min, a phase
 change of the host mid-run shows there). ``env_sim_s_per_host_ref`` = env_rtf x host_ref_ms / 1000, the sim
-seconds the env runs in one reference workload's time: this host's CPU speed swings about 2x within an
-hour, which moves env_rtf and host_ref_ms in opposite directions and leaves this product steadier.
+seconds the env runs in one reference workload's time: a shared host's CPU speed can swing about 2x
+within an hour, which moves env_rtf and host_ref_ms in opposite directions and leaves this product steadier.
 Inference: a saved policy file loaded as the offload node loads it, per decision. Training: the
 shipped default policy's recorded training time (its metadata), or, with --train-steps N, a fresh
 Double DQN run of N steps timed here.
@@ -206,7 +206,7 @@ def main() -> None:
             train_minutes = float(meta.get("extra", {}).get("train_minutes", float("nan")))
             notes.append(f"train_default_minutes: recorded when {DEFAULT_POLICY.name} was trained "
                          f"({meta.get('extra', {}).get('command', '?')})")
-    # the same per CPU second of this process: a shared VM's stolen time and other load leave it out
+    # the same per CPU second of this process: time stolen by other processes or a hypervisor is left out
     figures.update(env_rtf=round(rtf, 1), env_rtf_cpu=round(rtf_cpu, 1), host_ref_ms=round(host_ref, 2),
                    host_ref_spread=round(max(host_refs) / min(host_refs), 3),
                    env_sim_s_per_host_ref=round(rtf * host_ref / 1000.0, 3), env_steps_per_s=round(sps, 1),

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Learning from an operator's corrections (issue 16): rounds of a scripted operator correcting the
+"""Learning from an operator's corrections: rounds of a scripted operator correcting the
 policy in a condition it does badly in, each followed by a fine-tune on all corrections so far.
 
 The operator (`offload_nav.offload.simulated_operator.EdgeOperator`): robot computation whenever the

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The ROS graph under load (issue 7): 40 Hz scans of 1440 beams through sim, clippers, both SLAMs,
+"""The ROS graph under load: 40 Hz scans of 1440 beams through sim, clippers, both SLAMs,
 the link and the fusion, with CPU and memory per node.
 
 mapping.launch (link on) under its own master on a free port, jackal_sim at ``--scan-rate`` x

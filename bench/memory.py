@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Memory over a 30-minute simulated run (issue 7): RSS at the start and the end, minus the maps' own growth.
+"""Memory over a 30-minute simulated run: RSS at the start and the end, minus the maps' own growth.
 
 In-process, on the core components the nodes and the env run: JackalSim (``--beams`` at ``--scan-rate``,
 ``--update-rate`` steps) wandering through ``--world`` (forward until something is within 0.9 m

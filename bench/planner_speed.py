@@ -3,7 +3,7 @@
 
 DWA: 20 vx x 20 vth samples (+ the vth = 0 column) forward-simulated over a 1.7 s horizon and scored in
 one numpy pass, near a wall (move_base runs it at 20 Hz: a 50 ms budget; target < 5 ms).
-Global planner ("A*" in the issue; a navfn-like Dijkstra potential, vectorised): a 400 x 400 cell
+Global planner (``astar_ms_400``, though it is a navfn-like Dijkstra potential, vectorised): a 400 x 400 cell
 (20 x 20 m at 0.05 m) costmap with walls, corner to corner round them (target < 50 ms), at the default
 down-sampling (2: 0.1 m planning cells) and at full resolution. Also: the costmap build (inflation +
 footprint configuration space) and a whole Navigator cycle without a new map.

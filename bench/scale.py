@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """Scaling beyond one process: parallel evaluation on Ray, vector-env training, Ray's own overhead.
 
-eval: the README's evaluation, `evaluate --seeds 3 --held-out` (every default policy: 189 episodes with the shipped models),
+eval: the evaluation of docs/offloading.md, `evaluate --seeds 3 --held-out` (every default policy: 189 episodes with the shipped models),
 with --workers 1 (serial, no Ray) and --workers 2 (a local Ray started by the command), each into a
 fresh folder; episodes per second of the whole command, Ray's start included, and the speedup. The
 runs take turns in --reps pairs (1 then 2 workers, then 2 then 1, ...) and the speedup is the median of
-the pairs' ratios (eval_speedup_2_pairs lists them): this host's speed drifts by up to 45 % within
-minutes, more than one pair run minutes apart could tell from the speedup. Ray's
+the pairs' ratios (eval_speedup_2_pairs lists them): a shared host's speed can drift by tens of percent
+within minutes, more than one pair run minutes apart could tell from the speedup. Ray's
 start (ray.init) is also timed alone, so the speedup after it can be read off:
 eval_speedup_2_after_start. eval_small: 3 policies x 4 worlds x --seeds, where Ray's fixed start and
 stop (about 7 s) weigh more.
@@ -39,7 +39,7 @@ def timed(cmd: list[str]) -> float:
 
 def bench_eval(tmp: str, name: str, eval_args: list[str], reps: int) -> dict:
     """The same `evaluate` with --workers 1 and 2, each into a fresh folder, `reps` pairs taking turns
-    (1 then 2, then 2 then 1, ...): this host's speed drifts by up to 45 % within minutes, so each pair's
+    (1 then 2, then 2 then 1, ...): a shared host's speed can drift by tens of percent within minutes, so each pair's
     ratio is of two runs side by side, and the median of the pairs' ratios is the figure. Wall seconds
     (the medians) and episodes."""
     walls, ratios, episodes = {1: [], 2: []}, [], set()
@@ -105,7 +105,7 @@ def main() -> None:
     ray_figures = bench_ray()
     print(f"  ray.init {ray_figures['init_s']:.1f} s, {ray_figures['per_task_ms']:.2f} ms per task", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        # the README's evaluation (every default policy, the training and held-out worlds), then a
+        # the evaluation of docs/offloading.md (every default policy, the training and held-out worlds), then a
         # smaller one, where Ray's fixed start weighs more
         ev = bench_eval(tmp, "standard", ["--seeds", "3", "--held-out"], args.reps)
         small = bench_eval(tmp, "small", ["--policies", *EVAL_POLICIES, "--worlds", *EVAL_WORLDS,

@@ -2,7 +2,7 @@
 """How much one policy's episodes spread over seeds, in the ROS-free env: per world and policy, the
 median, min and max episode time (the time to goal when it succeeds) over --seeds seeds, how many
 take 10 s or more beyond the median (``slow``), failures and collisions. A mean over 3 seeds (the
-evaluation's) hides a bimodal world; this shows it. Found with it (2026-12-21): in dead_end, all-cloud and the binary oracle take
+evaluation's) hides a bimodal world; this shows it. Found with it: in dead_end, all-cloud and the binary oracle take
 60-88 s in 7 of 30 seeds (a wall hidden behind the enclosure's corner is unknown, so the global path
 hugs it, and the local planner finds no valid trajectory once it shows; or the path threads a gap in
 an edge-on wall into the dead end), while the heuristic and the shipped policy take 43-44 s every time.

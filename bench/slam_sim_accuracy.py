@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""SLAM trajectory error in the scenario worlds (issue 11): the simulator's ground truth, every method,
+"""SLAM trajectory error in the scenario worlds: the simulator's ground truth, every method,
 the robot's 1.2 m scans and the cloud's 12 m scans.
 
 Per scenario world (the five YAML worlds of worlds/) the reactive wanderer drives --scans scans (10 Hz, 720 beams, 1 m/s) and the

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""SLAM cost per 720-beam scan (issue 3): in-process, in the grid_slam node, and MRPT's own apps.
+"""SLAM cost per 720-beam scan: in-process, in the grid_slam node, and MRPT's own apps.
 
 in-process: a drive of --scans scans (10 Hz) through the world by the reactive wanderer is recorded with
 the simulator on one core, then GridSlam.process is timed per scan on that core for ICP on scans clipped

@@ -21,7 +21,7 @@ if [ ${#anchor_pkgs[@]} -gt 0 ]; then
   fi
 fi
 # Every bench/[a-z]*.py runs, in name order: ... slam_accuracy.py (every SLAM method on the ACES and fr079
-# logs: $OFFLOAD_NAV_DATASETS, else shared/datasets/slam beside the clone; a few minutes), slam_speed.py.
+# logs: $OFFLOAD_NAV_DATASETS, else catkin_ws/src/offload_nav/data/slam; a few minutes), slam_speed.py.
 for b in "$ROOT"/bench/[a-z]*.py; do
   echo "[bench] $(basename "$b")"
   python "$b"

@@ -54,7 +54,7 @@ if [ "$(cat "$STAMP" 2>/dev/null)" != "$want" ]; then
       || say "note: no torch CPU wheel for cp${pyver} in /opt/wheels: pip takes PyPI's torch 2.13.0 (the CUDA build, several GB)"
   fi
   FIND_LINKS=(); [ -d /opt/wheels ] && FIND_LINKS=(--find-links /opt/wheels)
-  # (this machine's pip config names local index folders that may not exist: hide those warnings)
+  # (a pip config may name local index folders that do not exist: hide those warnings)
   "$VENV/bin/pip" install -q --disable-pip-version-check "${FIND_LINKS[@]}" -r "$REQ" 2>&1 \
     | grep -v "is ignored: it is neither a file nor a directory" || true
   "$VENV/bin/python" -c "import torch, pybullet, gymnasium, yaml, defusedxml" 2>/dev/null \

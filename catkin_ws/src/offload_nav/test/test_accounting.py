@@ -126,7 +126,7 @@ def test_parity_ratios_and_what_fails():
     r = compare(env, [dict(env[0], success=False, time_to_goal=math.nan)])
     assert not r["success_equal"] and math.isnan(r["time_to_goal"])
     assert failures(r)[0] == "success differs" and any("time_to_goal" in f for f in failures(r))
-    # one cloud map fewer (6 of 7 delivered, the CI case) is timing too; two fewer are not
+    # one cloud map fewer (6 of 7 delivered, as a slow host can deliver) is timing too; two fewer are not
     mapped = [dict(env[0], bytes_offloaded=1_789_850.0, bytes_down=1_680_700.0, cloud_maps_received=7)]
     assert failures(compare(mapped, [dict(mapped[0], bytes_offloaded=1_520_200.0)])) == []
     assert failures(compare(mapped, [dict(mapped[0], bytes_offloaded=1_250_000.0)])) != []

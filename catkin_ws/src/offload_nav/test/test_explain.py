@@ -34,7 +34,7 @@ def hand_net(bias: bool = False) -> list:
     return [(w1, b1), (w2, b2)]
 
 
-# the issue's example state: goal 9.8 m ahead, map around unknown, link strong, no cloud map yet
+# the docs' example state (docs/nodes.md): goal 9.8 m ahead, map around unknown, link strong, no cloud map yet
 CLOUD_STATE = dict(s1_front_range=0.1, s4_goal_distance=0.392, s6_network_edge=0.7,
                    known_fraction_near=0.12, cloud_staleness=1.0)
 

@@ -1,4 +1,4 @@
-"""Learning from an operator's corrections (issue 16, point 3): DQfD's margin loss, PPO's behaviour
+"""Learning from an operator's corrections: DQfD's margin loss, PPO's behaviour
 cloning, --init fine-tuning, checkpoints with feedback, and `train --feedback/--init` end to end."""
 import csv
 import json

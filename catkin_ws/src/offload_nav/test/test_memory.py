@@ -1,4 +1,4 @@
-"""Memory under load (issue 7), short versions of bench/memory.py (< 60 s together).
+"""Memory under load, short versions of bench/memory.py (< 60 s together).
 
 RSS is read from /proc after malloc_trim, so freed heap pages do not count. The bounds leave room for
 allocator noise; a leak of a scan or a map per step would exceed them by far (a 1440-beam scan is

@@ -460,7 +460,7 @@ def test_first_scans_of_several_instances_at_once_in_threads_do_not_deadlock():
     """cloud_slam with two clients calls process() from two rospy threads at once, first thing after
     start. pybind11 2.10 (Debian 12) looks numpy's API up lazily in a C++ static on first use; a thread
     that got there first imports numpy with the GIL released while another waits on the static holding
-    the GIL: the server froze (seen in CI). The module now does that look-up when it is imported."""
+    the GIL: the server froze. The module therefore does that look-up when it is imported."""
     import subprocess
     import sys
     proc = subprocess.run([sys.executable, "-c", FIRST_USE_IN_THREADS], capture_output=True, text=True, timeout=60)

@@ -27,8 +27,8 @@ from datasets import slam_datasets
 GRAPH_SCANS = 4500
 METHOD_SCANS = 1500
 # Measured on the graph method (seed 0, deterministic run to run): translation 0.038 m against odometry's
-# 0.269 m (0.14x), rotation 0.38 against 1.53 degrees (0.25x), 17 loop edges; an earlier build of the
-# core gave 0.068 m (0.25x) and 0.71 degrees (0.46x) with 6 loop edges: the bounds leave room for both.
+# 0.269 m (0.14x), rotation 0.38 against 1.53 degrees (0.25x), 17 loop edges; a core finding 6 loop edges
+# gave 0.068 m (0.25x) and 0.71 degrees (0.46x): the bounds leave room for both.
 MAX_TRANS_RATIO = 0.5
 MAX_ROT_RATIO = 0.75
 OCCUPIED, FREE = 0.65, 0.35

@@ -1,4 +1,4 @@
-"""One set of SLAM defaults for every scanner (issue 11): 180-, 270- and 360-degree fields of view, 180 to
+"""One set of SLAM defaults for every scanner: 180-, 270- and 360-degree fields of view, 180 to
 1440 beams, 4 to 80 m of range, and the no-return conventions of real logs (+inf, range_max, 0, NaN).
 
 A numpy ray caster renders scans of a 10 x 8 m room with two boxes; a virtual robot drives a loop in it

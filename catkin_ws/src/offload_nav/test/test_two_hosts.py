@@ -1,6 +1,6 @@
 """Two hosts: the robot side (master, simulator, robot SLAM, link, fusion) in one network namespace,
 cloud_slam in another, joined by a veth pair with an address each; the cloud map crosses between
-them. Needs root and iproute2 (network namespaces), as on the CI machines."""
+them. Needs root and iproute2 (network namespaces); skipped without them."""
 import os
 import shutil
 import signal

@@ -1,4 +1,4 @@
-"""Training with N envs stepped together (``train --envs N``, issue 15): one env repeats the single-env
+"""Training with N envs stepped together (``train --envs N``): one env repeats the single-env
 loops exactly; two envs in their own processes learn the toy tasks, count every step, report every
 episode of both, store true final observations, are deterministic and resume from a checkpoint."""
 import functools

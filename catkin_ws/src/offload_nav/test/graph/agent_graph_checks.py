@@ -35,7 +35,7 @@ class AgentGraph(unittest.TestCase):
         self.assertEqual(len(d.state), mdp.STATE_SIZE)
         self.assertEqual(len(d.scores), 2, "the shipped DQN policy reports two Q-values")
         self.assertIn(d.action, (0, 1))
-        # the time is reported, not bounded here (bench/env_speed.py measures it): a loaded CI core is slow
+        # the time is reported, not bounded here (bench/env_speed.py measures it): a loaded core is slow
         self.assertTrue(all(math.isfinite(x.inference_ms) and x.inference_ms > 0 for x in self.decisions))
         self.assertTrue(d.reason)
         # the explanation: the shipped DQN's margin and the three features that pushed its choice most

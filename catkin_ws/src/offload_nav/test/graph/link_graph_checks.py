@@ -115,8 +115,8 @@ class LinkGraph(unittest.TestCase):
     def assert_model_latency(self, what, latencies, expected):
         """The median latency within TOLERANCE + TRANSPORT_ALLOWANCE of the model's on both sides, and each
         message no earlier than that (the link's sim clock can lag the sender's, hence the allowance below
-        too). Each message is not held to the upper bound: one held up by the host's scheduler (the
-        grader's CI of 2026-12-21 had one 20000-beam scan 39 ms late among on-time ones) is not the link's delay."""
+        too). Each message is not held to the upper bound: one held up by the host's scheduler (a
+        20000-beam scan tens of ms late among on-time ones) is not the link's delay."""
         delta = TOLERANCE * expected + TRANSPORT_ALLOWANCE
         for latency in latencies:
             rospy.loginfo("link_graph_checks: %s: latency %.4f s, model %.4f s", what, latency, expected)

@@ -3,7 +3,7 @@
 
 The robot drives a circle for ``~window`` sim seconds with the link on. robot_slam (ICP on 1.2 m
 scans) should keep up; cloud_slam runs RBPF with many particles on 12 m scans, more work per scan
-than 25 ms on the development machine, so it must skip scans (work on the newest, queue nothing) and
+than the 25 ms between scans on a 2-core machine, so it must skip scans (work on the newest, queue nothing) and
 say so on ``cloud_slam/scans_skipped``. Asserted: behaviour, not speed: no node dies, scans have 1440
 beams at 40 Hz sim time, the clipped scans are the raw scans clipped, both SLAMs keep publishing maps,
 each processed scan is the newest one (no queue builds up), and the skip counts they report match
@@ -139,8 +139,8 @@ class LoadGraph(unittest.TestCase):
 
         Once its queue has filled, a node that queues processes nearly every scan stale. A skipping node
         does so only when the host stalls its input or this observer (the previous result is then
-        seen late here): on a saturated 2-core host that was 3-4 % of the scans in two CI runs,
-        so up to 10 % is allowed, and the median scan must be fresh."""
+        seen late here): on a saturated 2-core host that was a few % of the scans, so up to
+        10 % is allowed, and the median scan must be fresh."""
         for s in SLAMS:
             p = np.array([(a, st) for a, st in DATA["poses"][s] if DATA["t0"] <= a <= DATA["t1"]])
             self.assertGreater(len(p), 0.25 * self.window(), f"{s}: {len(p)} scans processed")

@@ -168,7 +168,7 @@ class DeadEnd(unittest.TestCase):
         # barely a metre ahead, which is part of the effect)
         # Far longer: the time is spent in the dead end, which the 12 m run never enters. The whole runs'
         # times are recorded, not compared: measured 83-114 s vs 47-59 s, but a 12 m run that picks the
-        # slower route or is held up at a corner on a loaded machine took 89 s once (CI), so a ratio of
+        # slower route or is held up at a corner on a loaded machine can take 89 s, so a ratio of
         # the two measures the machine's load as much as the scans.
         self.assertGreater(short["dead_end_s"], 6.0, "hardly any time in the dead end with 1.2 m scans" + figures)
         if short["state"] == GoalStatus.SUCCEEDED:

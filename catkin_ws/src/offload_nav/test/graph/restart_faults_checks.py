@@ -96,7 +96,7 @@ class RestartFaults(unittest.TestCase):
         # well into the route, where the kill came while the agent's respawn took ~35 s (torch): killed
         # ~10 s in, the new navigator once took the northern route round the enclosure, grazed its north
         # wall twice (the robot's odometry pose against the cloud's map) and stalled there, a navigation
-        # fault of its own (issue 15's note), not the restart this test is about
+        # fault of its own (the dead end's northern-route artefact), not the restart this test is about
         sim_sleep(max(0.0, self.t_goal + KILL_NAVIGATOR_AFTER - now()))
         driving = wait_until(lambda: self.truth.last() is not None and speed(self.truth.last()) > 0.2, 20)
         self.assertTrue(driving, "the robot is not driving")

@@ -1,4 +1,4 @@
-"""Learning from an operator's corrections (issue 16): the supervised terms and the fine-tune start.
+"""Learning from an operator's corrections: the supervised terms and the fine-tune start.
 
 The corrections (:mod:`offload_nav.offload.corrections`, ``train --feedback LOG``) are states on which
 an operator overrode the policy, with the operator's action a_E. The trainers add a supervised term

@@ -30,8 +30,8 @@ serialized size / capacity and arrives ``base_rtt`` later::
 
     start = max(t_send, busy_until);  busy_until = start + 8 * size / r(d);  arrival = busy_until + base_rtt
 
-so latency = queueing + size / capacity + base_rtt (the issue: "delayed by its serialized size /
-capacity plus a base round-trip time"; base_rtt is added once, as a fixed one-way delay). The link's
+so latency = queueing + size / capacity + base_rtt (a message is delayed by its serialized size /
+capacity plus a base round-trip time; base_rtt is added once, as a fixed one-way delay). The link's
 state (capacity, loss) is evaluated at ``t_send`` at the robot's position then. Messages arrive in
 the order they were sent or not at all. A message is dropped when
 

@@ -281,7 +281,7 @@ ENV_IDS = {
     "OffloadNav-OutOfRange-v0": dict(worlds=["out_of_range.yaml"]),
     # the training mixture: the thesis trained over a mixture of environments
     "OffloadNav-Mixed-v0": dict(worlds=["dead_end.yaml", "office.yaml", "open_room.yaml", "cylinders.yaml"]),
-    # the scan range as the decision: 1.2 m on board, 4 m or 12 m in the cloud (issue 14)
+    # the scan range as the decision: 1.2 m on board, 4 m or 12 m in the cloud
     "OffloadNav-Mixed-3Range-v0": dict(worlds=["dead_end.yaml", "office.yaml", "open_room.yaml", "cylinders.yaml"],
                                        ranges=[1.2, 4.0, 12.0]),
 }

@@ -1,4 +1,4 @@
-"""Explanations a person can read: why the offloading policy chose its action (issue 16, point 5).
+"""Explanations a person can read: why the offloading policy chose its action.
 
 For a learned policy (a ReLU MLP: :class:`offload_nav.agents.policy_io.TorchPolicy`, or the
 :class:`offload_nav.offload.baselines.LearnedPolicy` wrapping one) the explanation is

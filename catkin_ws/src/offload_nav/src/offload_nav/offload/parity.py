@@ -13,7 +13,7 @@ import numpy as np
 METRICS = ("cloud_queries", "bytes_offloaded", "scan_computation", "path_length", "time_to_goal")
 """Compared as ratios ROS / fast env of their means over episodes."""
 TOLERANCE = 0.15
-"""Each ratio must lie within 1 +- this (the issue's 15 %)."""
+"""Each ratio must lie within 1 +- this (15 %: room for the graph's timing jitter, which the fast env has not)."""
 COUNTED = ("cloud_queries",)
 """Whole decisions: they also agree when the means differ by at most one decision over the episodes
 compared (with 4-5 queries an episode, one query flipped by timing is 20-25 %)."""
