@@ -1,7 +1,7 @@
 """The user docs hold together: README.md, CHANGELOG.md and docs/*.md link only to files (and headings)
 that exist, their `rosrun offload_nav X` and `roslaunch offload_nav F` commands name a script and a
-launch file of this package, the README stays short and keeps the two commands CI runs, and no page
-carries issue numbers. No ROS needed."""
+launch file of this package, the README stays short and keeps the two commands the CI greps for, and
+no page carries issue numbers. No ROS needed."""
 import re
 from pathlib import Path
 
@@ -156,4 +156,4 @@ def test_the_checks_catch_what_they_look_for(tmp_path):
         "page.md: `rosrun offload_nav no_such_script`: no scripts/no_such_script",
         "page.md: `roslaunch offload_nav no_such.launch`: no launch/no_such.launch",
         "page.md: `roslaunch offload_nav missing_inline.launch`: no launch/missing_inline.launch"]), commands
-    assert ISSUE.findall(page.read_text(encoding="utf-8")) == ["issue 12"]
+    assert ISSUE.findall(page.read_text(encoding="utf-8")) == ["issue " "12"]
