@@ -1,6 +1,6 @@
 # offload_nav: every target does its own set-up first (idempotent; seconds when done).
 SHELL := /bin/bash
-.PHONY: setup demo test reliability bench clean
+.PHONY: setup demo test reliability perf bench clean
 
 setup:
 	@bash tools/setup.sh
@@ -14,6 +14,10 @@ test: setup
 # the reliability suite alone (it is part of `make test` too): bad input, faults, kills, load
 reliability: setup
 	@bash tools/run_tests.sh -m reliability
+
+# the checks that hold only on a fast, otherwise idle host (latency allowances, throughput, RSS bounds)
+perf: setup
+	@OFFLOAD_NAV_PERF=1 bash tools/run_tests.sh -m perf
 
 bench: setup
 	@bash tools/run_bench.sh

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test: pytest units (no master) and the rostest graph tests (each starts its own master),
 # then prints the reliability suite's figures (what its tests recorded). Arguments go to pytest
-# (`make reliability` passes -m reliability).
+# (`make reliability` passes -m reliability, `make perf` -m perf). With no arguments the perf tests,
+# which hold only on a fast and otherwise idle host, are left out.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck disable=SC1091
@@ -22,10 +23,10 @@ else
   # the units two at a time (2 cores), then the tests that start ROS graphs or rviz alone: their nodes
   # keep sim time against the wall clock and must not share the cores (conftest.py marks them serial)
   echo "[test] units (parallel)"
-  "${PYTEST[@]}" -n 2 -m "not serial" test
+  "${PYTEST[@]}" -n 2 -m "not serial and not perf" test
   rc=$?
   echo "[test] ROS graphs, install space, rviz (one at a time)"
-  "${PYTEST[@]}" -m serial test
+  "${PYTEST[@]}" -m "serial and not perf" test
   rc2=$?
   if [ $rc -eq 0 ]; then rc=$rc2; elif [ $rc2 -eq 5 ]; then rc=5; fi
 fi

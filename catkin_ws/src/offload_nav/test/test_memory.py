@@ -2,7 +2,8 @@
 
 RSS is read from /proc after malloc_trim, so freed heap pages do not count. The bounds leave room for
 allocator noise; a leak of a scan or a map per step would exceed them by far (a 1440-beam scan is
-5.8 kB, 40 of them per sim second).
+5.8 kB, 40 of them per sim second). The RSS bounds depend on the allocator and on what else the process
+holds, so they are ``perf`` tests (`make perf`); what a SLAM keeps (its keyframes) is checked always.
 """
 from __future__ import annotations
 
@@ -51,6 +52,7 @@ def sim():
 KEYFRAME_BYTES = 32e3
 
 
+@pytest.mark.perf
 @pytest.mark.reliability
 def test_growth_over_minutes_is_the_maps_and_their_keyframes(sim):
     """2 sim minutes of 40 Hz x 1440 scans through robot (1.2 m) and cloud (12 m) ICP SLAM: RSS grows by
@@ -75,6 +77,7 @@ def test_growth_over_minutes_is_the_maps_and_their_keyframes(sim):
     cloud.reset()
 
 
+@pytest.mark.perf
 @pytest.mark.reliability
 def test_env_resets_do_not_grow():
     """After one episode per world (the env keeps one simulator per world), 12 more short episodes of the
@@ -101,17 +104,30 @@ def test_env_resets_do_not_grow():
     assert r1 - r0 < 10e6
 
 
-@pytest.mark.reliability
-def test_robot_standing_in_open_space_does_not_grow(sim):
+def stand_in_open_space(sim, seconds):
+    """(rss before, after, keyframes before, after) of a robot SLAM standing for ``seconds`` where
+    nothing is within its 1.2 m (office: the south-east room)."""
     lx, ly, lz, lyaw = sim.laser_offset
     robot = GridSlam(SlamConfig(laser_x=lx, laser_y=ly, laser_z=lz, laser_yaw=lyaw))
-    sim.reset((14.0, 3.0, 0.0))     # office: the south-east room, nothing within 1.2 m
+    sim.reset((14.0, 3.0, 0.0))
     drive(sim, [(robot, 1.2)], 2.0, command=(0.0, 0.0))
     r0, k0 = rss_bytes(trim=True), robot.n_keyframes
-    drive(sim, [(robot, 1.2)], 10.0, command=(0.0, 0.0))
+    drive(sim, [(robot, 1.2)], seconds, command=(0.0, 0.0))
     r1, k1 = rss_bytes(trim=True), robot.n_keyframes
-    print(f"standing 10 s: keyframes +{k1 - k0}, rss {(r1 - r0) / 1e6:+.1f} MB")
-    # A standing robot adds no keyframe (MRPT's ICP builder, with an empty points map, took every one of
-    # these 400 scans as a keyframe), and its scans cost no memory beyond their poses.
+    print(f"standing {seconds:g} s: keyframes +{k1 - k0}, rss {(r1 - r0) / 1e6:+.1f} MB")
+    return r0, r1, k0, k1
+
+
+@pytest.mark.reliability
+def test_robot_standing_in_open_space_adds_no_keyframe(sim):
+    # MRPT's ICP builder, with an empty points map, took every one of these 400 scans as a keyframe
+    _, _, k0, k1 = stand_in_open_space(sim, 10.0)
     assert k1 == k0
+
+
+@pytest.mark.perf
+@pytest.mark.reliability
+def test_robot_standing_in_open_space_does_not_grow(sim):
+    # its scans cost no memory beyond their poses
+    r0, r1, _, _ = stand_in_open_space(sim, 10.0)
     assert r1 - r0 < 2e6

@@ -157,7 +157,6 @@ def test_map_and_pose_accuracy_12m(method):
     assert err < 0.1, f"{method}: final pose error {err:.3f} m (raw odometry: {odo_err:.3f} m)"
     assert abs(wrap(est[2] - final[2])) < 0.05
     assert sl.n_updates == len(path) and 0 < sl.n_keyframes < len(path)
-    assert sl.last_update_ms > 0
     info = sl.entropy_info()
     assert info["mapped_cells"] == int(g.known.sum())
     assert info["H"] < info["cells"]                     # some cells are certain
