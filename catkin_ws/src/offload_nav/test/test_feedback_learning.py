@@ -1,5 +1,5 @@
-"""Learning from an operator's corrections: DQfD's margin loss, PPO's behaviour
-cloning, --init fine-tuning, checkpoints with feedback, and `train --feedback/--init` end to end."""
+"""Learning from an operator's corrections: DQfD's margin loss, PPO's behaviour cloning, --init
+fine-tuning, checkpoints with feedback, and `train --feedback/--init` end to end."""
 import csv
 import json
 

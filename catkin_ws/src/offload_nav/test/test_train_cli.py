@@ -65,24 +65,6 @@ def test_two_env_training_run_on_the_real_env(tmp_path, capsys):
     assert err.startswith("train: checkpoint") and "'dqn' run" in err
 
 
-def test_one_env_training_is_the_single_env_run_of_before(tmp_path, monkeypatch):
-    """`train --envs 1` (the default) gives the weights the command gave before --envs: the same run with
-    the trainer swapped for the single-env loop of before (test/reference_loops.py)."""
-    import reference_loops
-    from offload_nav.agents import dqn
-
-    def run(out):
-        assert main(["--algo", "ddqn", "--env", "OffloadNav-OpenRoom-v0", "--steps", "30", "--warm-start", "1",
-                     "--max-episode-time", "6", "--envs", "1", "--out", str(out), "--quiet"]) == 0
-        weights = torch.load(out / "policy.pt", weights_only=True)["state_dict"]
-        return weights, list(csv.DictReader(open(out / "episodes.csv")))
-    now = run(tmp_path / "now")
-    monkeypatch.setattr(dqn, "train", lambda *a, warm_start_env=None, **k: reference_loops.train_dqn(*a, **k))
-    before = run(tmp_path / "before")
-    assert now[0].keys() == before[0].keys() and all(torch.equal(now[0][k], before[0][k]) for k in now[0])
-    assert now[1] == before[1] and len(now[1]) >= 5
-
-
 def test_an_interrupted_two_env_run_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     from offload_nav.cli import train as train_cli
     out = tmp_path / "run"

@@ -1,6 +1,7 @@
-"""Training with N envs stepped together (``train --envs N``): one env repeats the single-env
-loops exactly; two envs in their own processes learn the toy tasks, count every step, report every
-episode of both, store true final observations, are deterministic and resume from a checkpoint."""
+"""Training with N envs stepped together (``train --envs N``): two envs in their own processes learn the
+toy tasks, count every step, report every episode of both, store true final observations, are
+deterministic and resume from a checkpoint. (That one env gives the numbers of before, and two the
+same numbers as ever: test_training_digests.py.)"""
 import functools
 
 import numpy as np
@@ -10,7 +11,6 @@ import torch
 from offload_nav.agents import CheckpointError, DQNConfig, PPOConfig, RandomPolicy, dqn, evaluate_policy, ppo
 from offload_nav.agents.checkpoint import checkpoint_path, load_checkpoint
 from offload_nav.core.vector_env import EnvBatch, make_vector_env
-import reference_loops
 from toy_envs import ChainEnv, ContextBanditEnv, tagged
 
 BANDIT = dict(payoff=((1.0, 0.0), (0.0, 1.0), (0.3, 0.7)), noise_features=3)
@@ -47,37 +47,6 @@ def assert_same(a, b):
     assert a.keys() == b.keys()
     for k in a:
         assert torch.equal(a[k], b[k]), k
-
-
-def rows(infos):
-    return [{k: v for k, v in i.as_row().items() if k != "env"} | {"info": i.info} for i in infos]
-
-
-# --- one env: the loops of before, step for step -------------------------------------------------
-@pytest.mark.parametrize("double", [True, False], ids=["ddqn", "dqn"])
-def test_one_env_repeats_the_single_env_dqn_loop(double):
-    config = DQNConfig(double=double, learning_starts=50, batch_size=16, train_frequency=2,
-                       target_update_interval=3, seed=3)
-    runs = []
-    for train in (dqn.train, reference_loops.train_dqn):
-        infos = []
-        agent = train(ChainEnv(reward_noise=0.1, max_steps=5), 700, config, callback=infos.append,
-                      warm_start_policy=RandomPolicy(2, seed=7))
-        runs.append((state(agent), rows(infos)))
-    assert_same(runs[0][0], runs[1][0])
-    assert runs[0][1] == runs[1][1] and len(runs[0][1]) > 100
-
-
-def test_one_env_repeats_the_single_env_ppo_loop():
-    config = PPOConfig(n_steps=64, batch_size=16, n_epochs=2, seed=2)
-    runs = []
-    for train in (ppo.train, reference_loops.train_ppo):
-        infos = []
-        agent = train(ChainEnv(reward_noise=0.1, max_steps=3), 500, config, callback=infos.append)
-        runs.append((state(agent), rows(infos)))
-    assert_same(runs[0][0], runs[1][0])
-    assert runs[0][1] == runs[1][1]
-    assert any(r["truncated"] for r in runs[0][1])   # time-limit bootstraps were part of it
 
 
 # --- two envs ---------------------------------------------------------------------------------
@@ -194,10 +163,10 @@ def test_a_resumed_ppo_rollout_cuts_the_interrupted_episodes(tmp_path):
         assert pos > 0 and open_envs, "no episode was running at the checkpoint: change the stop step"
         seen = {}
 
-        def spy(self, rollout, last_value, rng, _update=ppo.PPOAgent.update):
+        def spy(self, rollout, *args, _update=ppo.PPOAgent.update):
             seen.setdefault("dones", rollout.dones[pos - 1].copy())
             seen.setdefault("rewards", rollout.rewards[pos - 1].copy())
-            return _update(self, rollout, last_value, rng)
+            return _update(self, rollout, *args)
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(ppo.PPOAgent, "update", spy)
             agent = ppo.train(envs, 200, config, checkpoint_dir=tmp_path)

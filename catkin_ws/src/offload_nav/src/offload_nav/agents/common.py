@@ -1,5 +1,5 @@
-"""What the trainers share: the per-episode callback record, space checks, deterministic torch, the
-episodes running in the envs a loop steps together.
+"""What the trainers share besides a run's scaffolding (:mod:`.training`): the per-episode callback
+record, space and observation checks, deterministic torch.
 
 The training callback
 ---------------------
@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from offload_nav.core.params import ConfigError
+from offload_nav.core.vector_env import EnvBatch
 
 PHASES = ("warm_start", "train")
 
@@ -69,29 +70,6 @@ class EpisodeInfo:
 Callback = Callable[[EpisodeInfo], Optional[bool]]
 
 
-@dataclass
-class Running:
-    """The episode running in one env: its current observation and what the report needs."""
-    obs: np.ndarray
-    ret: float = 0.0
-    length: int = 0
-    losses: list = field(default_factory=list)
-    """Losses of the gradient steps taken while it ran (with several envs: also on the others' steps)."""
-    q_means: list = field(default_factory=list)
-
-
-def start_episodes(envs, running: list, rng: np.random.Generator, obs_size: int) -> None:
-    """Starts an episode in every env of ``envs`` (an :class:`~offload_nav.core.vector_env.EnvBatch`)
-    whose ``running`` entry is None, each reset with a seed drawn from the run's generator in env order
-    (with one env: the single-env loop's reset, draw for draw)."""
-    due = [i for i, r in enumerate(running) if r is None]
-    if not due:
-        return
-    seeds = [episode_seed(rng) for _ in due]
-    for i, (obs, _) in zip(due, envs.reset(due, seeds)):
-        running[i] = Running(check_observation(obs, obs_size, "env.reset"))
-
-
 def space_sizes(env) -> tuple[int, int]:
     """(observation size, number of actions) of an env (or an EnvBatch: its envs' spaces) with a 1-D
     Box observation and a Discrete action space starting at 0; TypeError for any other env."""
@@ -102,6 +80,26 @@ def space_sizes(env) -> tuple[int, int]:
     if not isinstance(act_space, gym.spaces.Discrete) or int(act_space.start) != 0 or int(act_space.n) < 2:
         raise TypeError(f"the agents need a Discrete(n >= 2) action space starting at 0, got {act_space}")
     return int(obs_space.shape[0]), int(act_space.n)
+
+
+def observation_names_of(env, obs_size: int) -> Optional[list[str]]:
+    """The env's ``observation_names`` (on it or its unwrapped env; a vector env's from its first env)
+    when it has one name per value."""
+    envs = EnvBatch(env)
+    if envs.is_vector:
+        return _names(envs.observation_names(), obs_size)
+    for e in (env, getattr(env, "unwrapped", env)):
+        names = getattr(e, "observation_names", None)
+        if names is not None:
+            return _names(names, obs_size)
+    return None
+
+
+def _names(names, obs_size: int) -> Optional[list[str]]:
+    if names is None:
+        return None
+    names = [str(n) for n in names]
+    return names if len(names) == obs_size else None
 
 
 def check_observation(obs: Any, obs_size: int, where: str) -> np.ndarray:

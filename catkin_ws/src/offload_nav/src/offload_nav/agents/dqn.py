@@ -1,8 +1,8 @@
 """DQN and Double DQN (Mnih et al. 2015; van Hasselt et al. 2016), after CleanRL's ``dqn.py``.
 
 Pieces apart, as in stable-baselines3: the network is :class:`~.networks.QNetwork`, the buffer
-:class:`~.replay.ReplayBuffer`, the update :class:`DQNAgent`, and :func:`train` is the loop, readable
-top to bottom. One update on a batch (s, a, r, s', done) regresses Q(s, a) onto the target
+:class:`~.replay.ReplayBuffer`, the update :class:`DQNAgent`, the run's scaffolding
+:class:`~.training.TrainingRun`, and :func:`train` is the loop, readable top to bottom. One update on a batch (s, a, r, s', done) regresses Q(s, a) onto the target
 
     DQN:         y = r + gamma * (1 - done) * max_a' Q_target(s', a')
     Double DQN:  y = r + gamma * (1 - done) * Q_target(s', argmax_a' Q_online(s', a'))
@@ -19,13 +19,12 @@ fill the buffer (they are not counted in ``total_steps``); learning starts once 
 With an operator's corrections (``feedback``) each gradient step adds DQfD's large-margin loss on a
 batch of the corrected states to the TD loss, and the corrected steps with a logged outcome make up a
 fixed share of every TD batch; ``init_policy`` starts from a policy file's weights with little
-exploration and no warm start. See :mod:`.feedback`. Without either the loop is the one of before,
-draw for draw.
+exploration and no warm start. See :mod:`.feedback`. What a run is apart from the algorithm (the
+env or vector env, checkpoints, resume, the callback) is :mod:`.training`'s.
 """
 from __future__ import annotations
 
 import copy
-import dataclasses
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -34,15 +33,14 @@ import torch
 import torch.nn.functional as F
 
 from offload_nav.agents import feedback as fb
-from offload_nav.agents.checkpoint import RunCheckpoint, arrays_to_tensors, tensors_to_arrays
-from offload_nav.agents.common import (Callback, EpisodeInfo, Running, callback_says_stop, check_hidden,
-                                      check_observation, deterministic_torch, episode_seed, mean_or_none,
-                                      seeded_init, space_sizes, start_episodes)
+from offload_nav.agents.checkpoint import arrays_to_tensors, tensors_to_arrays
+from offload_nav.agents.common import (Callback, check_hidden, check_observation, deterministic_torch, mean_or_none,
+                                      seeded_init, space_sizes)
 from offload_nav.agents.networks import QNetwork
 from offload_nav.agents.policies import Policy
 from offload_nav.agents.replay import Batch, ReplayBuffer
+from offload_nav.agents.training import TrainingRun
 from offload_nav.core.params import param, validate
-from offload_nav.core.vector_env import EnvBatch
 
 
 @dataclass
@@ -176,6 +174,43 @@ class DQNAgent(Policy):
             self.last_q_mean = float(q.detach().mean())
         return float(loss.detach())
 
+    def learn(self, buffer: ReplayBuffer, rng: np.random.Generator, demos: Optional[fb.DemoSet] = None,
+              feedback_config: Optional[fb.FeedbackConfig] = None) -> float:
+        """One gradient step on a batch of ``buffer``; with corrections (``demos``) the batch's share of
+        their transitions (``demo_replay_fraction``) and the margin loss on a batch of corrected states."""
+        n = self.config.batch_size
+        if demos is None:
+            batch = buffer.sample(n, rng)
+            return self.train_step(batch, anchor_obs=batch.obs)
+        fc = feedback_config
+        n_demo = demos.td_count(n, fc.demo_replay_fraction)
+        batch = buffer.sample(n - n_demo, rng) if n_demo < n else None
+        demo_batch = demos.replay.sample(n_demo, rng) if n_demo else None
+        return self.train_step(fb.mixed_batch(batch, demo_batch), demos.sample_states(fc.demo_batch_size, rng),
+                               fc.margin, fc.weight, anchor_obs=None if batch is None else batch.obs)
+
+    def pretrain(self, demos: fb.DemoSet, feedback_config: fb.FeedbackConfig, rng: np.random.Generator) -> None:
+        """DQfD's pre-training: ``pretrain_steps`` gradient steps on the corrections alone (their
+        transitions the whole TD batch), the target updated as in the loop."""
+        fc = feedback_config
+        n_td = demos.td_count(self.config.batch_size, 1.0)
+        for step in range(fc.pretrain_steps):
+            demo_batch = demos.replay.sample(n_td, rng) if n_td else None
+            self.train_step(demo_batch, demos.sample_states(fc.demo_batch_size, rng), fc.margin, fc.weight)
+            if (step + 1) % self.config.target_update_interval == 0:
+                self.update_target()
+
+    def fine_tune_from(self, learning: fb.FeedbackRun) -> None:
+        """With an initial policy file: both nets start from its weights and the anchor holds the online
+        one near them, except at the corrected states (see :mod:`.feedback`). Nothing without one."""
+        if learning.init is None:
+            return
+        fb.copy_weights(learning.init, self.q_net.net)
+        fb.copy_weights(learning.init, self.target_net.net)
+        self.anchor_net, self.anchor_weight = fb.frozen_copy(self.q_net), learning.config.anchor_weight
+        self.anchor_radius = learning.config.anchor_radius
+        self.anchor_free = learning.demos.states if learning.demos is not None else None
+
     def update_target(self) -> None:
         """The soft update theta_target <- tau * theta + (1 - tau) * theta_target."""
         tau = self.config.tau
@@ -198,214 +233,72 @@ class DQNAgent(Policy):
         self.trained_steps = int(state.get("trained_steps", 0))
 
 
-def observation_names_of(env, obs_size: int) -> Optional[list[str]]:
-    """The env's ``observation_names`` (on it or its unwrapped env; a vector env's from its first env)
-    when it has one name per value."""
-    envs = EnvBatch(env)
-    if envs.is_vector:
-        return _names(envs.observation_names(), obs_size)
-    for e in (env, getattr(env, "unwrapped", env)):
-        names = getattr(e, "observation_names", None)
-        if names is not None:
-            return _names(names, obs_size)
-    return None
-
-
-def _names(names, obs_size: int) -> Optional[list[str]]:
-    if names is None:
-        return None
-    names = [str(n) for n in names]
-    return names if len(names) == obs_size else None
-
-
-def _check_action(action, n_actions: int, who: str) -> int:
-    a = int(action)
-    if not 0 <= a < n_actions:
-        raise ValueError(f"{who} returned action {action!r}, outside range({n_actions})")
-    return a
-
-
 def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback: Optional[Callback] = None,
           checkpoint_dir=None, warm_start_policy: Optional[Policy] = None, resume: bool = True,
           warm_start_env=None, feedback: Optional[Sequence[fb.Feedback]] = None,
           feedback_config: Optional[fb.FeedbackConfig] = None, init_policy=None) -> DQNAgent:
-    """Trains a (Double) DQN agent on ``env`` for ``total_steps`` env steps and returns it.
-
-    ``env``: any gymnasium env with a 1-D Box observation and a Discrete action space; it is reset
-    with a seed drawn from the run's generator at every episode. Or N such envs stepped together: a
-    vector env with autoreset off (:func:`offload_nav.core.vector_env.make_vector_env`), each finished
-    env reset the same way; the buffer takes the N transitions of a vector step one by one, each an env
-    step of ``total_steps``, the epsilon schedule and ``train_frequency`` / ``target_update_interval``
-    (so the gradient steps per env step are those of one env). ``callback(EpisodeInfo)`` runs after
-    each episode (see :mod:`.common`); returning False stops. ``checkpoint_dir``: checkpoints go to
-    ``checkpoint_dir/checkpoint.pt`` (see :mod:`.checkpoint`) every ``config.checkpoint_interval``
-    steps (at the next episode end; with a vector env at the next vector step), on a stop and at the
-    end; with ``resume`` and an existing checkpoint the run continues from it (CheckpointError when it is
-    from another run: algorithm, config, total_steps or spaces differ). One env resumes exactly where
-    it stopped; a vector env starts fresh episodes in all its envs (the interrupted ones are not
-    reported; their transitions stay in the buffer). The number of envs may change across a resume.
-    A finished checkpoint returns its agent at once.
-    ``warm_start_policy``: anything with ``act(obs)`` (called ``act(obs, info)`` with the env's info
-    when it takes a second argument; its ``reset()``, if any, before each episode);
-    ``config.warm_start_episodes`` of its
-    episodes go into the buffer first (fresh runs only; a stop requested during them writes no
-    checkpoint), played in ``warm_start_env`` (default ``env``; a single env, needed with a vector
-    env). Training runs single-threaded with
-    deterministic torch: the same config and env give bit-identical weights.
-    ``feedback``: an operator's corrections (:func:`offload_nav.offload.corrections.read_corrections`);
-    each gradient step adds ``feedback_config.weight`` x DQfD's margin loss on up to
-    ``feedback_config.demo_batch_size`` of them, the ones with a logged reward and next state make up
-    ``demo_replay_fraction`` of every TD batch, and a fresh run starts with ``pretrain_steps`` gradient
-    steps on them alone. ``init_policy``: a policy file (path or :class:`~.policy_io.TorchPolicy`) whose
-    weights both nets start from (PolicyFileError when it does not fit the env or ``config.hidden``);
-    epsilon then starts at ``feedback_config.fine_tune_start_e`` and the warm start is skipped. Both go
-    into the checkpoint's config check (the corrections and the file by digest). See :mod:`.feedback`.
-    """
+    """Trains a (Double) DQN agent on ``env`` (or a vector env) for ``total_steps`` env steps and returns
+    it; ``callback``, ``checkpoint_dir`` and ``resume`` as :mod:`.training` says. ``warm_start_policy``:
+    ``config.warm_start_episodes`` of its episodes (``act(obs, info)``, ``reset()`` before each) fill the
+    buffer first, in fresh runs, played in ``warm_start_env`` (default ``env``; needed with a vector env).
+    ``feedback``: an operator's corrections, ``init_policy``: a policy file (path or TorchPolicy) to
+    fine-tune, ``feedback_config`` their parameters (:mod:`.feedback`)."""
     config = config or DQNConfig()
-    validate(config, "DQNConfig")
-    if int(total_steps) < 1:
-        raise ValueError(f"total_steps must be >= 1, got {total_steps}")
-    total_steps = int(total_steps)
-    envs = EnvBatch(env)
-    obs_size, n_actions = space_sizes(envs)
-    warm_env = warm_start_env if warm_start_env is not None else envs.single_env
-    if warm_start_policy is not None and config.warm_start_episodes > 0 and warm_env is None:
-        raise ValueError("the warm start plays single-env episodes: with a vector env pass warm_start_env")
-    if warm_env is not None and space_sizes(warm_env) != (obs_size, n_actions):
-        raise ValueError(f"warm_start_env has spaces {space_sizes(warm_env)}, the env {(obs_size, n_actions)}")
-    names = observation_names_of(env, obs_size)
-    config_dict = dataclasses.asdict(config)
-    learning = fb.prepare(feedback, feedback_config, init_policy, obs_size=obs_size, n_actions=n_actions,
-                          observation_names=names, output="q_values", hidden=config.hidden, config_dict=config_dict)
-    fcfg, demos, init = learning.config, learning.demos, learning.init
-    start_e = fcfg.fine_tune_start_e if init is not None else config.start_e
-    n_demo_td = demos.td_count(config.batch_size, fcfg.demo_replay_fraction) if demos is not None else 0
+    run = TrainingRun(env, total_steps, config, "dqn", callback=callback, checkpoint_dir=checkpoint_dir,
+                      counters=("warm_episodes", "gradient_steps"), feedback=feedback,
+                      feedback_config=feedback_config, init_policy=init_policy, output="q_values",
+                      hidden=config.hidden)
+    warm_env = warm_start_env if warm_start_env is not None else run.envs.single_env
+    check_warm_start_env(run, warm_env, warm_start_policy is not None and config.warm_start_episodes > 0)
+    fc, demos, rng = run.learning.config, run.learning.demos, run.rng
+    start_e = fc.fine_tune_start_e if run.learning.init is not None else config.start_e
+    exploration_steps = config.exploration_fraction * run.total_steps
     with deterministic_torch():
-        rng = np.random.default_rng(config.seed)
-        agent = DQNAgent(obs_size, n_actions, config, names)
-        if init is not None:
-            fb.copy_weights(init, agent.q_net.net)
-            fb.copy_weights(init, agent.target_net.net)
-            agent.anchor_net, agent.anchor_weight = fb.frozen_copy(agent.q_net), fcfg.anchor_weight
-            agent.anchor_radius = fcfg.anchor_radius
-            agent.anchor_free = demos.states if demos is not None else None
-        buffer = ReplayBuffer(config.buffer_size, obs_size)
-        count = {"global_step": 0, "episodes": 0, "warm_episodes": 0, "gradient_steps": 0,
-                 "last_checkpoint_step": 0}
-        run = RunCheckpoint(checkpoint_dir, "dqn", config_dict, total_steps, obs_size, n_actions,
-                            config.checkpoint_interval)
-        exploration_steps = config.exploration_fraction * total_steps
-        running: list[Optional[Running]] = [None] * envs.n   # the episode of each env; None: reset it
-
-        def save(finished: bool) -> None:
-            run.save(agent, rng, count, finished, replay=arrays_to_tensors(buffer.state_dict()), envs=envs.n)
-
-        def demo_step(batch: Optional[Batch]) -> float:
-            """One gradient step with the corrections: ``batch`` (the agent's transitions, or None) with
-            the demo transitions' share, plus the margin loss on a batch of corrected states."""
-            demo_batch = demos.replay.sample(n_demo_td, rng) if n_demo_td else None
-            return agent.train_step(fb.mixed_batch(batch, demo_batch),
-                                    demos.sample_states(fcfg.demo_batch_size, rng), fcfg.margin, fcfg.weight,
-                                    anchor_obs=None if batch is None else batch.obs)
-
-        def learn() -> None:
-            """CleanRL's learning at one env step (``global_step`` counts the steps of all envs)."""
-            if len(buffer) < config.learning_starts:
-                return
-            if count["global_step"] % config.train_frequency == 0:
-                if demos is None:
-                    batch = buffer.sample(config.batch_size, rng)
-                    loss = agent.train_step(batch, anchor_obs=batch.obs if init is not None else None)
-                else:
-                    loss = demo_step(buffer.sample(config.batch_size - n_demo_td, rng)
-                                     if n_demo_td < config.batch_size else None)
-                for r in running:
-                    if r is not None:
-                        r.losses.append(loss)
-                        r.q_means.append(agent.last_q_mean)
-                count["gradient_steps"] += 1
-            if count["global_step"] % config.target_update_interval == 0:
-                agent.update_target()
-
-        # --- resume, or warm-start the buffer --------------------------------------------------
-        ckpt = run.resume(agent, rng, count) if resume else None
+        agent = DQNAgent(run.obs_size, run.n_actions, config, run.observation_names)
+        agent.fine_tune_from(run.learning)
+        buffer = ReplayBuffer(config.buffer_size, run.obs_size)
+        ckpt = run.start(agent, resume, lambda: {"replay": arrays_to_tensors(buffer.state_dict())})
         if ckpt is not None:
             buffer.load_state_dict(tensors_to_arrays(ckpt["replay"]))
             if ckpt["finished"]:
                 return agent
-        elif warm_start_policy is not None and init is None:   # a fine-tune starts from its file instead
-            for _ in range(config.warm_start_episodes):
-                warm_start_policy.reset()
-                obs, info = warm_env.reset(seed=episode_seed(rng))
-                obs = check_observation(obs, obs_size, "env.reset")
-                ret, length, done = 0.0, 0, False
-                while not done:
-                    action = _check_action(warm_start_policy.act(obs, info), n_actions, "warm_start_policy.act")
-                    next_obs, reward, terminated, truncated, info = warm_env.step(action)
-                    next_obs = check_observation(next_obs, obs_size, "env.step")
-                    buffer.add(obs, action, float(reward), next_obs, terminated)
-                    ret, length, done, obs = ret + float(reward), length + 1, terminated or truncated, next_obs
-                stop = callback_says_stop(callback, EpisodeInfo(
-                    "warm_start", count["warm_episodes"], ret, length, 0, total_steps, bool(terminated),
-                    bool(truncated), info=dict(info)))
-                count["warm_episodes"] += 1
-                if stop:  # nothing learnt yet: no checkpoint, a new run starts afresh
-                    return agent
-        if ckpt is None and demos is not None:
-            # DQfD's pre-training: the corrections alone (their TD share the whole batch), target updates
-            # as in the loop; a kill before the first checkpoint repeats it, as the warm start
-            n_td = demos.td_count(config.batch_size, 1.0)
-            for step in range(fcfg.pretrain_steps):
-                demo_batch = demos.replay.sample(n_td, rng) if n_td else None
-                agent.train_step(demo_batch, demos.sample_states(fcfg.demo_batch_size, rng), fcfg.margin,
-                                 fcfg.weight)
-                if (step + 1) % config.target_update_interval == 0:
-                    agent.update_target()
-
-        # --- the loop: all envs step together (one env: stepped directly) ----------------------
-        while count["global_step"] < total_steps:
-            start_episodes(envs, running, rng, obs_size)
-            # epsilon-greedy actions; env i's step is the global step + i
-            epsilons = [linear_schedule(start_e, config.end_e, exploration_steps, count["global_step"] + i)
-                        for i in range(envs.n)]
-            actions = []
-            for r, epsilon in zip(running, epsilons):
-                if rng.random() < epsilon:
-                    actions.append(int(rng.integers(n_actions)))
-                else:
-                    actions.append(agent.act(r.obs))
-            next_obs, rewards, terminated, truncated, infos = envs.step(actions)
-
-            # each env's transition is one env step: into the buffer, then that step's learning (the
-            # last vector step is cut at total_steps; the transitions beyond it are dropped)
-            ended = []
-            for i in range(min(envs.n, total_steps - count["global_step"])):
-                r = running[i]
-                obs_i = check_observation(next_obs[i], obs_size, "env.step")  # the true final one at an end
-                buffer.add(r.obs, actions[i], rewards[i], obs_i, terminated[i])  # done = terminated only
-                r.obs, r.ret, r.length = obs_i, r.ret + rewards[i], r.length + 1
-                count["global_step"] += 1
-                agent.trained_steps = count["global_step"]
-                learn()
-                if terminated[i] or truncated[i]:
-                    ended.append((i, r))
-                    running[i] = None
-
-            # the episodes that ended: report every one, then stop or checkpoint (one env: between
-            # episodes, so a resume repeats the straight run; a vector env: at any vector step)
-            stop = False
-            for i, r in ended:
-                stop = callback_says_stop(callback, EpisodeInfo(
-                    "train", count["episodes"], r.ret, r.length, count["global_step"], total_steps,
-                    terminated[i], truncated[i], epsilon=float(epsilons[i]), loss=mean_or_none(r.losses),
-                    stats={"q_mean": mean_or_none(r.q_means), "gradient_steps": count["gradient_steps"],
-                           **({"margin_loss": agent.last_margin_loss} if demos is not None else {})},
-                    info=dict(infos[i]), env=i)) or stop
-                count["episodes"] += 1
-            if stop:
-                save(finished=False)
+        elif warm_start_policy is not None and run.learning.init is None:   # a fine-tune starts from its file
+            if not run.warm_start(warm_start_policy, warm_env, config.warm_start_episodes, buffer.add):
                 return agent
-            if (ended or envs.is_vector) and run.due(count):
-                save(finished=False)
-        save(finished=True)
+        if ckpt is None and demos is not None:
+            agent.pretrain(demos, fc, rng)   # a kill before the first checkpoint repeats it
+
+        while not run.done:
+            # epsilon-greedy actions; env i's step is the global step + i
+            obs = run.observations()
+            epsilons = [linear_schedule(start_e, config.end_e, exploration_steps, run.global_step + i)
+                        for i in range(run.n_envs)]
+            actions = [int(rng.integers(run.n_actions)) if rng.random() < epsilon else agent.act(o)
+                       for o, epsilon in zip(obs, epsilons)]
+            # each env's transition is one env step: into the buffer, then that step's learning
+            for i, next_obs, reward, terminated, _ in run.step(actions):
+                buffer.add(obs[i], actions[i], reward, next_obs, terminated)   # done = terminated only
+                if len(buffer) < config.learning_starts:
+                    continue
+                if run.global_step % config.train_frequency == 0:
+                    loss = agent.learn(buffer, rng, demos, fc)
+                    for episode in run.running_episodes():
+                        episode.losses.append(loss)
+                        episode.q_means.append(agent.last_q_mean)
+                    run.count["gradient_steps"] += 1
+                if run.global_step % config.target_update_interval == 0:
+                    agent.update_target()
+            if run.report(lambda episode: dict(epsilon=float(epsilons[episode.env]), stats={
+                    "q_mean": mean_or_none(episode.q_means), "gradient_steps": run.count["gradient_steps"],
+                    **({"margin_loss": agent.last_margin_loss} if demos is not None else {})})):
+                return agent
+        run.save(finished=True)
         return agent
+
+
+def check_warm_start_env(run: TrainingRun, warm_env, needed: bool) -> None:
+    if needed and warm_env is None:
+        raise ValueError("the warm start plays single-env episodes: with a vector env pass warm_start_env")
+    if warm_env is not None and space_sizes(warm_env) != (run.obs_size, run.n_actions):
+        raise ValueError(f"warm_start_env has spaces {space_sizes(warm_env)}, the env "
+                         f"{(run.obs_size, run.n_actions)}")

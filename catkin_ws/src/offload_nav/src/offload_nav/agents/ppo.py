@@ -21,7 +21,6 @@ fresh: a policy file holds only the actor). See :mod:`.feedback`.
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -30,15 +29,13 @@ import torch
 import torch.nn.functional as F
 
 from offload_nav.agents import feedback as fb
-from offload_nav.agents.checkpoint import CheckpointError, RunCheckpoint, arrays_to_tensors, tensors_to_arrays
-from offload_nav.agents.common import (Callback, EpisodeInfo, Running, callback_says_stop, check_hidden,
-                                      check_observation, deterministic_torch, mean_or_none, seeded_init,
-                                      space_sizes, start_episodes)
-from offload_nav.agents.dqn import observation_names_of
+from offload_nav.agents.checkpoint import CheckpointError, arrays_to_tensors, tensors_to_arrays
+from offload_nav.agents.common import Callback, check_hidden, check_observation, deterministic_torch, seeded_init
 from offload_nav.agents.networks import Actor, Critic
 from offload_nav.agents.policies import Policy
+from offload_nav.agents.replay import RolloutBuffer
+from offload_nav.agents.training import TrainingRun
 from offload_nav.core.params import ConfigError, param, validate
-from offload_nav.core.vector_env import EnvBatch
 
 
 @dataclass
@@ -73,77 +70,6 @@ class PPOConfig:
         if self.batch_size > self.n_steps:
             raise ConfigError(f"PPOConfig: parameter 'batch_size' = {self.batch_size}: must be <= n_steps "
                               f"({self.n_steps})")
-
-
-class RolloutBuffer:
-    """``n_steps`` steps of ``n_envs`` envs (numpy arrays, step-major: ``obs[t, i]`` is env i at its
-    t-th step of the rollout) of the current policy, and their GAE advantages."""
-
-    FIELDS = ("obs", "actions", "logps", "rewards", "values", "dones")
-
-    def __init__(self, n_steps: int, obs_size: int, n_envs: int = 1):
-        self.n_steps, self.obs_size, self.n_envs = n_steps, obs_size, n_envs
-        self.obs = np.zeros((n_steps, n_envs, obs_size), np.float32)
-        self.actions = np.zeros((n_steps, n_envs), np.int64)
-        self.logps = np.zeros((n_steps, n_envs), np.float32)
-        self.rewards = np.zeros((n_steps, n_envs), np.float32)
-        self.values = np.zeros((n_steps, n_envs), np.float32)
-        self.dones = np.zeros((n_steps, n_envs), np.float32)   # the episode ended after this step
-        self.pos = 0
-
-    @property
-    def full(self) -> bool:
-        return self.pos >= self.n_steps
-
-    def add(self, obs, action, logp, reward, value, done) -> None:
-        """One step of every env: per-env sequences (with one env: scalars and one observation)."""
-        i = self.pos
-        self.obs[i], self.actions[i], self.logps[i] = obs, action, logp
-        self.rewards[i], self.values[i], self.dones[i] = reward, value, np.asarray(done, np.float32)
-        self.pos += 1
-
-    def advantages(self, last_value, gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
-        """GAE(lambda) advantages and the returns (advantage + value) of the full rollout, flattened
-        step-major; ``last_value``: V of each env's observation after the rollout (a float for one env)."""
-        next_value = np.broadcast_to(np.asarray(last_value, np.float64), (self.n_envs,))
-        adv = np.zeros((self.n_steps, self.n_envs), np.float64)
-        gae = np.zeros(self.n_envs, np.float64)
-        for t in reversed(range(self.n_steps)):
-            if t < self.n_steps - 1:
-                next_value = self.values[t + 1].astype(np.float64)
-            nonterminal = 1.0 - self.dones[t].astype(np.float64)
-            delta = self.rewards[t].astype(np.float64) + gamma * next_value * nonterminal - self.values[t]
-            gae = delta + gamma * lam * nonterminal * gae
-            adv[t] = gae
-        return adv.reshape(-1).astype(np.float32), (adv + self.values).reshape(-1).astype(np.float32)
-
-    def cut(self, t: int, i: int, bootstrap: float) -> None:
-        """Ends env i's episode after its step t as a time limit would: no link to what follows, its
-        reward plus ``bootstrap`` (gamma * V of the state it was cut in)."""
-        self.rewards[t, i] += bootstrap
-        self.dones[t, i] = 1.0
-
-    def state_dict(self) -> dict:
-        n = self.pos
-        state = {name: getattr(self, name)[:n].copy() for name in self.FIELDS}
-        state["meta"] = np.array([self.n_steps, self.obs_size, self.pos, self.n_envs], np.int64)
-        return state
-
-    @staticmethod
-    def shape_of(state: dict) -> tuple[int, int, int, int]:
-        """(n_steps, obs_size, pos, n_envs) of a :meth:`state_dict` (older ones: one env)."""
-        meta = [int(v) for v in state["meta"]]
-        return meta[0], meta[1], meta[2], meta[3] if len(meta) > 3 else 1
-
-    def load_state_dict(self, state: dict) -> None:
-        n_steps, obs_size, pos, n_envs = self.shape_of(state)
-        if (n_steps, obs_size, n_envs) != (self.n_steps, self.obs_size, self.n_envs) or not 0 <= pos <= n_steps:
-            raise ValueError(f"rollout state for n_steps {n_steps}, obs {obs_size}, {n_envs} env(s), pos {pos} "
-                             f"does not fit n_steps {self.n_steps}, obs {self.obs_size}, {self.n_envs} env(s)")
-        for name in self.FIELDS:
-            target = getattr(self, name)
-            target[:pos] = np.asarray(state[name]).reshape(target[:pos].shape)
-        self.pos = pos
 
 
 class PPOAgent(Policy):
@@ -209,6 +135,22 @@ class PPOAgent(Policy):
             torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.config.max_grad_norm)
         self.optimizer.step()
         return float(loss.detach())
+
+    def pretrain(self, demos: "fb.DemoSet", feedback_config: "fb.FeedbackConfig", rng: np.random.Generator) -> None:
+        """``pretrain_steps`` steps of the behaviour-cloning term alone: the actor toward the operator
+        before it acts."""
+        for _ in range(feedback_config.pretrain_steps):
+            self.bc_step(demos, feedback_config, rng)
+
+    def fine_tune_from(self, learning: "fb.FeedbackRun") -> None:
+        """With an initial policy file: the actor starts from its weights (the critic fresh) and the anchor
+        holds it near them, except at the corrected states (see :mod:`.feedback`). Nothing without one."""
+        if learning.init is None:
+            return
+        fb.copy_weights(learning.init, self.actor.net)
+        self.anchor_actor, self.anchor_weight = fb.frozen_copy(self.actor), learning.config.anchor_weight
+        self.anchor_radius = learning.config.anchor_radius
+        self.anchor_free = learning.demos.states if learning.demos is not None else None
 
     def update(self, rollout: RolloutBuffer, last_value, rng: np.random.Generator,
                demos: Optional["fb.DemoSet"] = None, feedback_config: Optional["fb.FeedbackConfig"] = None) -> dict:
@@ -295,124 +237,71 @@ class PPOAgent(Policy):
 def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback: Optional[Callback] = None,
           checkpoint_dir=None, resume: bool = True, feedback: Optional[Sequence[fb.Feedback]] = None,
           feedback_config: Optional[fb.FeedbackConfig] = None, init_policy=None) -> PPOAgent:
-    """Trains a PPO agent on ``env`` for ``total_steps`` env steps and returns it.
-
-    Same contract as :func:`offload_nav.agents.dqn.train` (env reseeded every episode, or a vector env
-    with autoreset off; the callback after each episode, checkpoints between episodes (a vector env: at
-    any vector step) holding the partial rollout, exact resume with one env, deterministic
-    single-threaded torch), without the warm start. With N envs a rollout is ``ceil(n_steps / N)`` steps
-    of each, so an update sees about ``n_steps`` transitions whatever N. A vector run resumed starts
-    fresh episodes: the partial rollout's interrupted episodes end there as if cut by a time limit
-    (bootstrapped from the critic). A partial rollout only resumes with the same number of envs.
-    ``feedback``: an operator's corrections; every minibatch adds ``feedback_config.weight`` x the
-    behaviour-cloning cross-entropy on up to ``demo_batch_size`` corrected states, and a fresh run
-    starts with ``pretrain_steps`` steps of that term alone (their logged outcomes are not used: PPO
-    learns on-policy). ``init_policy``: a PPO policy file (path or TorchPolicy) the actor starts from;
-    the critic starts fresh. Both go into the checkpoint's config check. See :mod:`.feedback`.
-    """
+    """Trains a PPO agent on ``env`` (or a vector env) for ``total_steps`` env steps and returns it;
+    ``callback``, ``checkpoint_dir`` and ``resume`` as :mod:`.training` says. With N envs a rollout is
+    ``ceil(n_steps / N)`` steps of each, so an update sees about ``n_steps`` transitions whatever N.
+    ``feedback``: an operator's corrections (the behaviour-cloning term; PPO learns on-policy, so their
+    logged outcomes are not used), ``init_policy``: a PPO policy file (path or TorchPolicy) the actor
+    starts from, ``feedback_config`` their parameters (:mod:`.feedback`)."""
     config = config or PPOConfig()
-    validate(config, "PPOConfig")
-    if int(total_steps) < 1:
-        raise ValueError(f"total_steps must be >= 1, got {total_steps}")
-    total_steps = int(total_steps)
-    envs = EnvBatch(env)
-    obs_size, n_actions = space_sizes(envs)
-    names = observation_names_of(env, obs_size)
-    config_dict = dataclasses.asdict(config)
-    learning = fb.prepare(feedback, feedback_config, init_policy, obs_size=obs_size, n_actions=n_actions,
-                          observation_names=names, output="logits", hidden=config.actor_hidden, config_dict=config_dict)
-    fcfg, demos, init = learning.config, learning.demos, learning.init
+    run = TrainingRun(env, total_steps, config, "ppo", callback=callback, checkpoint_dir=checkpoint_dir,
+                      counters=("updates",), feedback=feedback, feedback_config=feedback_config,
+                      init_policy=init_policy, output="logits", hidden=config.actor_hidden)
+    fc, demos, rng = run.learning.config, run.learning.demos, run.rng
     with deterministic_torch():
-        rng = np.random.default_rng(config.seed)
-        agent = PPOAgent(obs_size, n_actions, config, names)
-        if init is not None:
-            fb.copy_weights(init, agent.actor.net)
-            agent.anchor_actor, agent.anchor_weight = fb.frozen_copy(agent.actor), fcfg.anchor_weight
-            agent.anchor_radius = fcfg.anchor_radius
-            agent.anchor_free = demos.states if demos is not None else None
-        rollout = RolloutBuffer(-(-config.n_steps // envs.n), obs_size, envs.n)
-        count = {"global_step": 0, "episodes": 0, "updates": 0, "last_checkpoint_step": 0}
+        agent = PPOAgent(run.obs_size, run.n_actions, config, run.observation_names)
+        agent.fine_tune_from(run.learning)
+        rollout = RolloutBuffer(-(-config.n_steps // run.n_envs), run.obs_size, run.n_envs)
         last_stats: dict = {}
-        run = RunCheckpoint(checkpoint_dir, "ppo", config_dict, total_steps, obs_size, n_actions,
-                            config.checkpoint_interval)
-        running: list[Optional[Running]] = [None] * envs.n   # the episode of each env; None: reset it
-
-        def save(finished: bool) -> None:
-            # each env's observation, for the cut of its episode when a vector run resumes
-            last_obs = np.stack([r.obs if r is not None else np.zeros(obs_size, np.float32) for r in running])
-            run.save(agent, rng, count, finished, rollout=arrays_to_tensors(rollout.state_dict()),
-                     last_stats=dict(last_stats), envs=envs.n, last_obs=torch.from_numpy(last_obs))
-
-        ckpt = run.resume(agent, rng, count) if resume else None
-        if ckpt is not None and ckpt["finished"]:
-            return agent
+        ckpt = run.start(agent, resume, lambda: {
+            "rollout": arrays_to_tensors(rollout.state_dict()), "last_stats": dict(last_stats),
+            "last_obs": torch.from_numpy(run.last_observations())})   # for the cut of a resumed vector run
         if ckpt is not None:
-            state = tensors_to_arrays(ckpt["rollout"])
-            _, _, pos, saved_envs = RolloutBuffer.shape_of(state)
-            if pos > 0 and saved_envs != envs.n:
-                raise CheckpointError(f"checkpoint {run.file} holds a partial PPO rollout of {saved_envs} env(s): "
-                                      f"resume it with {saved_envs} env(s) (train --envs {saved_envs}), or "
-                                      "start afresh (train --no-resume)")
-            if pos > 0:
-                rollout.load_state_dict(state)
-                for i in range(envs.n):   # the episodes running then are not continued
-                    if not rollout.dones[pos - 1, i]:
-                        rollout.cut(pos - 1, i, config.gamma * agent.value(ckpt["last_obs"][i].numpy()))
+            if ckpt["finished"]:
+                return agent
+            resume_rollout(rollout, ckpt, agent, run)
             last_stats = dict(ckpt.get("last_stats", {}))
-        if ckpt is None and demos is not None:
-            for _ in range(fcfg.pretrain_steps):   # the actor toward the operator before it acts
-                agent.bc_step(demos, fcfg, rng)
+        elif demos is not None:
+            agent.pretrain(demos, fc, rng)
 
-        # --- the loop: all envs step together (one env: stepped directly) ----------------------
-        while count["global_step"] < total_steps:
-            start_episodes(envs, running, rng, obs_size)
-            obs = [r.obs for r in running]
+        while not run.done:
+            obs = run.observations()
             samples = [agent.sample(o, rng) for o in obs]   # (action, log-probability, value) per env
             actions = [a for a, _, _ in samples]
-            next_obs, rewards, terminated, truncated, infos = envs.step(actions)
-            n_used = min(envs.n, total_steps - count["global_step"])   # the last vector step is cut
-            stored, ended = [], []
-            for i in range(n_used):
-                r = running[i]
-                obs_i = check_observation(next_obs[i], obs_size, "env.step")  # the true final one at an end
-                stored_reward = rewards[i]
-                if truncated[i] and not terminated[i]:  # cut by a time limit: bootstrap from the final state
-                    stored_reward += config.gamma * agent.value(obs_i)
-                stored.append(stored_reward)
-                r.obs, r.ret, r.length = obs_i, r.ret + rewards[i], r.length + 1
-                count["global_step"] += 1
-                if terminated[i] or truncated[i]:
-                    ended.append((i, r))
-                    running[i] = None
-            agent.trained_steps = count["global_step"]
-            # a cut last step fills no rollout row: it could only have completed one as the run ends
-            if n_used == envs.n:
-                rollout.add(obs, actions, [lp for _, lp, _ in samples], stored, [v for _, _, v in samples],
-                            [t or u for t, u in zip(terminated, truncated)])
-
+            rewards, dones = [], []
+            for i, next_obs, reward, terminated, truncated in run.step(actions):
+                if truncated and not terminated:   # cut by a time limit: bootstrap from the final state
+                    reward += config.gamma * agent.value(next_obs)
+                rewards.append(reward)
+                dones.append(terminated or truncated)
+            if len(rewards) == run.n_envs:   # a cut last step fills no row: it could only complete one at the end
+                rollout.add(obs, actions, [lp for _, lp, _ in samples], rewards, [v for _, _, v in samples], dones)
             if rollout.full:
-                last_value = [0.0 if r is None else agent.value(r.obs) for r in running]
-                last_stats = (agent.update(rollout, np.array(last_value), rng) if demos is None
-                              else agent.update(rollout, np.array(last_value), rng, demos, fcfg))
+                last_value = np.array([0.0 if r is None else agent.value(r.obs) for r in run.running])
+                last_stats = agent.update(rollout, last_value, rng, demos, fc)
                 rollout.pos = 0
-                count["updates"] += 1
-                for r in running + [r for _, r in ended]:   # the update counts for every episode it ran in
-                    if r is not None:
-                        r.losses.append(last_stats["loss"])
-
-            # the episodes that ended: report every one, then stop or checkpoint (one env: between
-            # episodes, so a resume repeats the straight run; a vector env: at any vector step)
-            stop = False
-            for i, r in ended:
-                stop = callback_says_stop(callback, EpisodeInfo(
-                    "train", count["episodes"], r.ret, r.length, count["global_step"], total_steps,
-                    terminated[i], truncated[i], loss=mean_or_none(r.losses),
-                    stats={**last_stats, "updates": count["updates"]}, info=dict(infos[i]), env=i)) or stop
-                count["episodes"] += 1
-            if stop:
-                save(finished=False)
+                run.count["updates"] += 1
+                for episode in run.running_episodes() + run.ended:   # every episode the update ran in
+                    episode.losses.append(last_stats["loss"])
+            if run.report(lambda episode: dict(stats={**last_stats, "updates": run.count["updates"]})):
                 return agent
-            if (ended or envs.is_vector) and run.due(count):
-                save(finished=False)
-        save(finished=True)
+        run.save(finished=True)
         return agent
+
+
+def resume_rollout(rollout: RolloutBuffer, ckpt: dict, agent: PPOAgent, run: TrainingRun) -> None:
+    """The checkpoint's partial rollout into ``rollout``; the episodes running then are not continued,
+    so their last stored step ends as a time limit would end it. CheckpointError when it holds the steps
+    of another number of envs."""
+    state = tensors_to_arrays(ckpt["rollout"])
+    _, _, pos, saved_envs = RolloutBuffer.shape_of(state)
+    if pos == 0:
+        return
+    if saved_envs != run.n_envs:
+        raise CheckpointError(f"checkpoint {run.checkpoint.file} holds a partial PPO rollout of {saved_envs} "
+                              f"env(s): resume it with {saved_envs} env(s) (train --envs {saved_envs}), or "
+                              "start afresh (train --no-resume)")
+    rollout.load_state_dict(state)
+    for i in range(run.n_envs):
+        if not rollout.dones[pos - 1, i]:
+            rollout.cut(pos - 1, i, agent.config.gamma * agent.value(ckpt["last_obs"][i].numpy()))

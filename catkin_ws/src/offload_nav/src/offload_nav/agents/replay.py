@@ -1,9 +1,10 @@
-"""The DQN replay buffer: a ring of numpy arrays, sampled uniformly with replacement.
+"""The buffers: DQN's replay buffer, a ring of numpy arrays sampled uniformly with replacement, and
+PPO's rollout buffer, the steps of the current policy and their GAE advantages.
 
-It stores ``terminated`` (not ``terminated or truncated``) as the done flag, so a transition cut by
-a time limit still bootstraps from its next state. Its state (only the filled part) is a dict of
-numpy arrays plus the write position, for checkpoints; :meth:`save` / :meth:`load` write it as an
-``.npz`` on its own, atomically.
+The replay buffer stores ``terminated`` (not ``terminated or truncated``) as the done flag, so a
+transition cut by a time limit still bootstraps from its next state. A buffer's state (only the filled
+part) is a dict of numpy arrays plus the write position, for checkpoints; :meth:`ReplayBuffer.save` /
+:meth:`ReplayBuffer.load` write the replay buffer as an ``.npz`` on its own, atomically.
 """
 from __future__ import annotations
 
@@ -105,3 +106,74 @@ class ReplayBuffer:
         buf = cls(int(state["meta"][0]), int(state["meta"][1]))
         buf.load_state_dict(state)
         return buf
+
+
+class RolloutBuffer:
+    """``n_steps`` steps of ``n_envs`` envs (numpy arrays, step-major: ``obs[t, i]`` is env i at its
+    t-th step of the rollout) of the current policy, and their GAE advantages."""
+
+    FIELDS = ("obs", "actions", "logps", "rewards", "values", "dones")
+
+    def __init__(self, n_steps: int, obs_size: int, n_envs: int = 1):
+        self.n_steps, self.obs_size, self.n_envs = n_steps, obs_size, n_envs
+        self.obs = np.zeros((n_steps, n_envs, obs_size), np.float32)
+        self.actions = np.zeros((n_steps, n_envs), np.int64)
+        self.logps = np.zeros((n_steps, n_envs), np.float32)
+        self.rewards = np.zeros((n_steps, n_envs), np.float32)
+        self.values = np.zeros((n_steps, n_envs), np.float32)
+        self.dones = np.zeros((n_steps, n_envs), np.float32)   # the episode ended after this step
+        self.pos = 0
+
+    @property
+    def full(self) -> bool:
+        return self.pos >= self.n_steps
+
+    def add(self, obs, action, logp, reward, value, done) -> None:
+        """One step of every env: per-env sequences (with one env: scalars and one observation)."""
+        i = self.pos
+        self.obs[i], self.actions[i], self.logps[i] = obs, action, logp
+        self.rewards[i], self.values[i], self.dones[i] = reward, value, np.asarray(done, np.float32)
+        self.pos += 1
+
+    def advantages(self, last_value, gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
+        """GAE(lambda) advantages and the returns (advantage + value) of the full rollout, flattened
+        step-major; ``last_value``: V of each env's observation after the rollout (a float for one env)."""
+        next_value = np.broadcast_to(np.asarray(last_value, np.float64), (self.n_envs,))
+        adv = np.zeros((self.n_steps, self.n_envs), np.float64)
+        gae = np.zeros(self.n_envs, np.float64)
+        for t in reversed(range(self.n_steps)):
+            if t < self.n_steps - 1:
+                next_value = self.values[t + 1].astype(np.float64)
+            nonterminal = 1.0 - self.dones[t].astype(np.float64)
+            delta = self.rewards[t].astype(np.float64) + gamma * next_value * nonterminal - self.values[t]
+            gae = delta + gamma * lam * nonterminal * gae
+            adv[t] = gae
+        return adv.reshape(-1).astype(np.float32), (adv + self.values).reshape(-1).astype(np.float32)
+
+    def cut(self, t: int, i: int, bootstrap: float) -> None:
+        """Ends env i's episode after its step t as a time limit would: no link to what follows, its
+        reward plus ``bootstrap`` (gamma * V of the state it was cut in)."""
+        self.rewards[t, i] += bootstrap
+        self.dones[t, i] = 1.0
+
+    def state_dict(self) -> dict:
+        n = self.pos
+        state = {name: getattr(self, name)[:n].copy() for name in self.FIELDS}
+        state["meta"] = np.array([self.n_steps, self.obs_size, self.pos, self.n_envs], np.int64)
+        return state
+
+    @staticmethod
+    def shape_of(state: dict) -> tuple[int, int, int, int]:
+        """(n_steps, obs_size, pos, n_envs) of a :meth:`state_dict` (older ones: one env)."""
+        meta = [int(v) for v in state["meta"]]
+        return meta[0], meta[1], meta[2], meta[3] if len(meta) > 3 else 1
+
+    def load_state_dict(self, state: dict) -> None:
+        n_steps, obs_size, pos, n_envs = self.shape_of(state)
+        if (n_steps, obs_size, n_envs) != (self.n_steps, self.obs_size, self.n_envs) or not 0 <= pos <= n_steps:
+            raise ValueError(f"rollout state for n_steps {n_steps}, obs {obs_size}, {n_envs} env(s), pos {pos} "
+                             f"does not fit n_steps {self.n_steps}, obs {self.obs_size}, {self.n_envs} env(s)")
+        for name in self.FIELDS:
+            target = getattr(self, name)
+            target[:pos] = np.asarray(state[name]).reshape(target[:pos].shape)
+        self.pos = pos

@@ -230,7 +230,7 @@ def read_feedback(args, env):
     CorrectionLogError naming file and line when a log does not fit."""
     if not args.feedback:
         return None
-    from offload_nav.agents.dqn import observation_names_of
+    from offload_nav.agents.common import observation_names_of
     from offload_nav.offload.corrections import CorrectionLogError, read_corrections
     size = int(env.observation_space.shape[0])
     feedback = read_corrections(args.feedback, state_size=size, n_actions=int(env.action_space.n),
@@ -246,6 +246,7 @@ def check_init(args, env) -> None:
     if not args.init:
         return
     from offload_nav.agents import dqn, ppo
+    from offload_nav.agents.common import observation_names_of
     from offload_nav.agents.feedback import load_init_policy
     from offload_nav.core.params import load_yaml
     from offload_nav.core.paths import package_dir
@@ -256,7 +257,7 @@ def check_init(args, env) -> None:
         hidden, output = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml").hidden, "q_values"
     size = int(env.observation_space.shape[0])
     load_init_policy(args.init, obs_size=size, n_actions=int(env.action_space.n), output=output, hidden=hidden,
-                     observation_names=dqn.observation_names_of(env, size) or mdp.STATE_NAMES)
+                     observation_names=observation_names_of(env, size) or mdp.STATE_NAMES)
 
 
 def run_trainer(args, env, out: Path, on_episode, resume: bool, envs=None, feedback=None):
