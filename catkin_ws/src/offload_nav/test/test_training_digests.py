@@ -27,6 +27,8 @@ def test_the_shipped_policies_weights_are_the_stored_ones(model):
     entry = STORED["shipped"][model]
     assert td.policy_file_digest(td.PKG / "models" / model) == entry["weights"]
     assert td.shipped_command(model) == entry["command"]
+    # what the recorded command gives with this code (`training_digests.py --shipped DIR` retrains it)
+    assert entry["retrained"] == entry["weights"], f"models/{model} is not what its command trains now"
 
 
 def test_the_digest_sees_one_bit_of_one_weight():
