@@ -142,6 +142,18 @@ PYBIND11_MODULE(_slam_core, m)
 		  "(index int64, d2 float32) of the nearest point within max_d2 of each query (-1, nan: none), by the "
 		  "SLAM's KD-tree or (reference=True) by nanoflann's: for tests.");
 
+	m.def(
+		"default_options",
+		[](const std::string& method) {
+			py::dict d;
+			for (const auto& [key, value] : GridSlam::default_options(method))
+				d[py::str(key)] = std::visit([](auto v) { return py::cast(v); }, value);
+			return d;
+		},
+		py::arg("method"),
+		"{ini key: default} of every key method (\"icp\", \"rbpf\" or \"graph\") reads from its ini: what a "
+		"key the ini leaves out gets. For the tests that tie config/slam_<method>.ini to these defaults.");
+
 	py::class_<GridSlam>(m, "GridSlam", R"doc(
 Grid SLAM (on MRPT's maps, ICP and pose-graph optimiser) fed with laser scans and wheel odometry.
 
@@ -167,10 +179,8 @@ False. The grid grows as the robot explores; exports give its current extent.
 				o.resolution = resolution;
 				o.map_size = map_size;
 				o.particles = particles;
-				o.laser_x = laser_x;
-				o.laser_y = laser_y;
+				o.laser = {laser_x, laser_y, laser_yaw};
 				o.laser_z = laser_z;
-				o.laser_yaw = laser_yaw;
 				o.seed = seed;
 				o.origin_at_odom = origin_at_odom;
 				return std::make_unique<GridSlam>(std::move(o));

@@ -2,7 +2,6 @@
 #include "graph_slam.hpp"
 
 #include <mrpt/graphslam/levmarq.h>
-#include <mrpt/poses/CPose3D.h>
 #include <mrpt/poses/CPosePDFGaussianInf.h>
 
 #include <algorithm>
@@ -11,150 +10,19 @@
 #include <limits>
 #include <stdexcept>
 #include <tuple>
+#include <utility>
 
 namespace offload_nav
 {
 using mrpt::maps::COccupancyGridMap2D;
 using mrpt::maps::CSimplePointsMap;
-using mrpt::obs::CObservation2DRangeScan;
 using mrpt::poses::CPose2D;
-using mrpt::poses::CPose3D;
-
-const BeamTrig& beam_trig(size_t n, double angle_min, double angle_inc)
-{
-	thread_local std::array<BeamTrig, 4> cache;
-	thread_local size_t next = 0;
-	for (const auto& b : cache)
-		if (b.n == n && b.angle_min == angle_min && b.angle_inc == angle_inc && b.cos.size() == n) return b;
-	BeamTrig& b = cache[next];
-	next = (next + 1) % cache.size();
-	b.n = n, b.angle_min = angle_min, b.angle_inc = angle_inc;
-	b.cos.resize(n), b.sin.resize(n);
-	for (size_t i = 0; i < n; ++i)
-	{
-		const double a = angle_min + i * angle_inc;
-		b.cos[i] = std::cos(a), b.sin[i] = std::sin(a);
-	}
-	return b;
-}
-
-void fill_wall_gaps(COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min, double angle_inc,
-					double range_min, double range_max, double ray_limit, const CPose2D& laser)
-{
-	const double res = g.getResolution(), inc = std::abs(angle_inc);
-	if (!(ray_limit * inc > res)) return;  // beams never a cell apart: thin rays leave no holes
-	// The update of a hit: MRPT applies its occupied log-odds three times per hit (see slam_*.ini).
-	const float p_free = 1.0f - g.insertionOptions.maxOccupancyUpdateCertainty;
-	const double c = std::cos(laser.phi()), s = std::sin(laser.phi());
-	const BeamTrig& trig = beam_trig(n, angle_min, angle_inc);
-	const auto end_point = [&](size_t i, double& x, double& y) {
-		const double r = ranges[i];
-		const double lx = r * trig.cos[i], ly = r * trig.sin[i];
-		x = laser.x() + c * lx - s * ly, y = laser.y() + s * lx + c * ly;
-	};
-	const auto wall = [&](size_t i) { return is_hit(ranges[i], range_min, range_max) && ranges[i] < ray_limit; };
-	for (size_t i = 0; i + 1 < n; ++i)
-	{
-		if (!wall(i) || !wall(i + 1)) continue;
-		double ax, ay, bx, by;
-		end_point(i, ax, ay);
-		end_point(i + 1, bx, by);
-		const double d = std::hypot(bx - ax, by - ay);
-		if (d <= res || d > 2.5 * std::max(ranges[i], ranges[i + 1]) * inc) continue;
-		const int steps = static_cast<int>(std::ceil(2 * d / res));
-		const int ca = g.x2idx(ax), ra = g.y2idx(ay), cb = g.x2idx(bx), rb = g.y2idx(by);
-		int last_x = ca, last_y = ra;
-		for (int k = 1; k < steps; ++k)
-		{
-			const double t = double(k) / steps;
-			const int cx = g.x2idx(ax + t * (bx - ax)), cy = g.y2idx(ay + t * (by - ay));
-			if ((cx == last_x && cy == last_y) || (cx == ca && cy == ra) || (cx == cb && cy == rb)) continue;
-			last_x = cx, last_y = cy;
-			if (cx < 0 || cy < 0 || cx >= int(g.getSizeX()) || cy >= int(g.getSizeY())) continue;
-			for (int rep = 0; rep < 3; ++rep) g.updateCell(cx, cy, p_free);
-		}
-	}
-}
-
-void configure_coarse_icp(mrpt::slam::CICP& icp)
-{
-	auto& io = icp.options;
-	io.ICP_algorithm = mrpt::slam::icpClassic;
-	io.maxIterations = 60;
-	io.ALFA = 0.5;
-	io.onlyUniqueRobust = false;
-	io.corresponding_points_decimation = 1;	 // points are thinned already
-	io.skip_cov_calculation = true;
-	io.skip_quality_calculation = true;
-	io.doRANSAC = false;
-}
-
-ScanGeometry ScanGeometry::derive(double angle_increment, double range_max, double resolution,
-								  double beam_gap_cells)
-{
-	ScanGeometry g;
-	g.angle_increment = std::abs(angle_increment);
-	g.range_max = range_max;
-	// Beams are r * dtheta apart at range r: beyond beam_gap_cells cells the grid gets holes between
-	// rays and a beam's angular error spans cells, so rays are written up to there.
-	g.insertion_range = std::min(range_max, beam_gap_cells * resolution / g.angle_increment);
-	// Matching points no denser than one a cell: denser points add cost, not information.
-	g.point_spacing = resolution;
-	return g;
-}
 
 PoseGraphSlam::PoseGraphSlam(GraphSlamOptions o) : o_(o)
 {
 	if (!(o_.resolution > 0)) throw std::invalid_argument("graph SLAM: resolution must be > 0");
 	graph_.root = 0;
 	configure_coarse_icp(icp_);
-}
-
-double hit_range_quantile(const float* ranges, size_t n, double rmin, double rmax, double q, double none)
-{
-	std::vector<float> hr;
-	hr.reserve(n);
-	for (size_t i = 0; i < n; ++i)
-		if (is_hit(ranges[i], rmin, rmax)) hr.push_back(ranges[i]);
-	if (hr.empty()) return none;
-	const size_t k = std::min(hr.size() - 1, static_cast<size_t>(q * hr.size()));
-	std::nth_element(hr.begin(), hr.begin() + k, hr.end());
-	return hr[k];
-}
-
-std::vector<Point2> PoseGraphSlam::scan_points(const float* ranges, size_t n, double angle_min, double angle_inc,
-												double range_min, double range_max, const ScanGeometry& geo,
-												size_t& n_hits, std::vector<float>* spacing) const
-{
-	return offload_nav::scan_points(ranges, n, angle_min, angle_inc, range_min, range_max, geo,
-									{o_.laser_x, o_.laser_y, o_.laser_yaw}, n_hits, spacing);
-}
-
-std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min, double angle_inc, double range_min,
-								double range_max, const ScanGeometry& geo, const LaserMount& laser, size_t& n_hits,
-								std::vector<float>* spacing)
-{
-	std::vector<Point2> out;
-	out.reserve(n);
-	n_hits = 0;
-	const double cl = std::cos(laser.yaw), sl = std::sin(laser.yaw);
-	const BeamTrig& trig = beam_trig(n, angle_min, angle_inc);
-	double lx = std::numeric_limits<double>::quiet_NaN(), ly = lx;
-	const double d2min = geo.point_spacing * geo.point_spacing;
-	for (size_t i = 0; i < n; ++i)
-	{
-		const float r = ranges[i];
-		if (!is_hit(r, range_min, range_max)) continue;
-		++n_hits;
-		const double px = r * trig.cos[i], py = r * trig.sin[i];
-		const double bx = laser.x + cl * px - sl * py, by = laser.y + sl * px + cl * py;
-		if (!std::isnan(lx) && (bx - lx) * (bx - lx) + (by - ly) * (by - ly) < d2min) continue;
-		out.push_back({static_cast<float>(bx), static_cast<float>(by)});
-		// Expected distance to the next point on a surface: the beam gap at this range, or the thinning.
-		if (spacing) spacing->push_back(static_cast<float>(std::max(geo.point_spacing, r * geo.angle_increment)));
-		lx = bx, ly = by;
-	}
-	return out;
 }
 
 void PoseGraphSlam::submap(size_t first, size_t last, const CPose2D& frame, NormalCloud& out) const
@@ -167,16 +35,6 @@ void PoseGraphSlam::submap(size_t first, size_t last, const CPose2D& frame, Norm
 	for (size_t k = first; k <= last && k < kfs_.size(); ++k)
 		out.add(kfs_[k].pts, kfs_[k].nrm, kfs_[k].nok, inv + node(k));
 	out.finish();
-}
-
-// How well a match pins the translation down in its weakest direction: the smaller eigenvalue of
-// the translational block of the line residuals' information, as a std (m). A corridor seen without
-// doors or ends leaves its axis free (a large std): such a loop match could slide along it.
-double weakest_constraint(const PlIcpResult& r)
-{
-	const double a = r.hessian(0, 0), b = r.hessian(0, 1), c = r.hessian(1, 1);
-	const double lmin = 0.5 * (a + c) - std::sqrt(0.25 * (a - c) * (a - c) + b * b);
-	return lmin > 0 ? 1.0 / std::sqrt(lmin) : std::numeric_limits<double>::infinity();
 }
 
 bool PoseGraphSlam::match(const NormalCloud& ref, const std::vector<Point2>& pts, const CPose2D& guess,
@@ -235,7 +93,7 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	const ScanGeometry geo = ScanGeometry::derive(angle_inc, range_max, o_.resolution, o_.beam_gap_cells);
 	size_t n_hits = 0;
 	std::vector<float> spacing;
-	auto pts = scan_points(ranges, n, angle_min, angle_inc, range_min, range_max, geo, n_hits, &spacing);
+	auto pts = scan_points(ranges, n, angle_min, angle_inc, range_min, range_max, geo, o_.laser, n_hits, &spacing);
 	const bool first = !have_scan_;
 	const CPose2D prior = first ? origin_ : pose_ + odom_increment;
 	if (!first) path_ += norm_xy(odom_increment);
@@ -278,19 +136,9 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	}
 	if (inserted)
 	{
-		Keyframe kf;
-		kf.ranges.assign(ranges, ranges + n);
-		kf.angle_min = angle_min;
-		kf.angle_inc = angle_inc;
-		kf.range_min = range_min;
-		kf.range_max = range_max;
-		line_normals(pts, spacing, 3, kf.nrm, kf.nok);
-		kf.pts = std::move(pts);
-		kf.pts.shrink_to_fit();	// scan_points reserved one per beam: 11.5 kB at 1440 beams
-		kf.path = path_;
-		kf.reach = reach;
 		const size_t k = kfs_.size();
-		kfs_.push_back(std::move(kf));
+		kfs_.push_back(make_keyframe(ranges, n, angle_min, angle_inc, range_min, range_max, std::move(pts), spacing,
+									 true, path_, reach));
 		graph_.nodes[k] = pose_;
 		if (k > 0)
 			add_edge(k - 1, k, pose_ - node(k - 1), unmatched_since_kf_ ? o_.odom_std_factor : 1.0);
@@ -311,10 +159,7 @@ bool PoseGraphSlam::process(const float* ranges, size_t n, double angle_min, dou
 	track_.push_back({stamp, kf, pose_ - node(kf)});
 	return inserted;
 }
-}  // namespace offload_nav
 
-namespace offload_nav
-{
 int PoseGraphSlam::close_loops(size_t k)
 {
 	const CPose2D pk = node(k);
@@ -485,7 +330,7 @@ double PoseGraphSlam::free_space_conflict(size_t j, size_t k, const CPose2D& fix
 	size_t first, last;
 	submap_span(j, 2 * o_.loop_submap_reach * kfs_[j].reach, k, first, last);
 	COccupancyGridMap2D g(-1, 1, -1, 1, static_cast<float>(o_.resolution));
-	for (size_t i = first; i <= last; ++i) render_keyframe(g, kfs_[i], node(i));
+	for (size_t i = first; i <= last; ++i) render_keyframe(g, kfs_[i], o_, node(i));
 	// ... and the recent scans moved by the proposed correction: a hit where the old map saw free
 	// space (no occupied cell within 2 cells) contradicts the closure.
 	const int m = 2;
@@ -557,60 +402,6 @@ void PoseGraphSlam::optimise()
 	grid_stale_ = true;
 }
 
-void PoseGraphSlam::render_keyframe(COccupancyGridMap2D& g, const Keyframe& kf, const CPose2D& pose) const
-{
-	render_scan(g, kf.ranges, kf.angle_min, kf.angle_inc, kf.range_min, kf.range_max, o_.resolution,
-				o_.beam_gap_cells, {o_.laser_x, o_.laser_y, o_.laser_yaw}, pose);
-}
-
-void render_scan(COccupancyGridMap2D& g, const std::vector<float>& ranges, double angle_min, double angle_inc,
-				 double range_min, double range_max, double resolution, double beam_gap_cells,
-				 const LaserMount& laser, const CPose2D& pose)
-{
-	struct
-	{
-		const std::vector<float>& ranges;
-		double angle_min, angle_inc, range_min, range_max;
-	} kf{ranges, angle_min, angle_inc, range_min, range_max};
-	const size_t n = kf.ranges.size();
-	const ScanGeometry geo = ScanGeometry::derive(kf.angle_inc, kf.range_max, resolution, beam_gap_cells);
-	// Beams at exact ROS angles (see slam_core.cpp): the grid's ray caster steps aperture / N.
-	CObservation2DRangeScan s;
-	s.resizeScan(n);
-	s.rightToLeft = kf.angle_inc > 0;
-	s.aperture = static_cast<float>(n * std::abs(kf.angle_inc));
-	s.maxRange = static_cast<float>(kf.range_max);
-	s.sensorPose = CPose3D(laser.x, laser.y, 0, laser.yaw + kf.angle_min + 0.5 * n * kf.angle_inc, 0, 0);
-	const float clear = static_cast<float>(geo.insertion_range);
-	for (size_t i = 0; i < n; ++i)
-	{
-		const float r = kf.ranges[i];
-		const bool hit = is_hit(r, kf.range_min, kf.range_max);
-		// A hit beyond the insertion range and a "no return" both clear up to it and mark nothing.
-		const bool far = hit ? r >= clear : is_no_return(r, kf.range_max);
-		s.setScanRange(i, far ? clear : (hit ? r : 0.f));
-		s.setScanRangeValidity(i, hit || far);
-	}
-	g.insertionOptions.maxDistanceInsertion = clear;
-	g.insertObservation(s, CPose3D(pose));
-	fill_wall_gaps(g, kf.ranges.data(), n, kf.angle_min, kf.angle_inc, kf.range_min, kf.range_max, clear,
-				   pose + CPose2D(laser.x, laser.y, laser.yaw));
-}
-
-std::unique_ptr<COccupancyGridMap2D> new_render_grid(double resolution, double extent)
-{
-	const float h = static_cast<float>(0.5 * extent);
-	auto g = std::make_unique<COccupancyGridMap2D>(-h, h, -h, h, static_cast<float>(resolution));
-	auto& io = g->insertionOptions;
-	io.maxOccupancyUpdateCertainty = 0.65f;
-	io.maxFreenessUpdateCertainty = 0;
-	io.considerInvalidRangesAsFreeSpace = false;
-	io.wideningBeamsWithDistance = false;
-	io.decimation = 1;
-	io.useMapAltitude = false;
-	return g;
-}
-
 const COccupancyGridMap2D& PoseGraphSlam::grid()
 {
 	if (!grid_ || grid_stale_)
@@ -619,7 +410,7 @@ const COccupancyGridMap2D& PoseGraphSlam::grid()
 		rendered_ = 0;
 		grid_stale_ = false;
 	}
-	for (; rendered_ < kfs_.size(); ++rendered_) render_keyframe(*grid_, kfs_[rendered_], node(rendered_));
+	for (; rendered_ < kfs_.size(); ++rendered_) render_keyframe(*grid_, kfs_[rendered_], o_, node(rendered_));
 	return *grid_;
 }
 

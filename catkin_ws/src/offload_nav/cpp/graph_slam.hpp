@@ -10,152 +10,25 @@
 
 #include <mrpt/graphs/CNetworkOfPoses.h>
 #include <mrpt/maps/COccupancyGridMap2D.h>
-#include <mrpt/maps/CSimplePointsMap.h>
-#include <mrpt/obs/CObservation2DRangeScan.h>
 #include <mrpt/poses/CPose2D.h>
 #include <mrpt/slam/CICP.h>
 
 #include "correlative.hpp"
+#include "keyframe.hpp"
 #include "pl_icp.hpp"
 
-#include <algorithm>
 #include <array>
-#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 namespace offload_nav
 {
-// Scanner-derived quantities for one scan (see derive()).
-struct ScanGeometry
+// The graph back-end's options (the front-end's are the common ones); the defaults are slam_graph.ini's.
+struct GraphSlamOptions : BackendOptions
 {
-	double angle_increment = 0;	 // |rad| between beams
-	double range_max = 0;
-	double insertion_range = 0;	 // rays written into the grid up to this range (m)
-	double point_spacing = 0;	 // matching points thinned to this spacing (m)
-	// Beams stay within `beam_gap_cells` cells of each other up to insertion_range: farther, one
-	// beam per several cells leaves holes and the angular error of a beam exceeds a cell.
-	static ScanGeometry derive(double angle_increment, double range_max, double resolution,
-							   double beam_gap_cells);
-};
-
-// REP 117 ranges: a hit is finite and in [range_min, range_max); "no return within range_max" is +inf
-// or a reading at / beyond range_max (NaN fails r > 0).
-inline bool is_hit(float r, double rmin, double rmax) { return std::isfinite(r) && r >= rmin && r < rmax; }
-
-// The q-quantile (0..1) of a scan's hit ranges (no hits: `none`); q = 0.5: how far the scanner
-// typically sees here.
-double hit_range_quantile(const float* ranges, size_t n, double rmin, double rmax, double q, double none);
-
-// Whether a scan is matched at all: a scanner whose range_max is within `min_cells` grid cells (a
-// scan clipped to 1.2 m at 5 cm cells, with min_cells 30) sees no wall far enough to pin its heading
-// on (a lever of about a metre) nor any wall's end: matching such scans pulled the pose back along
-// every corridor (0.4-1.8 m in 60 s where odometry stayed within 0.05-0.2 m), so they are mapped at
-// the odometry pose. A property of the scanner, not of the place: a real laser facing a near wall is
-// still matched. min_cells <= 0: every scan is matched.
-inline bool reaches_far_enough(double range_max, double resolution, double min_cells)
-{
-	return !(min_cells > 0) || range_max > min_cells * resolution;
-}
-inline bool is_no_return(float r, double rmax) { return r > 0 && (std::isinf(r) || r >= rmax); }
-
-// Thin rays from a laser whose beams are more than a cell apart at the range they hit leave holes in
-// the walls (0.5-degree beams at 9.5 m, 5 cm cells: 22 of a wall's 36 rows after one scan). This
-// marks the cells between consecutive hits on one surface (no farther apart than 2.5 beam gaps) as
-// occupied, with the weight of a hit; hits within a cell of each other need nothing. `laser` is the
-// laser's pose in the grid's frame; hits beyond `ray_limit` are not walls the grid shows. Every
-// method renders its keyframes so (render_scan).
-void fill_wall_gaps(mrpt::maps::COccupancyGridMap2D& g, const float* ranges, size_t n, double angle_min,
-					double angle_inc, double range_min, double range_max, double ray_limit,
-					const mrpt::poses::CPose2D& laser);
-
-// The laser's pose on the base.
-struct LaserMount
-{
-	double x = 0, y = 0, yaw = 0;
-};
-
-// cos and sin of each beam's angle angle_min + i * angle_inc, i < n: a scanner's angles repeat scan after
-// scan, so they are computed once (per thread, for the last few geometries), with the same arithmetic.
-struct BeamTrig
-{
-	size_t n = 0;
-	double angle_min = 0, angle_inc = 0;
-	std::vector<double> cos, sin;
-};
-const BeamTrig& beam_trig(size_t n, double angle_min, double angle_inc);
-
-// A scan's hits as points in the base frame, thinned to geo.point_spacing (beam order); n_hits counts
-// every hit; `spacing` gets each point's expected distance to the next on a surface.
-std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min, double angle_inc, double range_min,
-								double range_max, const ScanGeometry& geo, const LaserMount& laser, size_t& n_hits,
-								std::vector<float>* spacing);
-
-// An empty grid (a square of `extent` m about the origin; it grows as keyframes need) with the insertion
-// options every keyframe renderer uses.
-std::unique_ptr<mrpt::maps::COccupancyGridMap2D> new_render_grid(double resolution, double extent);
-
-// Writes one scan into `g` with the base at `pose`: rays up to the insertion range (ScanGeometry),
-// "no return" and farther hits clear up to it, gaps along walls filled (fill_wall_gaps).
-void render_scan(mrpt::maps::COccupancyGridMap2D& g, const std::vector<float>& ranges, double angle_min,
-				 double angle_inc, double range_min, double range_max, double resolution, double beam_gap_cells,
-				 const LaserMount& laser, const mrpt::poses::CPose2D& pose);
-
-// The translational std (m) of a PL-ICP match in its weakest direction (see graph_slam.cpp).
-double weakest_constraint(const PlIcpResult& r);
-
-inline double norm_xy(const mrpt::poses::CPose2D& p) { return std::hypot(p.x(), p.y()); }
-
-// MRPT's point-to-point CICP as the back-ends' coarse stage: brings a guess that is far off within
-// PL-ICP's reach (the points are thinned already: no decimation, no covariance, no RANSAC).
-void configure_coarse_icp(mrpt::slam::CICP& icp);
-
-// Whether the pose moved far enough from the last keyframe for a new one: `distance` m (0: `fraction`
-// of the scan's median hit range `reach`, clamped to [2 cells, 1 m]) or `angle_deg`.
-inline bool keyframe_due(const mrpt::poses::CPose2D& since_last, double distance, double fraction, double reach,
-						 double resolution, double angle_deg)
-{
-	const double d = distance > 0 ? distance : std::clamp(fraction * reach, 2 * resolution, 1.0);
-	return norm_xy(since_last) >= d || std::abs(since_last.phi()) >= mrpt::DEG2RAD(angle_deg);
-}
-
-// First of the keyframes (each with .path, the path length at it, and .reach, its median hit range) that
-// end at `last` and span at most reach_factor x (last's reach) metres of path, at most max_keyframes of
-// them: the recent stretch a scan is matched against.
-template <class Keyframes>
-size_t recent_keyframes_start(const Keyframes& kfs, size_t last, double reach_factor, int max_keyframes)
-{
-	const double len = reach_factor * kfs[last].reach;
-	size_t i = last;
-	while (i > 0 && last - i + 1 < size_t(max_keyframes) && kfs[last].path - kfs[i - 1].path <= len) --i;
-	return i;
-}
-
-struct GraphSlamOptions
-{
-	double resolution = 0.05;
-	double initial_extent = 20;	 // m, the grid's first square (it grows)
-	// Keyframe when the pose moved this far / turned this much since the last keyframe (0 = derived:
-	// a fraction of the median hit range, so short scans get dense keyframes and long scans sparse).
-	double keyframe_distance = 0;
-	double keyframe_angle_deg = 10;
-	// Fraction of the median hit range between keyframes when keyframe_distance = 0.
-	double keyframe_range_fraction = 0.15;
-	// Front-end reference: the keyframes of the last local_map_reach x (median hit range) metres of
-	// path, at most local_map_max_keyframes of them.
-	double local_map_reach = 1.8;
-	int local_map_max_keyframes = 40;
-	// Beams at most this many cells apart are inserted (ScanGeometry::insertion_range).
-	double beam_gap_cells = 4;
-	// Scans whose share of hits is below this (of their beams) are not matched: odometry only.
-	double min_hit_fraction = 0.05;
-	// Scans whose range_max lies within this many grid cells are not matched: odometry only
-	// (reaches_far_enough).
-	double min_match_range_cells = 0;
-	// ICP matches accepted when at least this fraction of the scan's points pair up.
-	double min_goodness = 0.5;
 	// Loop closures: candidates within radius + growth * path length since them.
 	double loop_radius = 3.0;
 	double loop_radius_growth = 0.05;
@@ -199,8 +72,6 @@ struct GraphSlamOptions
 	int optimizer_iterations = 30;
 	// Loop edges that agree with the estimate are optimised in batches of this many.
 	int optimize_every = 10;
-	// Laser on the base.
-	double laser_x = 0, laser_y = 0, laser_yaw = 0;
 };
 
 class PoseGraphSlam
@@ -228,16 +99,6 @@ class PoseGraphSlam
 	bool last_degenerate() const { return last_unmatched_; }
 
    private:
-	struct Keyframe
-	{
-		std::vector<float> ranges;	// as given (for rendering)
-		double angle_min, angle_inc, range_min, range_max;
-		std::vector<Point2> pts;  // thinned hits, base frame (for matching)
-		std::vector<Point2> nrm;  // their line normals
-		std::vector<uint8_t> nok;
-		double path;   // path length at this keyframe (m)
-		double reach;  // median range of its hits (m)
-	};
 	struct Tracked
 	{
 		double stamp;
@@ -245,9 +106,6 @@ class PoseGraphSlam
 		mrpt::poses::CPose2D rel;
 	};
 
-	std::vector<Point2> scan_points(const float* ranges, size_t n, double angle_min, double angle_inc,
-									double range_min, double range_max, const ScanGeometry& geo,
-									size_t& n_hits, std::vector<float>* spacing) const;
 	void submap(size_t first, size_t last, const mrpt::poses::CPose2D& frame, NormalCloud& out) const;
 	// PL-ICP from `guess` (with use_prior, held to it along directions the scan leaves free); with
 	// coarse, MRPT's point-to-point CICP first brings a farther guess within PL-ICP's reach.
@@ -273,8 +131,6 @@ class PoseGraphSlam
 	void submap_span(size_t j, double half, size_t k, size_t& first, size_t& last) const;
 	// Share of the recent scans' hits that, moved by `fix`, land in space the map around j saw free.
 	double free_space_conflict(size_t j, size_t k, const mrpt::poses::CPose2D& fix) const;
-	void render_keyframe(mrpt::maps::COccupancyGridMap2D& g, const Keyframe& kf,
-						 const mrpt::poses::CPose2D& pose) const;
 	mrpt::poses::CPose2D node(size_t i) const { return graph_.nodes.at(i); }
 
 	GraphSlamOptions o_;

@@ -6,6 +6,7 @@
 #include <limits>
 #include <numeric>
 #include <stdexcept>
+#include <utility>
 
 namespace offload_nav
 {
@@ -222,23 +223,10 @@ bool ParticleSlam::process(const float* ranges, size_t n, double angle_min, doub
 	if (inserted)
 	{
 		if (!first && matchable) weigh_and_resample(match_pts);
-		Keyframe kf;
-		kf.ranges.assign(ranges, ranges + n);
-		kf.angle_min = angle_min;
-		kf.angle_inc = angle_inc;
-		kf.range_min = range_min;
-		kf.range_max = range_max;
 		// A scan too short to be matched is no reference either (its points would be all the map a
 		// robot with that scanner has, and none of its scans is matched): it keeps no points.
-		if (sees_far)
-		{
-			line_normals(pts, spacing, 3, kf.nrm, kf.nok);
-			kf.pts = std::move(pts);
-			kf.pts.shrink_to_fit();	// scan_points reserved one per beam: 11.5 kB at 1440 beams
-		}
-		kf.path = path_;
-		kf.reach = reach;
-		kfs_.push_back(std::move(kf));
+		kfs_.push_back(make_keyframe(ranges, n, angle_min, angle_inc, range_min, range_max, std::move(pts), spacing,
+									 sees_far, path_, reach));
 		for (auto& p : particles_)
 		{
 			p.kf.push_back(p.pose);
@@ -269,9 +257,7 @@ const COccupancyGridMap2D& ParticleSlam::grid()
 	}
 	for (size_t i = rendered_.size(); i < kf.size(); ++i)
 	{
-		Keyframe& k = kfs_[i];
-		render_scan(*grid_, k.ranges, k.angle_min, k.angle_inc, k.range_min, k.range_max, o_.resolution,
-					o_.beam_gap_cells, o_.laser, kf[i]);
+		render_keyframe(*grid_, kfs_[i], o_, kf[i]);
 		rendered_.push_back(kf[i]);
 		// One particle: its history never changes, so the grid is never re-rendered and the ranges
 		// are not needed again (a 720-beam keyframe keeps 3 kB fewer; matching uses the points).

@@ -16,40 +16,36 @@
 //   * The proposal's odometry sample survives the match only along directions the scan leaves free (a
 //     corridor's axis: PL-ICP's prior), which is where drift comes from and where particles must
 //     differ; elsewhere every particle snaps onto its own map.
-// Every distance that depends on the scanner is derived from the scan as in the graph method.
+// Every distance that depends on the scanner is derived from the scan (scan_geometry.hpp), as in the
+// graph method.
 #pragma once
 
-#include "graph_slam.hpp"
+#include <mrpt/maps/COccupancyGridMap2D.h>
+#include <mrpt/poses/CPose2D.h>
+#include <mrpt/slam/CICP.h>
 
+#include "keyframe.hpp"
+#include "pl_icp.hpp"
+
+#include <array>
+#include <cstdint>
 #include <memory>
 #include <random>
 #include <vector>
 
 namespace offload_nav
 {
-struct ParticleSlamOptions
+// The particle back-end's options; the defaults are slam_rbpf.ini's, and scan_matching()'s slam_icp.ini's.
+struct ParticleSlamOptions : BackendOptions
 {
-	double resolution = 0.05;
-	double initial_extent = 20;	 // m, the grid's first square (it grows)
 	int particles = 30;
-	// Keyframes: as GraphSlamOptions (0 = keyframe_range_fraction of the median hit range).
-	double keyframe_distance = 0;
-	double keyframe_angle_deg = 10;
-	double keyframe_range_fraction = 0.15;
-	// Reference of a particle's match: the keyframes of the last local_map_reach x (median hit range)
-	// metres of path (at most local_map_max_keyframes) ...
-	double local_map_reach = 1.8;
-	int local_map_max_keyframes = 40;
-	// ... and older keyframes whose pose in this particle lies within revisit_reach x (median hit range)
-	// of its pose (at most revisit_max_keyframes, nearest first).
-	double revisit_reach = 0.5;
+	// A particle's match is against the recent keyframes (BackendOptions::local_map_*) and the older
+	// keyframes whose pose in this particle lies within revisit_reach x (median hit range) of its pose
+	// (at most revisit_max_keyframes, nearest first).
+	double revisit_reach = 1.0;
 	int revisit_max_keyframes = 20;
-	double beam_gap_cells = 4;
-	double min_hit_fraction = 0.05;
-	double min_match_range_cells = 0;  // see reaches_far_enough
-	double min_goodness = 0.5;
 	// Scan points a match uses, at most (every k-th of the thinned hits; 0 = all).
-	int max_match_points = 0;
+	int max_match_points = 200;
 	// Odometry noise of the proposal per scan: std of translation per metre driven, of rotation per
 	// radian turned and per metre driven.
 	double noise_xy_per_m = 0.1;
@@ -59,11 +55,20 @@ struct ParticleSlamOptions
 	// distance to the particle's map, sigma = likelihood_sigma_cells cells, cut at 3 sigma) times
 	// likelihood_points (how many independent points a scan is worth: gmapping's obsSigmaGain).
 	double likelihood_sigma_cells = 1.0;
-	double likelihood_points = 20;
+	double likelihood_points = 10;
 	// Resample when the effective sample size falls below this fraction of the particles.
 	double resample_threshold = 0.5;
 	uint32_t seed = 0;
-	LaserMount laser;
+
+	// The "icp" method: one particle and no proposal noise, i.e. plain scan matching (the weighing and
+	// resampling options then play no part).
+	static ParticleSlamOptions scan_matching()
+	{
+		ParticleSlamOptions o;
+		o.particles = 1;
+		o.noise_xy_per_m = o.noise_phi_per_rad = o.noise_phi_per_m = 0;
+		return o;
+	}
 };
 
 class ParticleSlam
@@ -71,7 +76,8 @@ class ParticleSlam
    public:
 	explicit ParticleSlam(ParticleSlamOptions o);
 
-	// As PoseGraphSlam::process.
+	// One scan (ranges in the laser frame, REP 117 conventions) and the odometry increment since the
+	// previous scan. Returns true if the scan became a keyframe.
 	bool process(const float* ranges, size_t n, double angle_min, double angle_inc, double range_min,
 				 double range_max, const mrpt::poses::CPose2D& odom_increment, double stamp);
 	void set_origin(const mrpt::poses::CPose2D& x0) { origin_ = x0; }
@@ -85,14 +91,6 @@ class ParticleSlam
 	bool last_degenerate() const { return particles_[best_].unmatched; }
 
    private:
-	struct Keyframe
-	{
-		std::vector<float> ranges;
-		double angle_min, angle_inc, range_min, range_max;
-		std::vector<Point2> pts, nrm;
-		std::vector<uint8_t> nok;
-		double path, reach;
-	};
 	struct Particle
 	{
 		mrpt::poses::CPose2D pose;

@@ -207,4 +207,27 @@ PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, cons
 		for (int k = 0; k < 3; ++k) res.hessian(a, k) = H(a, k) / (o.huber * o.huber);
 	return res;
 }
+
+// How well a match pins the translation down in its weakest direction: the smaller eigenvalue of
+// the translational block of the line residuals' information, as a std (m). A corridor seen without
+// doors or ends leaves its axis free (a large std): such a loop match could slide along it.
+double weakest_constraint(const PlIcpResult& r)
+{
+	const double a = r.hessian(0, 0), b = r.hessian(0, 1), c = r.hessian(1, 1);
+	const double lmin = 0.5 * (a + c) - std::sqrt(0.25 * (a - c) * (a - c) + b * b);
+	return lmin > 0 ? 1.0 / std::sqrt(lmin) : std::numeric_limits<double>::infinity();
+}
+
+void configure_coarse_icp(mrpt::slam::CICP& icp)
+{
+	auto& io = icp.options;
+	io.ICP_algorithm = mrpt::slam::icpClassic;
+	io.maxIterations = 60;
+	io.ALFA = 0.5;
+	io.onlyUniqueRobust = false;
+	io.corresponding_points_decimation = 1;	 // points are thinned already
+	io.skip_cov_calculation = true;
+	io.skip_quality_calculation = true;
+	io.doRANSAC = false;
+}
 }  // namespace offload_nav

@@ -9,6 +9,7 @@
 #include <mrpt/maps/CSimplePointsMap.h>
 #include <mrpt/math/CMatrixFixed.h>
 #include <mrpt/poses/CPose2D.h>
+#include <mrpt/slam/CICP.h>
 
 #include "kd_tree.hpp"
 
@@ -98,4 +99,11 @@ struct PlIcpResult
 // (PlIcpOptions::prior_std_*) holds it to `prior`.
 PlIcpResult pl_icp(const NormalCloud& ref, const std::vector<Point2>& scan, const mrpt::poses::CPose2D& start,
 				   const mrpt::poses::CPose2D& prior, const PlIcpOptions& o);
+
+// The translational std (m) of a match in its weakest direction (see pl_icp.cpp).
+double weakest_constraint(const PlIcpResult& r);
+
+// MRPT's point-to-point CICP as the back-ends' coarse stage: brings a guess that is far off within
+// PL-ICP's reach (the points are thinned already: no decimation, no covariance, no RANSAC).
+void configure_coarse_icp(mrpt::slam::CICP& icp);
 }  // namespace offload_nav

@@ -47,9 +47,9 @@ message(STATUS "_slam_core: MRPT ${mrpt-slam_VERSION}, pybind11 ${pybind11_VERSI
 
 set(_slam_dir ${CMAKE_CURRENT_LIST_DIR})
 add_library(_slam_core MODULE ${_slam_dir}/bindings.cpp ${_slam_dir}/correlative.cpp
-            ${_slam_dir}/graph_slam.cpp ${_slam_dir}/grid_export.cpp
-            ${_slam_dir}/kd_tree.cpp ${_slam_dir}/particle_slam.cpp ${_slam_dir}/pl_icp.cpp
-            ${_slam_dir}/slam_core.cpp)
+            ${_slam_dir}/graph_slam.cpp ${_slam_dir}/grid_export.cpp ${_slam_dir}/kd_tree.cpp
+            ${_slam_dir}/keyframe.cpp ${_slam_dir}/particle_slam.cpp ${_slam_dir}/pl_icp.cpp
+            ${_slam_dir}/scan_geometry.cpp ${_slam_dir}/slam_core.cpp)
 target_link_libraries(_slam_core PRIVATE pybind11::module ${_slam_mrpt_targets})
 # -O2 on purpose (after the build type's flags, so it wins): MRPT itself is built -O2 by Debian and -O3
 # buys nothing measurable here; warnings on for our file only.

@@ -2,6 +2,7 @@
 #include "slam_core.hpp"
 
 #include <fstream>
+#include <type_traits>
 
 namespace
 {
@@ -13,14 +14,89 @@ std::string read_text_file(const std::string& path)
 	ss << f.rdbuf();
 	return ss.str();
 }
+
+void check_method(const std::string& method)
+{
+	if (method != "icp" && method != "rbpf" && method != "graph")
+		throw std::invalid_argument("method must be 'icp', 'rbpf' or 'graph', got '" + method + "'");
+}
+
+// The defaults of the particle back-end's methods: "icp" is one particle without proposal noise.
+offload_nav::ParticleSlamOptions particle_defaults(const std::string& method)
+{
+	return method == "icp" ? offload_nav::ParticleSlamOptions::scan_matching() : offload_nav::ParticleSlamOptions{};
+}
+
+// The ini keys of each options struct, named as its fields: read_options reads them, default_options
+// lists them. Not ini keys: initial_extent (map_size), the laser mount and the seed (construction
+// arguments).
+#define OFFLOAD_NAV_INI_KEY(field) f(#field, o.field)
+
+template <class F>
+void ini_keys(offload_nav::BackendOptions& o, F&& f)
+{
+	OFFLOAD_NAV_INI_KEY(resolution);
+	OFFLOAD_NAV_INI_KEY(keyframe_distance);
+	OFFLOAD_NAV_INI_KEY(keyframe_angle_deg);
+	OFFLOAD_NAV_INI_KEY(keyframe_range_fraction);
+	OFFLOAD_NAV_INI_KEY(local_map_reach);
+	OFFLOAD_NAV_INI_KEY(local_map_max_keyframes);
+	OFFLOAD_NAV_INI_KEY(beam_gap_cells);
+	OFFLOAD_NAV_INI_KEY(min_hit_fraction);
+	OFFLOAD_NAV_INI_KEY(min_match_range_cells);
+	OFFLOAD_NAV_INI_KEY(min_goodness);
+}
+
+template <class F>
+void ini_keys(offload_nav::GraphSlamOptions& o, F&& f)
+{
+	ini_keys(static_cast<offload_nav::BackendOptions&>(o), f);
+	OFFLOAD_NAV_INI_KEY(loop_radius);
+	OFFLOAD_NAV_INI_KEY(loop_radius_growth);
+	OFFLOAD_NAV_INI_KEY(loop_radius_max);
+	OFFLOAD_NAV_INI_KEY(loop_min_path);
+	OFFLOAD_NAV_INI_KEY(loop_submap_reach);
+	OFFLOAD_NAV_INI_KEY(loop_window);
+	OFFLOAD_NAV_INI_KEY(loop_window_max);
+	OFFLOAD_NAV_INI_KEY(loop_window_phi_deg);
+	OFFLOAD_NAV_INI_KEY(loop_min_score);
+	OFFLOAD_NAV_INI_KEY(loop_ambiguity);
+	OFFLOAD_NAV_INI_KEY(loop_min_goodness);
+	OFFLOAD_NAV_INI_KEY(loop_max_weak_std);
+	OFFLOAD_NAV_INI_KEY(loop_max_conflict);
+	OFFLOAD_NAV_INI_KEY(loop_confirmations);
+	OFFLOAD_NAV_INI_KEY(loop_confirm_path);
+	OFFLOAD_NAV_INI_KEY(loop_candidates);
+	OFFLOAD_NAV_INI_KEY(loop_outlier_trans);
+	OFFLOAD_NAV_INI_KEY(loop_outlier_rot_deg);
+	OFFLOAD_NAV_INI_KEY(edge_std_xy);
+	OFFLOAD_NAV_INI_KEY(odom_std_factor);
+	OFFLOAD_NAV_INI_KEY(optimizer_iterations);
+	OFFLOAD_NAV_INI_KEY(optimize_every);
+}
+
+template <class F>
+void ini_keys(offload_nav::ParticleSlamOptions& o, F&& f)
+{
+	ini_keys(static_cast<offload_nav::BackendOptions&>(o), f);
+	OFFLOAD_NAV_INI_KEY(particles);
+	OFFLOAD_NAV_INI_KEY(revisit_reach);
+	OFFLOAD_NAV_INI_KEY(revisit_max_keyframes);
+	OFFLOAD_NAV_INI_KEY(max_match_points);
+	OFFLOAD_NAV_INI_KEY(noise_xy_per_m);
+	OFFLOAD_NAV_INI_KEY(noise_phi_per_rad);
+	OFFLOAD_NAV_INI_KEY(noise_phi_per_m);
+	OFFLOAD_NAV_INI_KEY(likelihood_sigma_cells);
+	OFFLOAD_NAV_INI_KEY(likelihood_points);
+	OFFLOAD_NAV_INI_KEY(resample_threshold);
+}
+#undef OFFLOAD_NAV_INI_KEY
 }  // namespace
 
 GridSlam::GridSlam(SlamCoreOptions o) : opts_(std::move(o))
 {
-	if (opts_.method != "icp" && opts_.method != "rbpf" && opts_.method != "graph")
-		throw std::invalid_argument("method must be 'icp', 'rbpf' or 'graph', got '" + opts_.method + "'");
-	for (double v : {opts_.resolution, opts_.map_size, opts_.laser_x, opts_.laser_y, opts_.laser_z,
-					 opts_.laser_yaw})
+	check_method(opts_.method);
+	for (double v : {opts_.resolution, opts_.map_size, opts_.laser.x, opts_.laser.y, opts_.laser_z, opts_.laser.yaw})
 		if (!std::isfinite(v)) throw std::invalid_argument("non-finite construction parameter");
 	// The ini is read once: reset() rebuilds from this exact text, whatever happens to the file.
 	cfg_.setContent(read_text_file(opts_.ini_path));
@@ -79,77 +155,38 @@ std::array<double, 3> GridSlam::pose() const
 	return {p.x(), p.y(), p.phi()};
 }
 
-offload_nav::GraphSlamOptions GridSlam::graph_options() const
+template <class Options>
+Options GridSlam::read_options(Options o) const
 {
-	offload_nav::GraphSlamOptions g;
-	const auto& s = opts_.section;
-	g.resolution = opts_.resolution > 0 ? opts_.resolution : cfg_.read_double(s, "resolution", g.resolution);
-	g.keyframe_distance = cfg_.read_double(s, "keyframe_distance", g.keyframe_distance);
-	g.keyframe_angle_deg = cfg_.read_double(s, "keyframe_angle_deg", g.keyframe_angle_deg);
-	g.keyframe_range_fraction = cfg_.read_double(s, "keyframe_range_fraction", g.keyframe_range_fraction);
-	g.local_map_reach = cfg_.read_double(s, "local_map_reach", g.local_map_reach);
-	g.local_map_max_keyframes = cfg_.read_int(s, "local_map_max_keyframes", g.local_map_max_keyframes);
-	g.beam_gap_cells = cfg_.read_double(s, "beam_gap_cells", g.beam_gap_cells);
-	g.min_hit_fraction = cfg_.read_double(s, "min_hit_fraction", g.min_hit_fraction);
-	g.min_match_range_cells = cfg_.read_double(s, "min_match_range_cells", g.min_match_range_cells);
-	g.min_goodness = cfg_.read_double(s, "min_goodness", g.min_goodness);
-	g.loop_radius = cfg_.read_double(s, "loop_radius", g.loop_radius);
-	g.loop_radius_growth = cfg_.read_double(s, "loop_radius_growth", g.loop_radius_growth);
-	g.loop_radius_max = cfg_.read_double(s, "loop_radius_max", g.loop_radius_max);
-	g.loop_min_path = cfg_.read_double(s, "loop_min_path", g.loop_min_path);
-	g.loop_submap_reach = cfg_.read_double(s, "loop_submap_reach", g.loop_submap_reach);
-	g.loop_min_goodness = cfg_.read_double(s, "loop_min_goodness", g.loop_min_goodness);
-	g.loop_window = cfg_.read_double(s, "loop_window", g.loop_window);
-	g.loop_window_max = cfg_.read_double(s, "loop_window_max", g.loop_window_max);
-	g.loop_window_phi_deg = cfg_.read_double(s, "loop_window_phi_deg", g.loop_window_phi_deg);
-	g.loop_min_score = cfg_.read_double(s, "loop_min_score", g.loop_min_score);
-	g.loop_ambiguity = cfg_.read_double(s, "loop_ambiguity", g.loop_ambiguity);
-	g.loop_confirmations = cfg_.read_int(s, "loop_confirmations", g.loop_confirmations);
-	g.loop_confirm_path = cfg_.read_double(s, "loop_confirm_path", g.loop_confirm_path);
-	g.loop_candidates = cfg_.read_int(s, "loop_candidates", g.loop_candidates);
-	g.loop_outlier_trans = cfg_.read_double(s, "loop_outlier_trans", g.loop_outlier_trans);
-	g.loop_outlier_rot_deg = cfg_.read_double(s, "loop_outlier_rot_deg", g.loop_outlier_rot_deg);
-	g.edge_std_xy = cfg_.read_double(s, "edge_std_xy", g.edge_std_xy);
-	g.odom_std_factor = cfg_.read_double(s, "odom_std_factor", g.odom_std_factor);
-	g.optimizer_iterations = cfg_.read_int(s, "optimizer_iterations", g.optimizer_iterations);
-	g.optimize_every = cfg_.read_int(s, "optimize_every", g.optimize_every);
-	g.loop_max_weak_std = cfg_.read_double(s, "loop_max_weak_std", g.loop_max_weak_std);
-	g.loop_max_conflict = cfg_.read_double(s, "loop_max_conflict", g.loop_max_conflict);
-	g.laser_x = opts_.laser_x;
-	g.laser_y = opts_.laser_y;
-	g.laser_yaw = opts_.laser_yaw;
-	if (opts_.map_size > 0) g.initial_extent = opts_.map_size;
-	return g;
+	const std::string& s = opts_.section;
+	ini_keys(o, [&](const char* key, auto& v) {
+		if constexpr (std::is_same_v<std::decay_t<decltype(v)>, int>)
+			v = cfg_.read_int(s, key, v);
+		else
+			v = cfg_.read_double(s, key, v);
+	});
+	if (opts_.resolution > 0) o.resolution = opts_.resolution;
+	if (opts_.map_size > 0) o.initial_extent = opts_.map_size;
+	o.laser = opts_.laser;
+	return o;
 }
 
-offload_nav::ParticleSlamOptions GridSlam::particle_options() const
+GridSlam::OptionDefaults GridSlam::default_options(const std::string& method)
 {
-	offload_nav::ParticleSlamOptions g;
-	const auto& s = opts_.section;
-	g.resolution = opts_.resolution > 0 ? opts_.resolution : cfg_.read_double(s, "resolution", g.resolution);
-	g.particles = opts_.particles > 0 ? opts_.particles : cfg_.read_int(s, "particles", g.particles);
-	g.keyframe_distance = cfg_.read_double(s, "keyframe_distance", g.keyframe_distance);
-	g.keyframe_angle_deg = cfg_.read_double(s, "keyframe_angle_deg", g.keyframe_angle_deg);
-	g.keyframe_range_fraction = cfg_.read_double(s, "keyframe_range_fraction", g.keyframe_range_fraction);
-	g.local_map_reach = cfg_.read_double(s, "local_map_reach", g.local_map_reach);
-	g.local_map_max_keyframes = cfg_.read_int(s, "local_map_max_keyframes", g.local_map_max_keyframes);
-	g.revisit_reach = cfg_.read_double(s, "revisit_reach", g.revisit_reach);
-	g.revisit_max_keyframes = cfg_.read_int(s, "revisit_max_keyframes", g.revisit_max_keyframes);
-	g.beam_gap_cells = cfg_.read_double(s, "beam_gap_cells", g.beam_gap_cells);
-	g.min_hit_fraction = cfg_.read_double(s, "min_hit_fraction", g.min_hit_fraction);
-	g.min_match_range_cells = cfg_.read_double(s, "min_match_range_cells", g.min_match_range_cells);
-	g.min_goodness = cfg_.read_double(s, "min_goodness", g.min_goodness);
-	g.noise_xy_per_m = cfg_.read_double(s, "noise_xy_per_m", g.noise_xy_per_m);
-	g.noise_phi_per_rad = cfg_.read_double(s, "noise_phi_per_rad", g.noise_phi_per_rad);
-	g.noise_phi_per_m = cfg_.read_double(s, "noise_phi_per_m", g.noise_phi_per_m);
-	g.likelihood_sigma_cells = cfg_.read_double(s, "likelihood_sigma_cells", g.likelihood_sigma_cells);
-	g.likelihood_points = cfg_.read_double(s, "likelihood_points", g.likelihood_points);
-	g.resample_threshold = cfg_.read_double(s, "resample_threshold", g.resample_threshold);
-	g.max_match_points = cfg_.read_int(s, "max_match_points", g.max_match_points);
-	g.seed = static_cast<uint32_t>(opts_.seed >= 0 ? opts_.seed : 0);
-	g.laser = {opts_.laser_x, opts_.laser_y, opts_.laser_yaw};
-	if (opts_.map_size > 0) g.initial_extent = opts_.map_size;
-	return g;
+	check_method(method);
+	OptionDefaults out;
+	const auto list = [&](const char* key, auto& v) { out.emplace_back(key, v); };
+	if (method == "graph")
+	{
+		offload_nav::GraphSlamOptions o;
+		ini_keys(o, list);
+	}
+	else
+	{
+		offload_nav::ParticleSlamOptions o = particle_defaults(method);
+		ini_keys(o, list);
+	}
+	return out;
 }
 
 void GridSlam::build(const CPose2D* x0)
@@ -160,12 +197,15 @@ void GridSlam::build(const CPose2D* x0)
 	particle_.reset();
 	if (opts_.method == "graph")
 	{
-		graph_ = std::make_unique<offload_nav::PoseGraphSlam>(graph_options());
+		graph_ = std::make_unique<offload_nav::PoseGraphSlam>(read_options(offload_nav::GraphSlamOptions{}));
 		if (x0) graph_->set_origin(*x0);
 	}
 	else
 	{
-		particle_ = std::make_unique<offload_nav::ParticleSlam>(particle_options());
+		offload_nav::ParticleSlamOptions o = read_options(particle_defaults(opts_.method));
+		if (opts_.particles > 0) o.particles = opts_.particles;
+		o.seed = static_cast<uint32_t>(opts_.seed >= 0 ? opts_.seed : 0);
+		particle_ = std::make_unique<offload_nav::ParticleSlam>(o);
 		if (x0) particle_->set_origin(*x0);
 	}
 	have_prev_odo_ = false;

@@ -1,8 +1,10 @@
 // offload_nav._slam_core: the GridSlam class (the scan-to-map / particle-filter and pose-graph back-ends
 // behind one interface). Its parts live in files by job:
-//   slam_core.cpp       construction, the back-ends' options, scan processing
+//   slam_core.cpp       construction, the back-ends' options (the ini's keys), scan processing
 //   particle_slam.cpp   icp and rbpf: scan-to-map matching against keyframes, one or many particles
-//   graph_slam.cpp      graph: keyframes in an MRPT pose graph with loop closures; keyframe rendering
+//   graph_slam.cpp      graph: keyframes in an MRPT pose graph with loop closures
+//   keyframe.cpp        what both back-ends share: their common options, keyframes and their rendering
+//   scan_geometry.cpp   hits, scanner-derived distances, a scan's points, rendering a scan into a grid
 //   pl_icp.cpp          point-to-line ICP;  correlative.cpp  the loop-closure search
 //   grid_export.cpp     the grid's export (occupancy probabilities) and entropy
 //   bindings.cpp        the Python module
@@ -15,7 +17,9 @@
 //           the recent keyframes and the old ones near the pose (particle_slam.hpp); fast
 //   "rbpf"  ParticleSlam with many particles: gmapping's Rao-Blackwellised particle filter
 //   "graph" PoseGraphSlam: keyframes in an MRPT pose graph with loop closures (graph_slam.hpp)
-// Options come from an .ini file (config/slam_<method>.ini), read once with MRPT's config parser.
+// Options come from an .ini file (config/slam_<method>.ini), read once with MRPT's config parser; a key
+// the ini leaves out keeps its option struct's default, and the defaults are the shipped inis' values
+// ("icp": ParticleSlamOptions::scan_matching(), slam_icp.ini; test_slam_core.py holds them together).
 #pragma once
 
 #include <mrpt/version.h>
@@ -39,6 +43,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <variant>
 #include <vector>
 
 #if MRPT_VERSION < 0x250
@@ -85,7 +91,8 @@ struct SlamCoreOptions
 	double resolution = 0;	// <= 0: keep the ini value
 	double map_size = 0;  // <= 0: 20 m; else initial square extent (m), grows anyway
 	int particles = 0;	// <= 0: keep the ini's particles (rbpf only)
-	double laser_x = 0, laser_y = 0, laser_z = 0, laser_yaw = 0;
+	offload_nav::LaserMount laser;	// the laser's pose on the base
+	double laser_z = 0;				// its height: checked, not used (the back-ends are planar)
 	long seed = 0;	// seed of the rbpf's proposal noise, reapplied on every reset (< 0: 0)
 	// true: the map frame is the odometry frame (the first scan's pose is its odometry pose), so SLAM
 	// instances started at different times share one frame; false: the first pose is the origin.
@@ -141,6 +148,10 @@ class GridSlam
 	Entropy entropy() const;
 
 	const SlamCoreOptions& options() const { return opts_; }
+	// Every ini key a method reads, with its default (what a key absent from the ini gets): "icp" has
+	// ParticleSlamOptions::scan_matching()'s, "rbpf" ParticleSlamOptions', "graph" GraphSlamOptions'.
+	using OptionDefaults = std::vector<std::pair<std::string, std::variant<int, double>>>;
+	static OptionDefaults default_options(const std::string& method);
 	double last_update_ms() const { return last_update_ms_; }
 	size_t n_updates() const { return n_updates_; }
 	size_t n_keyframes() const { return n_keyframes_; }
@@ -149,9 +160,10 @@ class GridSlam
 	std::string method() const { return opts_.method; }
 
    private:
-	// The back-ends' options: keys of the ini section, defaults of their option structs.
-	offload_nav::GraphSlamOptions graph_options() const;
-	offload_nav::ParticleSlamOptions particle_options() const;
+	// The back-end's options: the keys of the ini section over the defaults of its option struct, then
+	// the construction overrides.
+	template <class Options>
+	Options read_options(Options o) const;
 
 	// x0: the initial pose (nullptr: the origin).
 	void build(const CPose2D* x0 = nullptr);
