@@ -7,6 +7,7 @@ a missing extension fails these tests rather than skipping them.
 """
 from __future__ import annotations
 
+import configparser
 import math
 
 import numpy as np
@@ -433,6 +434,38 @@ def test_overrides_reach_mrpt():
     assert g.origin_x == pytest.approx(-4.0) and g.width == 80
 
 
+# The keys slam_icp.ini leaves out: weighing and resampling, which play no part with one particle.
+ICP_UNUSED_KEYS = {"likelihood_sigma_cells", "likelihood_points", "resample_threshold"}
+
+
+def ini_values(path) -> dict:
+    parser = configparser.ConfigParser(interpolation=None)
+    parser.optionxform = str      # keys as written
+    parser.read_string(path.read_text(), source=str(path))
+    return {k: float(v) for k, v in parser["MappingApplication"].items()}
+
+
+@pytest.mark.parametrize("method", slam.METHODS)
+def test_option_defaults_are_the_shipped_ini(method):
+    """The core's defaults (what a key the ini leaves out gets) are config/slam_<method>.ini's values;
+    every key there is one the core reads, and every option is stated there (icp: not the unused ones)."""
+    from offload_nav import _slam_core
+    defaults = _slam_core.default_options(method)
+    path = slam.SlamConfig(method=method).ini_path()
+    ini = ini_values(path)
+    assert sorted(set(ini) - set(defaults)) == [], f"{path.name}: keys the core does not read"
+    assert set(defaults) - set(ini) == (ICP_UNUSED_KEYS if method == "icp" else set()), \
+        f"{path.name}: options it does not state"
+    drifted = {k: (ini[k], defaults[k]) for k in ini if ini[k] != defaults[k]}
+    assert drifted == {}, f"{path.name} (ini value, default) differ"
+
+
+def test_default_options_of_an_unknown_method_are_refused():
+    from offload_nav import _slam_core
+    with pytest.raises(ValueError, match="'gmapping'"):
+        _slam_core.default_options("gmapping")
+
+
 FIRST_USE_IN_THREADS = r"""
 import threading
 import numpy as np
@@ -460,7 +493,7 @@ def test_first_scans_of_several_instances_at_once_in_threads_do_not_deadlock():
     """cloud_slam with two clients calls process() from two rospy threads at once, first thing after
     start. pybind11 2.10 (Debian 12) looks numpy's API up lazily in a C++ static on first use; a thread
     that got there first imports numpy with the GIL released while another waits on the static holding
-    the GIL: the server froze (seen in CI). The module now does that look-up when it is imported."""
+    the GIL: the server froze. The module now does that look-up when it is imported."""
     import subprocess
     import sys
     proc = subprocess.run([sys.executable, "-c", FIRST_USE_IN_THREADS], capture_output=True, text=True, timeout=60)
