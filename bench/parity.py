@@ -37,7 +37,7 @@ def ros_episodes(master: str, world: str, seeds: int, queue) -> None:
     os.environ["ROS_MASTER_URI"] = master
     import rospy
     from offload_nav.core.paths import resolve
-    from offload_nav.nodes.ros_env import NavigationEnvROS
+    from offload_nav.ros.ros_env import NavigationEnvROS
     from offload_nav.world import load_world
     rospy.init_node("parity_bench", anonymous=True)
     env = NavigationEnvROS(load_world(resolve(world, "worlds")), max_episode_time=150.0, service_timeout=60.0)

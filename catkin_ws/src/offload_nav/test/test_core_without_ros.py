@@ -1,4 +1,5 @@
-"""The core (everything outside offload_nav.nodes) imports without rospy or a master."""
+"""The core imports without rospy or a master: everything but the nodes, the ROS adapters (ros/), the
+messages and the two ROS command-line tools (log2bag writes bags, operator calls a service)."""
 import subprocess
 import sys
 from pathlib import Path
@@ -16,11 +17,13 @@ sys.path.insert(0, %r)
 import pkgutil, importlib, offload_nav
 n = 0
 for top in pkgutil.iter_modules(offload_nav.__path__):
-    if top.name in ('nodes', 'msg', 'srv'):
+    if top.name in ('nodes', 'ros', 'msg', 'srv'):
         continue
     mod = importlib.import_module('offload_nav.' + top.name)
     n += 1
     for sub in pkgutil.iter_modules(getattr(mod, '__path__', [])):
+        if f'{top.name}.{sub.name}' in ('cli.log2bag', 'cli.operator_cli'):
+            continue
         importlib.import_module(f'offload_nav.{top.name}.{sub.name}')
         n += 1
 print(n, 'ok')

@@ -310,7 +310,7 @@ def test_features_known_fraction_in_update():
 def test_grid_convert_round_trip_and_malformed():
     pytest.importorskip("nav_msgs")
     genpy = pytest.importorskip("genpy")
-    from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells, grid_from_msg, grid_to_msg, metadata
+    from offload_nav.ros.grid_convert import NumpyOccupancyGrid, cells, grid_from_msg, grid_to_msg, metadata
 
     g = Grid(np.array([[-1, 0, 100], [50, 3, -1]], dtype=np.int8), 0.05, -1.25, 2.5)
     stamp = genpy.Time(12, 500)

@@ -118,6 +118,9 @@ def test_install_space_holds_the_package(installed):
     pkg = next((installed.prefix / "lib").glob("python3*/dist-packages/offload_nav"))
     for module in ("_slam_core", "_planner_core", "_nav_core", "_sim_core"):
         assert list(pkg.glob(f"{module}*.so")), f"C++ module {module} not installed in {pkg}"
+    src = PKG / "src" / "offload_nav"
+    missing = sorted(str(p.relative_to(src)) for p in src.rglob("*.py") if not (pkg / p.relative_to(src)).is_file())
+    assert not missing, f"modules of src/offload_nav not installed in {pkg} (setup.py's PACKAGES?): {missing}"
     # and the installed package is the one Python and ROS find (nothing from the source tree or devel)
     out = subprocess.run(installed.command(
         "python -c 'import offload_nav, offload_nav._slam_core as s, offload_nav._planner_core as p; "

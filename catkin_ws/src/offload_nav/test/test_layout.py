@@ -1,24 +1,30 @@
-"""The package layout is the architecture: which subsystem may import which, ROS only in nodes/, no
-import circles (every import counts, also those inside functions)."""
+"""The package layout is the architecture: which subsystem may import which, ROS only in the adapters
+(ros/), the nodes and the CLIs, no import circles (every import counts, also those inside functions);
+nodes/ holds the nodes, cli/ the command-line tools."""
 import ast
 from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "offload_nav"
+PKG = Path(__file__).resolve().parents[1]
+SRC = PKG / "src" / "offload_nav"
 ROS = {"rospy", "tf2_ros", "actionlib", "rosgraph", "rosnode", "roslib", "rosbag", "genpy", "rostest",
        "geometry_msgs", "sensor_msgs", "nav_msgs", "std_msgs", "std_srvs", "visualization_msgs",
        "move_base_msgs", "actionlib_msgs", "rosgraph_msgs", "tf2_msgs", "interactive_markers"}
+MESSAGES = {"msg", "srv"}     # offload_nav.msg / .srv: generated ROS messages and services
 SUBSYSTEMS = ("world", "sim", "slam", "net", "nav")
+ROS_FREE = ("core", *SUBSYSTEMS, "agents", "offload")
 ALLOWED = {   # subpackage -> the subpackages it may import (besides itself)
     "core": set(),
     "world": {"core"},
     **{s: {"core", "world"} for s in SUBSYSTEMS if s != "world"},
     "agents": {"core"},
     "offload": {"core", "world", "sim", "slam", "net", "nav", "agents"},
-    "cli": {"core", "world", "sim", "slam", "net", "nav", "agents", "offload", "nodes"},
-    "nodes": {"core", "world", "sim", "slam", "net", "nav", "agents", "offload", "msg", "srv"},
+    "ros": {*ROS_FREE, *MESSAGES},                  # the ROS adapters
+    "nodes": {*ROS_FREE, "ros", *MESSAGES},
+    "cli": {*ROS_FREE, "ros", *MESSAGES},
 }
+USES_ROS = {"ros", "nodes", "cli"}
 NATIVE = {"_slam_core": {"slam"}, "_planner_core": {"nav"}, "_nav_core": {"nav"}, "_sim_core": {"sim"}}    # the C++ modules and who may load them
 
 
@@ -68,8 +74,10 @@ def test_imports_follow_the_layers(name):
     bad = []
     for target, line in imports_of(name, MODULES[name]):
         root = target.split(".")[0]
-        if root in ROS and own != "nodes":
-            bad.append(f"line {line}: {target} (ROS outside nodes/)")
+        if root in ROS and own not in USES_ROS:
+            bad.append(f"line {line}: {target} (ROS outside {', '.join(f'{u}/' for u in sorted(USES_ROS))})")
+        if root == "argparse" and own != "cli":
+            bad.append(f"line {line}: argparse (a command line belongs in cli/)")
         if root != "offload_nav" or target == "offload_nav":
             continue
         other = subsystem(target)
@@ -78,6 +86,8 @@ def test_imports_follow_the_layers(name):
                 bad.append(f"line {line}: {target} (the C++ module belongs to {NATIVE[other]})")
         elif other != own and other not in ALLOWED.get(own, set()):
             bad.append(f"line {line}: {target} ({own} may import {sorted(ALLOWED.get(own, set())) or 'nothing'})")
+        elif other == own == "nodes" and target != name:
+            bad.append(f"line {line}: {target} (a node imports no other node: what two share is an adapter in ros/)")
     assert not bad, f"{MODULES[name]}:\n" + "\n".join(bad)
 
 
@@ -115,3 +125,56 @@ def test_test_only_code_is_not_shipped():
     for path in SRC.rglob("*.py"):
         text = path.read_text()
         assert "toy_envs" not in text and "def world_grid" not in text and "def rss_bytes" not in text, path
+
+
+# --- nodes/, ros/, cli/ and what installs them ---------------------------------------------------
+
+def script_mains() -> dict:
+    """scripts/<name> -> the modules it imports ``main`` from."""
+    out = {}
+    for f in sorted((PKG / "scripts").iterdir()):
+        tree = ast.parse(f.read_text(), str(f))
+        out[f.name] = [n.module for n in ast.walk(tree)
+                       if isinstance(n, ast.ImportFrom) and any(a.name == "main" for a in n.names)]
+    return out
+
+
+SCRIPTS = script_mains()
+
+
+@pytest.mark.parametrize("script", sorted(SCRIPTS))
+def test_every_script_starts_a_node_or_a_command_line_tool(script):
+    """scripts/<name> runs the main of nodes/<name>_node.py (a node) or of a module in cli/ (a tool)."""
+    mains = SCRIPTS[script]
+    assert len(mains) == 1, f"scripts/{script} imports main from {mains or 'nothing'}, not from one module"
+    target = mains[0]
+    assert target in MODULES, f"scripts/{script}: {target} is no module of the package"
+    assert target == f"offload_nav.nodes.{script}_node" or subsystem(target) == "cli", \
+        f"scripts/{script} runs {target}: a node's script runs offload_nav.nodes.{script}_node, a tool's a cli/ module"
+
+
+def test_nodes_holds_only_the_nodes():
+    """Every module in nodes/ is a node a script starts: what nodes share is an adapter (ros/), a
+    command-line tool lives in cli/."""
+    started = {m for mains in SCRIPTS.values() for m in mains}
+    stray = sorted(m for m in MODULES if subsystem(m) == "nodes" and m != "offload_nav.nodes" and m not in started)
+    assert not stray, f"nodes/ holds modules no script starts (adapters belong in ros/, tools in cli/): {stray}"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if subsystem(m) == "ros" and m != "offload_nav.ros"))
+def test_every_adapter_speaks_ros(name):
+    """A module in ros/ imports ROS (rospy, a message package or offload_nav's messages); one that does
+    not is ROS-free and belongs in its subsystem, where the training env can use it."""
+    targets = [t for t, _ in imports_of(name, MODULES[name])]
+    assert any(t.split(".")[0] in ROS or (t.startswith("offload_nav.") and subsystem(t) in MESSAGES)
+               for t in targets), f"{MODULES[name]} imports no ROS: move it out of ros/ ({targets})"
+
+
+def test_setup_py_installs_every_subpackage():
+    """catkin installs the packages setup.py lists: they must be the folders of src/offload_nav."""
+    tree = ast.parse((PKG / "setup.py").read_text())
+    assign = next(n for n in tree.body if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "PACKAGES")
+    listed = eval(compile(ast.Expression(assign.value), "setup.py", "eval"))     # the repository's own setup.py
+    on_disk = ["offload_nav"] + [f"offload_nav.{d.name}" for d in sorted(SRC.iterdir()) if (d / "__init__.py").is_file()]
+    assert sorted(listed) == sorted(on_disk), f"setup.py PACKAGES {sorted(listed)}; src/offload_nav holds {on_disk}"
+

@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("rospy")
 pytest.importorskip("tf2_ros")
 LinkState = pytest.importorskip("offload_nav.msg").LinkState
-from offload_nav.nodes.live_state import LiveState  # noqa: E402
+from offload_nav.ros.live_state import LiveState  # noqa: E402
 
 
 def blocked(link, received=10.0, now=11.0, timeout=3.0):

@@ -68,7 +68,7 @@ def test_a_bad_start_is_one_named_fatal_line_and_exit_1(master, tmp_path, script
 
 def test_a_timer_publishing_into_the_shutdown_ends_quietly_and_raises_otherwise(monkeypatch):
     rospy = pytest.importorskip("rospy")
-    from offload_nav.nodes.startup import shutdown_safe
+    from offload_nav.ros.startup import shutdown_safe
 
     def publish(_event):
         raise rospy.ROSException("publish() to a closed topic")

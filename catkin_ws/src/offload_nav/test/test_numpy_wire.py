@@ -10,7 +10,7 @@ from sensor_msgs.msg import LaserScan  # noqa: E402
 
 from offload_nav.core.scan_codec import scan_message_bytes  # noqa: E402
 from offload_nav.nodes.cloud_link_node import prepare_scan  # noqa: E402
-from offload_nav.nodes.numpy_wire import NumpyLaserScan  # noqa: E402
+from offload_nav.ros.numpy_wire import NumpyLaserScan  # noqa: E402
 
 
 def plain_scan(ranges, intensities=(), range_max=12.0):

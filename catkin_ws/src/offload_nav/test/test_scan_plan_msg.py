@@ -6,8 +6,8 @@ import pytest
 
 rospy = pytest.importorskip("rospy")
 from offload_nav.msg import ScanPlan as ScanPlanMsg  # noqa: E402
-from offload_nav.nodes.scan_plan import plan_msg, plan_of  # noqa: E402
 from offload_nav.offload.actions import ActionSet, ScanPlan, ScanRange  # noqa: E402
+from offload_nav.ros.scan_plan import plan_msg, plan_of  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -24,8 +24,8 @@ from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
 from offload_nav.net.cloud_link import episode_link_rng
 from offload_nav.net.link_model import LinkConfig, LinkModel
-from offload_nav.nodes.grid_convert import cells
-from offload_nav.nodes.numpy_wire import NumpyLaserScan, NumpyOccupancyGrid
+from offload_nav.ros.grid_convert import cells
+from offload_nav.ros.numpy_wire import NumpyLaserScan, NumpyOccupancyGrid
 from offload_nav.srv import ResetLink, ResetLinkRequest
 from offload_nav.world import load_world
 

@@ -13,7 +13,7 @@ from std_msgs.msg import Bool
 
 from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.msg import LinkState, MapFeatures
-from offload_nav.nodes.numpy_wire import NumpyOccupancyGrid
+from offload_nav.ros.numpy_wire import NumpyOccupancyGrid
 
 
 def known(msg):

@@ -25,9 +25,9 @@ from visualization_msgs.msg import InteractiveMarkerFeedback, InteractiveMarkerI
 
 from fault_helpers import Recorder, wait_for_subscribers
 from offload_nav.msg import Collision, LinkState, OffloadDecision, OperatorCommand
-from offload_nav.nodes import convert
 from offload_nav.offload import mdp
 from offload_nav.offload.corrections import read_corrections
+from offload_nav.ros import convert
 from offload_nav.srv import SetOperator
 
 T0, RATE, SPEED = 100.0, 2.0, 0.5

@@ -8,10 +8,10 @@ import rostest
 
 from offload_nav.core.episode import run_episode
 from offload_nav.core.paths import package_dir, resolve
-from offload_nav.nodes.ros_env import NavigationEnvROS
 from offload_nav.offload.baselines import make_policy
 from offload_nav.offload.env import EnvConfig, OffloadNavEnv
 from offload_nav.offload.parity import METRICS, compare, failures
+from offload_nav.ros.ros_env import NavigationEnvROS
 from offload_nav.world import load_world
 
 SHIPPED = str(package_dir() / "models" / "offload_ddqn.pt")

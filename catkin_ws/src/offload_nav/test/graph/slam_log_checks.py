@@ -25,8 +25,8 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
 from tf2_msgs.msg import TFMessage
 
-from offload_nav.nodes import convert
-from offload_nav.nodes.log2bag import write_bag
+from offload_nav.cli.log2bag import write_bag
+from offload_nav.ros import convert
 from offload_nav.slam.log_convert import plan_log
 from offload_nav.slam.metric import read_relations, score
 

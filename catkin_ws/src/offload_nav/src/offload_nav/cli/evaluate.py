@@ -5,7 +5,7 @@
 
 Runs each (policy, world, seed) episode in the fast env (with the scan ranges the policy was trained
 on: a three-range policy gets a three-action env) (``--ros``: through the running ROS graph,
-see :class:`offload_nav.nodes.ros_env.NavigationEnvROS`), appends it to ``episodes.csv`` and its
+see :class:`offload_nav.ros.ros_env.NavigationEnvROS`), appends it to ``episodes.csv`` and its
 trajectory to ``trajectories.jsonl`` as soon as it ends (an interrupted run started again skips the
 episodes already there), then writes ``summary.csv`` and ``summary.md`` (per policy and split: mean
 and standard error of success rate, time to goal, path length, collisions, cloud queries, bytes,
@@ -454,7 +454,7 @@ def make_eval_env(args, world: str, net_range: float, ranges=None, priority: Opt
     episodes.csv do not depend on it)."""
     extra = {"ranges": list(ranges)} if ranges else {}
     if args.ros:
-        from offload_nav.nodes.ros_env import make_ros_env
+        from offload_nav.ros.ros_env import make_ros_env
         return make_ros_env(world, "evaluate", **extra, **({"max_episode_time": args.max_episode_time}
                                                            if args.max_episode_time else {}))
     from offload_nav.offload.env import EnvConfig, OffloadNavEnv

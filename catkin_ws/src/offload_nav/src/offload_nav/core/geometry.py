@@ -1,7 +1,7 @@
 """Poses, angles and quaternions: the package's one copy of this maths, with no ROS.
 
 2D poses are (x, y, yaw) tuples; 3D poses are (position, quaternion) with quaternions as (x, y, z, w),
-the order of ROS messages and pybullet. :mod:`offload_nav.nodes.convert` wraps these for
+the order of ROS messages and pybullet. :mod:`offload_nav.ros.convert` wraps these for
 geometry_msgs.
 """
 from __future__ import annotations

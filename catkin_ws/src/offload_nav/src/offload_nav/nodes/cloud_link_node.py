@@ -43,11 +43,11 @@ from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState, ScanPlan
 from offload_nav.net.cloud_link import CloudLink, episode_link_rng
 from offload_nav.net.link_model import LinkConfig
-from offload_nav.nodes import convert
-from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, cells
-from offload_nav.nodes.numpy_wire import NumpyLaserScan, wire_array
-from offload_nav.nodes.scan_plan import TOPIC as PLAN_TOPIC, plan_of
-from offload_nav.nodes.startup import run_node, shutdown_safe
+from offload_nav.ros import convert
+from offload_nav.ros.grid_convert import NumpyOccupancyGrid, cells
+from offload_nav.ros.numpy_wire import NumpyLaserScan, wire_array
+from offload_nav.ros.scan_plan import TOPIC as PLAN_TOPIC, plan_of
+from offload_nav.ros.startup import run_node, shutdown_safe
 from offload_nav.srv import ResetLink, ResetLinkRequest, ResetLinkResponse
 from offload_nav.world import load_world
 

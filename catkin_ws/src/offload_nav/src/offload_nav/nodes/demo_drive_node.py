@@ -15,7 +15,7 @@ from tf2_msgs.msg import TFMessage
 from offload_nav.core.scan import front_clearance
 from offload_nav.msg import Collision
 from offload_nav.nav.wander import wander_command
-from offload_nav.nodes import convert
+from offload_nav.ros import convert
 
 WATCHED = {"/clock": Clock, "scan": LaserScan, "scan_local": LaserScan, "scan_cloud": LaserScan,
            "odom": Odometry, "ground_truth/odom": Odometry, "/tf": TFMessage, "/tf_static": TFMessage,

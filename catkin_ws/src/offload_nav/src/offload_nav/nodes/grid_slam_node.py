@@ -55,9 +55,9 @@ from offload_nav.core.grid import Grid
 from offload_nav.core.map_io import save_map
 from offload_nav.core.params import from_mapping
 from offload_nav.core.scan import ScanError, check_scan
-from offload_nav.nodes import convert
-from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, grid_to_msg, metadata
-from offload_nav.nodes.startup import run_node, shutdown_safe
+from offload_nav.ros import convert
+from offload_nav.ros.grid_convert import NumpyOccupancyGrid, grid_to_msg, metadata
+from offload_nav.ros.startup import run_node, shutdown_safe
 from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
 from offload_nav.slam.node_config import GridSlamNodeConfig
 

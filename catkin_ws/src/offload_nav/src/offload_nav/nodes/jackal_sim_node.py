@@ -22,9 +22,9 @@ from visualization_msgs.msg import MarkerArray
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
 from offload_nav.msg import Collision
-from offload_nav.nodes import convert
-from offload_nav.nodes.markers import world_markers
-from offload_nav.nodes.startup import run_node
+from offload_nav.ros import convert
+from offload_nav.ros.markers import world_markers
+from offload_nav.ros.startup import run_node
 from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 from offload_nav.sim.urdf import read_joints
 from offload_nav.srv import ResetSim, ResetSimResponse

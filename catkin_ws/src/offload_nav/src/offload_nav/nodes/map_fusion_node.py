@@ -20,10 +20,10 @@ from offload_nav.core.grid import Grid
 from offload_nav.core.params import from_mapping
 from offload_nav.msg import MapFeatures
 from offload_nav.nav.fusion import FusionConfig, fuse
-from offload_nav.nodes import convert
-from offload_nav.nodes.grid_convert import NumpyOccupancyGrid, grid_from_msg, grid_to_msg, metadata
-from offload_nav.nodes.startup import run_node, shutdown_safe
 from offload_nav.offload.map_features import MapFeatureTracker
+from offload_nav.ros import convert
+from offload_nav.ros.grid_convert import NumpyOccupancyGrid, grid_from_msg, grid_to_msg, metadata
+from offload_nav.ros.startup import run_node, shutdown_safe
 
 
 class MapFusionNode:

@@ -26,10 +26,10 @@ from rospy.numpy_msg import numpy_msg
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, OffloadDecision
-from offload_nav.nodes.graph_counters import GraphCounters
-from offload_nav.nodes.grid_convert import grid_from_msg
 from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy
 from offload_nav.offload.mission_report import MissionReport, save_report
+from offload_nav.ros.graph_counters import GraphCounters
+from offload_nav.ros.grid_convert import grid_from_msg
 from offload_nav.world import load_world
 
 STATUS = {v: k for k, v in vars(GoalStatus).items() if isinstance(v, int) and k.isupper()}

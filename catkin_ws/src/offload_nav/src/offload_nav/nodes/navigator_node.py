@@ -35,9 +35,9 @@ from offload_nav.nav.global_planner import PlannerConfig
 from offload_nav.nav.navigator import GoalError, Navigator, NavigatorConfig, NavOutput, NavStatus
 from offload_nav.nav.node_config import NavigatorNodeConfig
 from offload_nav.nav.recovery import RecoveryConfig
-from offload_nav.nodes import convert
-from offload_nav.nodes.grid_convert import grid_from_msg
-from offload_nav.nodes.startup import run_node
+from offload_nav.ros import convert
+from offload_nav.ros.grid_convert import grid_from_msg
+from offload_nav.ros.startup import run_node
 
 CONFIGS = (NavigatorNodeConfig, NavigatorConfig, CostmapConfig, PlannerConfig, DWAConfig, RecoveryConfig)
 TF_ERRORS = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)

@@ -58,11 +58,6 @@ from offload_nav.agents.errors import PolicyFileError
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.paths import resolve
 from offload_nav.msg import OffloadDecision, OperatorCommand as OperatorCommandMsg
-from offload_nav.nodes import convert
-from offload_nav.nodes.live_state import LiveState
-from offload_nav.nodes.scan_plan import ScanPlanPublisher
-from offload_nav.nodes.startup import run_node, shutdown_safe
-from offload_nav.nodes.step_meter import StepMeter
 from offload_nav.offload import mdp
 from offload_nav.offload.actions import ActionSet, ScanRange
 from offload_nav.offload.agent_config import OffloadAgentConfig
@@ -71,6 +66,11 @@ from offload_nav.offload.corrections import CorrectionLog
 from offload_nav.offload.explain import explain_decision
 from offload_nav.offload.operator import (CorrectionRecorder, OperatorCommand, OperatorCommandError,
                                           OperatorOverride, action_index)
+from offload_nav.ros import convert
+from offload_nav.ros.live_state import LiveState
+from offload_nav.ros.scan_plan import ScanPlanPublisher
+from offload_nav.ros.startup import run_node, shutdown_safe
+from offload_nav.ros.step_meter import StepMeter
 from offload_nav.srv import SetOperator, SetOperatorResponse
 from offload_nav.world import load_world
 

@@ -21,9 +21,9 @@ from visualization_msgs.msg import InteractiveMarker, InteractiveMarkerControl, 
 
 from offload_nav.core.params import from_mapping
 from offload_nav.msg import OffloadDecision
-from offload_nav.nodes import convert
-from offload_nav.nodes.startup import run_node
 from offload_nav.offload.agent_config import OperatorMarkerConfig
+from offload_nav.ros import convert
+from offload_nav.ros.startup import run_node
 from offload_nav.srv import SetOperator
 
 SERVER = "operator_marker"      # the topics operator_marker/update, /feedback, /update_full

@@ -10,9 +10,9 @@ from sensor_msgs.msg import LaserScan
 from offload_nav.core.params import from_mapping
 from offload_nav.core.scan import ClipperConfig, ScanError, check_scan, clip_ranges, sanitize_ranges
 from offload_nav.msg import ScanPlan
-from offload_nav.nodes import convert
-from offload_nav.nodes.scan_plan import TOPIC as PLAN_TOPIC, plan_of
-from offload_nav.nodes.startup import run_node
+from offload_nav.ros import convert
+from offload_nav.ros.scan_plan import TOPIC as PLAN_TOPIC, plan_of
+from offload_nav.ros.startup import run_node
 
 
 class ScanClipperNode:

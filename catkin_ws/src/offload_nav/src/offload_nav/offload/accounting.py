@@ -1,7 +1,7 @@
 """The offloading MDP's bookkeeping of one episode, with no ROS: costs, reward, the episode's end.
 
 One object for the fast env (:class:`offload_nav.offload.env.OffloadNavEnv`) and the ROS graph
-(:class:`offload_nav.nodes.ros_env.NavigationEnvROS`): each measures a decision step its own way (the
+(:class:`offload_nav.ros.ros_env.NavigationEnvROS`): each measures a decision step its own way (the
 env in-process, the graph from topics) and hands the same :class:`StepMeasures` here, so the reward,
 the cost totals and the episode summary are computed once.
 """

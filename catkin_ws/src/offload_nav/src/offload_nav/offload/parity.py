@@ -1,7 +1,7 @@
 """Do the fast env and the ROS graph agree? The figures a parity check compares, and the comparison.
 
 The same policy, world and seed run through :class:`offload_nav.offload.env.OffloadNavEnv` and through the
-running graph (:class:`offload_nav.nodes.ros_env.NavigationEnvROS`); their episode summaries are
+running graph (:class:`offload_nav.ros.ros_env.NavigationEnvROS`); their episode summaries are
 compared here (``bench/parity.py``, ``test/graph/parity.test``).
 """
 from __future__ import annotations

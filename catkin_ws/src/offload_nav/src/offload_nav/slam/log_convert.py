@@ -6,7 +6,7 @@ the scan arrives; odometry (tf ``odom -> base_link``) exists at every scan's sta
 lookup at that stamp never extrapolates; and no two odometry transforms share a stamp, which tf2 would
 refuse as TF_REPEATED_DATA. CARMEN logs do repeat stamps (ACES has an ODOM line at a FLASER's stamp 53
 times, and two ODOM lines at one stamp once): one sample per stamp is kept, the scan's own odometry
-first. The bag writer (:mod:`offload_nav.nodes.log2bag`) only turns :meth:`BagPlan.events` into
+first. The bag writer (:mod:`offload_nav.cli.log2bag`) only turns :meth:`BagPlan.events` into
 messages.
 """
 from __future__ import annotations

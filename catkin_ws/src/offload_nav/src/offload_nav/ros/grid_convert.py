@@ -8,7 +8,7 @@ from geometry_msgs.msg import Pose
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 
 from offload_nav.core.grid import Grid
-from offload_nav.nodes.numpy_wire import NumpyOccupancyGrid, wire_array
+from offload_nav.ros.numpy_wire import NumpyOccupancyGrid, wire_array
 
 _ROTATION_TOL = 1e-6
 

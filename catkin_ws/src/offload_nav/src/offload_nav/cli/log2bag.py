@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
-from offload_nav.nodes import convert
+from offload_nav.ros import convert
 from offload_nav.slam.carmen import CarmenLogError, Scan
 from offload_nav.slam.log_convert import BagPlan, plan_log
 

@@ -12,9 +12,9 @@ from sensor_msgs.msg import LaserScan
 
 from offload_nav.msg import Collision
 from offload_nav.net.link_model import LinkConfig, effective_channel
-from offload_nav.nodes.live_state import LiveState
 from offload_nav.offload import mdp
 from offload_nav.offload.costs import scan_computation
+from offload_nav.ros.live_state import LiveState
 
 
 class StepMeter:

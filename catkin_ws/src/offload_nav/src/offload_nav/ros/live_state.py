@@ -31,9 +31,9 @@ from sensor_msgs.msg import LaserScan, Temperature
 
 from offload_nav.core.scan import front_clearance
 from offload_nav.msg import LinkState, MapFeatures
-from offload_nav.nodes import convert
 from offload_nav.offload import mdp
 from offload_nav.offload.actions import ScanPlan
+from offload_nav.ros import convert
 
 
 class LiveState:

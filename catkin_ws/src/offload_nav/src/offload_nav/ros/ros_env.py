@@ -28,13 +28,13 @@ from std_srvs.srv import Trigger
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.paths import resolve
 from offload_nav.net.link_model import LinkConfig, effective_channel
-from offload_nav.nodes.graph_counters import TOPICS, GraphCounters
-from offload_nav.nodes.live_state import LiveState
-from offload_nav.nodes.scan_plan import ScanPlanPublisher
 from offload_nav.offload import mdp
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.env import EnvConfig, own_task_episode_seed
+from offload_nav.ros.graph_counters import TOPICS, GraphCounters
+from offload_nav.ros.live_state import LiveState
+from offload_nav.ros.scan_plan import ScanPlanPublisher
 from offload_nav.srv import ResetLink, ResetLinkRequest, ResetSim, ResetSimRequest
 from offload_nav.world import load_world
 from offload_nav.world.model import World

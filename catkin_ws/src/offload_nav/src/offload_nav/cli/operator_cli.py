@@ -11,7 +11,7 @@ Calls the agent's ``~set_operator`` service (offload_nav/SetOperator) and prints
 0 accepted, 2 refused (the agent says why; argparse's usage errors exit 2 as well), 1 the agent
 unreachable (not running, or no answer within ``--timeout`` wall seconds). The agent checks the
 command (:func:`offload_nav.offload.operator.check_command`), so its limits (``~max_override``) hold
-whoever sends it. It uses rospy (hence nodes/) but starts no node: a service call needs none.
+whoever sends it. It uses rospy but starts no node: a service call needs none.
 """
 from __future__ import annotations
 
