@@ -32,11 +32,11 @@ import time
 
 from _common import PKG, RESULTS, report
 
-from offload_nav.cli.evaluate import HELD_OUT, make_eval_env, mean_se
 from offload_nav.core.episode import run_episode
 from offload_nav.offload.baselines import make_policy
 from offload_nav.offload.corrections import CorrectionLog
 from offload_nav.offload.env import ENV_IDS
+from offload_nav.offload.evaluation import HELD_OUT, make_eval_env, mean_se
 from offload_nav.offload.simulated_operator import EdgeOperator, OperatorInTheLoop
 
 SHIPPED = str(PKG / "models" / "offload_ddqn.pt")
@@ -54,7 +54,7 @@ class Envs:
     def get(self, world: str, net_range: float):
         key = (world, net_range)
         if key not in self.envs:
-            self.envs[key] = make_eval_env(argparse.Namespace(ros=False, max_episode_time=None), world, net_range)
+            self.envs[key] = make_eval_env(world, net_range)
         return self.envs[key]
 
     def close(self):

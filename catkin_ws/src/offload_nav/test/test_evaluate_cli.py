@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from offload_nav.cli.evaluate import headline, main, summarise
+from offload_nav.cli.evaluate import main
+from offload_nav.offload.evaluation import headline, summarise
 
 
 def test_short_evaluation_writes_table_and_plots_and_resumes(tmp_path):
@@ -118,7 +119,7 @@ def test_a_worker_keeps_its_envs_between_tasks_and_drops_one_that_raised(monkeyp
 
     made = []
     monkeypatch.setattr(ev, "_WORKER_ENVS", {})
-    monkeypatch.setattr(ev, "make_eval_env", lambda args, world, net_range, ranges: made.append(FakeEnv(world)) or made[-1])
+    monkeypatch.setattr(ev, "make_eval_env", lambda world, net_range, ranges, **options: made.append(FakeEnv(world)) or made[-1])
     _, a = ev._worker_env({"max_episode_time": 5}, "a.yaml", 18.0, None)
     _, again = ev._worker_env({"max_episode_time": 5}, "a.yaml", 18.0, None)
     assert again is a and len(made) == 1

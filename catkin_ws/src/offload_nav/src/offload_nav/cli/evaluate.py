@@ -23,10 +23,7 @@ they finish, so resuming works as above. Ray starts embedded with N CPUs, or ``-
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
-import io
 import sys
 import time
 from pathlib import Path
@@ -34,23 +31,13 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from offload_nav.core.episode import run_episode
 from offload_nav.core.file_io import (CsvLog, append_jsonl, drop_torn_tail, save_figure_atomic,
                                       write_bytes_atomic, write_text_atomic)
 from offload_nav.offload import mdp
+from offload_nav.offload.evaluation import (DEFAULT_POLICIES, EPISODE_FIELDS, HELD_OUT, headline, make_eval_env,
+                                            play, summarise, summary_tables)
 
-METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
-           "scan_computation", "energy_j")
-EPISODE_FIELDS = ("split", "policy", "world", "seed", "success", "time_to_goal", "path_length", "collisions",
-                  "cloud_queries", "bytes_offloaded", "scan_computation", "energy_j", "robot_slam_cpu_s",
-                  "steps", "sim_time", "final_goal_distance", "nav_reason", "wall_s")
-DEFAULT_POLICIES = ("all-robot", "all-cloud", "oracle", "oracle-range", "heuristic")
-# the thesis' figures: learned computation / all-cloud about 1/3, / its oracle (ours: oracle-range) about 1/2
-THESIS_RATIOS = (("all-cloud", "about 1/3"), ("oracle-range", "about 1/2, the thesis' comparison"),
-                 ("oracle", "binary oracle, not the thesis'"))
 LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt", "offload_ddqn_3range.pt")
-# held-out: a world never trained on, and the training worlds with a shrunken network range
-HELD_OUT = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 8.0))
 
 
 def parse_args(argv=None):
@@ -105,64 +92,10 @@ def load_trajectories(path: Path, done: set) -> list[dict]:
     return list(by_key.values())
 
 
-# --- summary -------------------------------------------------------------------------------------
-
-def mean_se(values) -> tuple[float, float]:
-    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
-    if v.size == 0:
-        return math.nan, math.nan
-    se = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else 0.0
-    return float(v.mean()), se
-
-
-def summarise(rows: list[dict]) -> list[dict]:
-    out = []
-    keys = sorted({(r["split"], r["policy"]) for r in rows}, key=lambda k: (k[0], k[1]))
-    for split, policy in keys:
-        sel = [r for r in rows if r["split"] == split and r["policy"] == policy]
-        s = {"split": split, "policy": policy, "episodes": len(sel)}
-        for m in METRICS:
-            if m == "success_rate":
-                vals = [1.0 if str(r["success"]) == "True" else 0.0 for r in sel]
-            else:
-                vals = [float(r[m]) if r[m] not in ("", None) else math.nan for r in sel]
-            s[m], s[m + "_se"] = mean_se(vals)
-        out.append(s)
-    return out
-
-
-def headline(summary: list[dict], split: str = "train") -> list[str]:
-    """The thesis' ratios: learned policy computation / all-cloud (about 1/3) and / the oracle (about
-    1/2; the thesis' oracle is our oracle-range), and / the binary oracle."""
-    by = {s["policy"]: s for s in summary if s["split"] == split}
-    lines = []
-    learned = [p for p in by if p not in DEFAULT_POLICIES]
-    for p in learned:
-        for ref, thesis in THESIS_RATIOS:
-            if ref in by and by[ref]["scan_computation"] > 0:
-                lines.append(f"{p}: scan computation / {ref} = {by[p]['scan_computation'] / by[ref]['scan_computation']:.2f}"
-                             f" (thesis: {thesis}); time to goal / {ref} = "
-                             f"{by[p]['time_to_goal'] / by[ref]['time_to_goal']:.2f}; success {by[p]['success_rate']:.2f}"
-                             f" vs {by[ref]['success_rate']:.2f}")
-    return lines
-
-
 def write_summary(out: Path, summary: list[dict], lines: list[str]) -> None:
-    fields = ["split", "policy", "episodes"] + [x for m in METRICS for x in (m, m + "_se")]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=fields)
-    w.writeheader()
-    for s in summary:
-        w.writerow({k: s[k] for k in fields})
-    write_text_atomic(out / "summary.csv", buf.getvalue())
-    md = ["| split | policy | episodes | " + " | ".join(METRICS) + " |",
-          "|---|---|---|" + "---|" * len(METRICS)]
-    for s in summary:
-        md.append(f"| {s['split']} | {s['policy']} | {s['episodes']} | " +
-                  " | ".join(f"{s[m]:.3g} ± {s[m + '_se']:.2g}" for m in METRICS) + " |")
-    md += ["", "mean ± standard error per episode; time to goal over successful episodes only.", ""]
-    md += [f"- {line}" for line in lines]
-    write_text_atomic(out / "summary.md", "\n".join(md) + "\n")
+    table, md = summary_tables(summary, lines)
+    write_text_atomic(out / "summary.csv", table)
+    write_text_atomic(out / "summary.md", md)
 
 
 def plot_comparison(out: Path, summary: list[dict]) -> None:
@@ -257,21 +190,6 @@ def plan_jobs(args, policies: list) -> list[tuple]:
             for label, policy in policies for seed in range(args.seeds)]
 
 
-def play(env, policy, job: tuple):
-    """One job's episode: (its episodes.csv row, its trajectories.jsonl record, the env's summary). The
-    row also has the episode's return (``episode_return``, for sweep; episodes.csv leaves it out)."""
-    split, world, _, label, seed = job
-    t0 = time.monotonic()
-    result = run_episode(env, policy, seed)
-    ep = result.summary
-    row = {k: ep.get(k) for k in EPISODE_FIELDS}
-    row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2),
-               episode_return=result.episode_return)
-    traj = {"split": split, "policy": label, "world_file": world, "seed": seed,
-            "success": bool(ep["success"]), "trajectory": result.trajectory}
-    return row, traj, ep
-
-
 class Committer:
     """Appends finished episodes (the trajectory first: the episode row is the commit that it is done)
     and shows the progress line."""
@@ -317,7 +235,7 @@ def run_jobs(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
             continue
         key = (world, net_range, policy.ranges)
         if key not in envs:
-            envs[key] = make_eval_env(args, world, net_range, policy.ranges)
+            envs[key] = make_env(args, world, net_range, policy.ranges)
         committer.commit(count, *play(envs[key], policy, (split, world, net_range, label, seed)))
     committer.close()
     for env in envs.values():
@@ -349,7 +267,7 @@ def _worker_env(options: dict, world: str, net_range: float, ranges):
     key = (tuple(sorted(options.items())), world, net_range, ranges)
     env = _WORKER_ENVS.pop(key, None)
     if env is None:
-        env = make_eval_env(argparse.Namespace(ros=False, **options), options_world(world), net_range, ranges)
+        env = make_eval_env(options_world(world), net_range, ranges, **options)
     _WORKER_ENVS[key] = env
     while len(_WORKER_ENVS) > WORKER_ENVS_KEPT:
         _WORKER_ENVS.pop(next(iter(_WORKER_ENVS))).close()
@@ -357,7 +275,7 @@ def _worker_env(options: dict, world: str, net_range: float, ranges):
 
 
 def play_remote(options: dict, job: tuple, name: str, blob: Optional[bytes]):
-    """A Ray task: one job's episode in an env built as make_eval_env builds it (the worker's own, kept
+    """A Ray task: one job's episode in the fast env of make_eval_env (the worker's own, kept
     for its next tasks; one that raised is closed and dropped)."""
     from offload_nav.cli.ray_cluster import pin_threads
     pin_threads()
@@ -448,21 +366,15 @@ def main(argv=None) -> int:
     return 0
 
 
-def make_eval_env(args, world: str, net_range: float, ranges=None, priority: Optional[str] = None):
-    """The env of one (world, network range) for a policy acting on ``ranges`` (None: the thesis' two);
-    ``priority``: the reward preset of the returns (None: RewardConfig's default; the figures of
-    episodes.csv do not depend on it)."""
-    extra = {"ranges": list(ranges)} if ranges else {}
+def make_env(args, world: str, net_range: float, ranges=None):
+    """The env of one (world, network range) for a policy acting on ``ranges``: with ``--ros`` the
+    running graph's, else the fast env (:func:`offload_nav.offload.evaluation.make_eval_env`)."""
     if args.ros:
         from offload_nav.ros.ros_env import make_ros_env
+        extra = {"ranges": list(ranges)} if ranges else {}
         return make_ros_env(world, "evaluate", **extra, **({"max_episode_time": args.max_episode_time}
                                                            if args.max_episode_time else {}))
-    from offload_nav.offload.env import EnvConfig, OffloadNavEnv
-    kw = {"worlds": [world], "network_range": net_range, **extra}
-    if args.max_episode_time:
-        kw["max_episode_time"] = args.max_episode_time
-    reward = {"reward": mdp.RewardConfig(priority=priority)} if priority else {}
-    return OffloadNavEnv(EnvConfig(**kw), **reward)
+    return make_eval_env(world, net_range, ranges, max_episode_time=args.max_episode_time)
 
 
 if __name__ == "__main__":

@@ -22,8 +22,6 @@ folder for the retries to find the checkpoints (the results come back through Ra
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import json
 import math
 import os
@@ -35,7 +33,7 @@ from pathlib import Path
 from typing import Optional
 
 from offload_nav.core.file_io import append_line, save_figure_atomic, write_bytes_atomic, write_text_atomic
-from offload_nav.offload import mdp
+from offload_nav.offload import evaluation, mdp
 
 ALGOS = ("dqn", "ddqn", "ppo")            # as train's --algo
 # the figures of a trial (its means over its evaluation episodes) that the table averages over seeds
@@ -184,7 +182,7 @@ def finite(x):
 def run_trial(spec: dict, folder: str) -> dict:
     """Trains and evaluates one trial; returns its result (the parent commits it). Writes, in the
     trial's folder, the training's files, ``worker.pid`` and one ``attempts.log`` line per attempt."""
-    from offload_nav.cli import evaluate, train
+    from offload_nav.cli import train
     from offload_nav.cli.ray_cluster import pin_threads
     from offload_nav.offload.baselines import make_policy
     pin_threads()
@@ -203,24 +201,24 @@ def run_trial(spec: dict, folder: str) -> dict:
         raise RuntimeError(f"train {' '.join(argv)} exited {rc}")
     train_s = time.monotonic() - t0
     policy = make_policy(str(folder / "policy.pt"))
-    env_args = argparse.Namespace(ros=False, max_episode_time=spec["max_episode_time"])
     episodes = []
     for world in spec["worlds"]:
-        env = evaluate.make_eval_env(env_args, world, 0.0, policy.ranges, spec["priority"])
+        env = evaluation.make_eval_env(world, 0.0, policy.ranges, spec["priority"],
+                                       max_episode_time=spec["max_episode_time"])
         try:
             for seed in range(spec["eval_seeds"]):
-                row, _, _ = evaluate.play(env, policy, ("train", world, 0.0, spec["trial"], seed))
+                row, _, _ = evaluation.play(env, policy, ("train", world, 0.0, spec["trial"], seed))
                 episodes.append({k: finite(v) for k, v in row.items()})
         finally:
             env.close()
-    figures = evaluate.summarise(episodes)[0]
+    figures = evaluation.summarise(episodes)[0]
     result = {"format": RESULT_FORMAT, "version": RESULT_VERSION, "trial": spec["trial"],
               "spec": {k: spec[k] for k in SPEC_KEYS},
               "figures": {m: finite(figures[m]) for m in METRICS if m != "return"},
               "episodes": episodes, "train_s": round(train_s, 2), "wall_s": round(time.monotonic() - t0, 2),
               "host": socket.gethostname(), "pid": os.getpid(),
               "policy": (folder / "policy.pt").read_bytes().hex()}
-    result["figures"]["return"] = finite(evaluate.mean_se([r["episode_return"] for r in episodes])[0])
+    result["figures"]["return"] = finite(evaluation.mean_se([r["episode_return"] for r in episodes])[0])
     return result
 
 
@@ -262,7 +260,6 @@ def load_result(path: Path, spec: dict) -> dict:
 def summarise(trials: list[Trial], results: dict[str, dict]) -> list[dict]:
     """One row per configuration, in grid order: the seeds found (and missing), and the mean and
     standard error over those seeds of each figure."""
-    from offload_nav.cli.evaluate import mean_se
     rows = []
     for config in unique([t.config for t in trials]):
         of_config = [t for t in trials if t.config == config]
@@ -272,24 +269,18 @@ def summarise(trials: list[Trial], results: dict[str, dict]) -> list[dict]:
                "missing": " ".join(str(t.seed) for t in of_config if t.id not in results)}
         for m in METRICS:
             vals = [results[t.id]["figures"].get(m) for t in found]
-            row[m], row[m + "_se"] = mean_se([math.nan if v is None else float(v) for v in vals])
+            row[m], row[m + "_se"] = evaluation.mean_se([math.nan if v is None else float(v) for v in vals])
         rows.append(row)
     return rows
 
 
 def write_summary(out: Path, rows: list[dict], eval_seeds: int) -> str:
     fields = ["algo", "priority", "world", "trials", "seeds", "missing"] + [x for m in METRICS for x in (m, m + "_se")]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=fields)
-    w.writeheader()
-    w.writerows({k: r[k] for k in fields} for r in rows)
-    write_text_atomic(out / "summary.csv", buf.getvalue())
-    md = ["| algo | priority | world | seeds | " + " | ".join(METRICS) + " |",
-          "|---|---|---|---|" + "---|" * len(METRICS)]
-    for r in rows:
-        seeds = r["seeds"] + (f" (missing {r['missing']})" if r["missing"] else "")
-        md.append(f"| {r['algo']} | {r['priority']} | {r['world']} | {seeds} | " +
-                  " | ".join(f"{r[m]:.3g} ± {r[m + '_se']:.2g}" for m in METRICS) + " |")
+    write_text_atomic(out / "summary.csv", evaluation.table_csv(rows, fields))
+
+    def cells(r):
+        return r["algo"], r["priority"], r["world"], r["seeds"] + (f" (missing {r['missing']})" if r["missing"] else "")
+    md = evaluation.table_markdown(rows, ("algo", "priority", "world", "seeds"), cells, METRICS)
     md += ["", f"mean ± standard error over seeds of each trial's mean over its {eval_seeds} evaluation "
            "episode(s) per world; time to goal over successful episodes only; the return is under the "
            "trial's own priority, so compare it within a priority only."]
