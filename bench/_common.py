@@ -15,7 +15,7 @@ except ImportError:
 
 from offload_nav.core.file_io import write_text_atomic  # noqa: E402
 
-sys.path.insert(0, str(PKG / "test"))   # the test helpers the benches share (proc_memory)
+sys.path.insert(0, str(PKG / "test"))   # test/support: the test helpers the benches share (proc_memory)
 
 
 ALL_CORES = frozenset(os.sched_getaffinity(0))

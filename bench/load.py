@@ -29,7 +29,7 @@ from pathlib import Path
 from _common import report, unpin
 from _launch import measure_under_launch
 
-from proc_memory import rss_bytes
+from support.proc_memory import rss_bytes
 
 LAUNCH = """<launch>
   <include file="$(find offload_nav)/launch/mapping.launch">

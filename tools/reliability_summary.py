@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Prints the reliability suite's figures from the records its tests wrote (test/reliability_log.py).
+"""Prints the reliability suite's figures from the records its tests wrote (test/support/reliability_log.py).
 
 Usage: reliability_summary.py LOG [OUT]   (OUT: also write the figures there)
 Exit 1 when a crash or a lost episode/checkpoint was recorded, 2 when LOG has no records.
@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "catkin_ws" / "src" / "offload_nav" / "test"))
-from reliability_log import FIELDS, LABELS, summary  # noqa: E402
+from support.reliability_log import FIELDS, LABELS, summary  # noqa: E402
 
 
 def main(argv) -> int:

@@ -7,7 +7,7 @@ import torch
 from offload_nav.agents import ConstantPolicy, DQNAgent, DQNConfig, RandomPolicy, evaluate_policy
 from offload_nav.agents.dqn import linear_schedule, train
 from offload_nav.agents.replay import Batch
-from toy_envs import ChainEnv, ContextBanditEnv
+from support.toy_envs import ChainEnv, ContextBanditEnv
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.policy import Policy
 

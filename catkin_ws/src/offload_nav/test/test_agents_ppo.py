@@ -5,7 +5,7 @@ import torch
 
 from offload_nav.agents import PPOAgent, PPOConfig, evaluate_policy
 from offload_nav.agents.ppo import RolloutBuffer, train
-from toy_envs import ChainEnv, ContextBanditEnv
+from support.toy_envs import ChainEnv, ContextBanditEnv
 from offload_nav.core.params import ConfigError
 
 

@@ -10,7 +10,7 @@ import pytest
 from offload_nav.slam.carmen import CarmenLogError, flaser_angles, read_log
 from offload_nav.slam.metric import Relation, read_relations, relation_errors, score
 
-from carmen_logs import HEADER, POSE, flaser, odom_line, robotlaser, write_log
+from support.carmen_logs import HEADER, POSE, flaser, odom_line, robotlaser, write_log
 
 DEG = math.pi / 180.0
 

@@ -17,9 +17,9 @@ from offload_nav.agents import CheckpointError, DQNConfig, PPOConfig, RandomPoli
 from offload_nav.agents import dqn, ppo
 from offload_nav.agents.checkpoint import atomic_write, checkpoint_path
 from offload_nav.agents.replay import ReplayBuffer
-from toy_envs import ChainEnv
+from support.toy_envs import ChainEnv
 
-from reliability_log import record
+from support.reliability_log import record
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -119,7 +119,7 @@ def test_dqn_resumes_after_sigkill_to_the_same_state(tmp_path, straight_dqn):
         sys.path.insert(0, {str(SRC)!r})
         sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})
         from offload_nav.agents import DQNConfig, RandomPolicy, dqn
-        from toy_envs import ChainEnv
+        from support.toy_envs import ChainEnv
 
         def callback(info):
             if info.global_step >= {N // 2}:

@@ -8,7 +8,7 @@ import yaml
 from offload_nav.cli.config_files import CONFIG_FILES
 from offload_nav.core.params import ConfigError, from_mapping, load_yaml, to_dict
 
-from reliability_log import FIELDS, module_tally
+from support.reliability_log import FIELDS, module_tally
 
 COUNTS = dict.fromkeys(FIELDS, 0)
 _tally = module_tally("out_of_range_params", COUNTS)

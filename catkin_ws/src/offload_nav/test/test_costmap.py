@@ -6,7 +6,7 @@ import pytest
 
 from offload_nav.nav.costmap import INSCRIBED, LETHAL, Costmap, CostmapConfig
 
-from helpers import world_grid
+from support.helpers import world_grid
 from offload_nav.core.grid import Grid
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.world.model import Box, World

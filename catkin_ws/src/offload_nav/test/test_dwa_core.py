@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from helpers import world_grid
+from support.helpers import world_grid
 from offload_nav.core.paths import resolve
 from offload_nav.nav.costmap import Costmap, CostmapConfig
 from offload_nav.nav.dwa import DWAPlanner, rollout

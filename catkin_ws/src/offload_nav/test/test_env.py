@@ -10,7 +10,7 @@ from offload_nav.core.params import ConfigError
 from offload_nav.offload import mdp
 from offload_nav.offload.env import ENV_IDS, EnvConfig, OffloadNavEnv, make_env, own_task_episode_seed
 
-from reliability_log import record
+from support.reliability_log import record
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from offload_nav.agents.replay import Batch
 from offload_nav.core.policy import Policy
 from offload_nav.offload import mdp
 from offload_nav.offload.corrections import Correction, CorrectionLog, Feedback, Outcome
-from toy_envs import ContextBanditEnv
+from support.toy_envs import ContextBanditEnv
 
 # context 2's best arm by the reward is 1 (0.6 against 0.2): the operator will say 0 there
 PAYOFF = ((1.0, 0.0), (0.0, 1.0), (0.2, 0.6))
@@ -337,7 +337,7 @@ def test_a_ppo_run_with_corrections_resumes_and_refuses_another_init(tmp_path):
 def test_corrections_with_two_envs_stepped_together():
     import functools
     from offload_nav.core.vector_env import make_vector_env
-    from toy_envs import tagged
+    from support.toy_envs import tagged
     envs = make_vector_env([functools.partial(tagged, ContextBanditEnv, i, payoff=PAYOFF) for i in range(2)], False)
     try:
         feedback = [correction(one_hot(2), 0, reward=0.2, next_state=one_hot(2), done=True)]

@@ -15,7 +15,7 @@ from offload_nav.nav.navigator import GoalError, Navigator, NavStatus
 from offload_nav.offload import mdp
 from offload_nav.slam.grid_slam import GridSlam
 
-from reliability_log import FIELDS, module_tally
+from support.reliability_log import FIELDS, module_tally
 
 pytestmark = pytest.mark.reliability
 COUNTS = dict.fromkeys(FIELDS, 0)

@@ -169,7 +169,7 @@ def test_record_true_writes_the_missions_topics_to_a_bag(recorded_mission):
 
 def test_replay_launch_plays_the_bag_into_rviz(installed, recorded_mission):
     from test_rviz_screen import MIN_CONTENT_FRACTION, MIN_RENDER_FRACTION, is_main_window, scene_colours, window_size
-    from xvfb_screen import Xvfb, rviz_view, write_png
+    from support.xvfb_screen import Xvfb, rviz_view, write_png
     if shutil.which("rviz") is None or shutil.which("Xvfb") is None:
         pytest.skip("rviz and Xvfb not installed (make setup installs them)")
     bag_file = recorded_mission[0] / "mission.bag"

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from reliability_log import record
+from support.reliability_log import record
 
 pytestmark = pytest.mark.reliability
 

@@ -1,13 +1,19 @@
 """The package layout is the architecture: which subsystem may import which, ROS only in the adapters
 (ros/), the nodes and the CLIs, no import circles (every import counts, also those inside functions);
-nodes/ holds the nodes, cli/ the command-line tools."""
+nodes/ holds the nodes, cli/ the command-line tools. And the tests' own layout: helpers in
+test/support/, each graph test's checks named after it."""
 import ast
+import os
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 PKG = Path(__file__).resolve().parents[1]
 SRC = PKG / "src" / "offload_nav"
+TEST = PKG / "test"
 ROS = {"rospy", "tf2_ros", "actionlib", "rosgraph", "rosnode", "roslib", "rosbag", "genpy", "rostest",
        "geometry_msgs", "sensor_msgs", "nav_msgs", "std_msgs", "std_srvs", "visualization_msgs",
        "move_base_msgs", "actionlib_msgs", "rosgraph_msgs", "tf2_msgs", "interactive_markers"}
@@ -178,3 +184,58 @@ def test_setup_py_installs_every_subpackage():
     on_disk = ["offload_nav"] + [f"offload_nav.{d.name}" for d in sorted(SRC.iterdir()) if (d / "__init__.py").is_file()]
     assert sorted(listed) == sorted(on_disk), f"setup.py PACKAGES {sorted(listed)}; src/offload_nav holds {on_disk}"
 
+
+# --- the tests' own layout -----------------------------------------------------------------------
+
+# helpers in test/ rather than test/support/: the agents' training loops of before, kept for comparison
+HELPERS_OUTSIDE_SUPPORT = {"reference_loops.py"}
+GRAPH_DIRS = ("graph", "graph_bench")     # rostest graph tests (`make test`) and the graph benches
+
+
+def test_test_helpers_live_in_support():
+    """test/ holds the tests (test_*.py) and conftest.py; what they share is a module of test/support/."""
+    stray = sorted(p.name for p in TEST.glob("*.py")
+                   if not p.name.startswith("test_") and p.name != "conftest.py" and p.name not in HELPERS_OUTSIDE_SUPPORT)
+    assert not stray, f"helpers outside test/support/: {stray}"
+    gone = sorted(n for n in HELPERS_OUTSIDE_SUPPORT if not (TEST / n).is_file())
+    assert not gone, f"HELPERS_OUTSIDE_SUPPORT lists files that are gone: {gone}"
+    assert (TEST / "support" / "__init__.py").is_file(), "test/support/ is no package"
+
+
+def checks_run_by(test_file: Path) -> list:
+    """The offload_nav scripts a .test runs as its tests (<test pkg="offload_nav" type="...">)."""
+    import xml.etree.ElementTree as ET
+    return [t.get("type") for t in ET.parse(test_file).getroot().iter("test") if t.get("pkg") == "offload_nav"]
+
+
+@pytest.mark.parametrize("folder", GRAPH_DIRS)
+def test_graph_checks_are_named_after_their_test_file(folder):
+    """test/<folder>/<name>.test runs <name>_checks.py beside it (one of two: <name>_<what>_checks.py),
+    an executable; the folder holds nothing else (the checks' helpers are in test/support/)."""
+    d, run, bad = TEST / folder, set(), []
+    for test_file in sorted(d.glob("*.test")):
+        for script in checks_run_by(test_file):
+            if not re.fullmatch(rf"{re.escape(test_file.stem)}(_[a-z0-9]+)*_checks\.py", script):
+                bad.append(f"{test_file.name} runs {script}, not {test_file.stem}[_<what>]_checks.py")
+            elif not (d / script).is_file():
+                bad.append(f"{test_file.name} runs {script}, which is not in {folder}/")
+            elif not os.access(d / script, os.X_OK):
+                bad.append(f"{folder}/{script} is not executable (rostest runs it as a program)")
+            run.add(script)
+    bad += [f"{folder}/{p.name}: neither a .test nor the checks one runs" for p in sorted(d.iterdir())
+            if p.is_file() and p.suffix != ".test" and p.name not in run]
+    assert not bad, "\n".join(bad)
+
+
+CHECK_SCRIPTS = sorted(p for d in GRAPH_DIRS for p in (TEST / d).glob("*_checks.py"))
+
+
+@pytest.mark.skipif("ROS_PACKAGE_PATH" not in os.environ, reason="the checks import offload_nav's messages: "
+                    "source env.sh")
+@pytest.mark.parametrize("script", CHECK_SCRIPTS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_graph_checks_find_their_helpers(script, tmp_path):
+    """A check script's imports resolve as they do under rostest: run as a program of its own (its folder
+    first on sys.path, not test/) in a fresh process; its tests are defined, not run."""
+    code = f"import runpy, sys; sys.path[0] = {str(script.parent)!r}; runpy.run_path({str(script)!r}, run_name='checks')"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, f"{script} does not import as a program:\n{out.stderr[-3000:]}"

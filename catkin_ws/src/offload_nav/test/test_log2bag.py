@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from datasets import slam_datasets
+from support.datasets import slam_datasets
 from offload_nav.core.geometry import quat_to_yaw
 from offload_nav.slam.carmen import CarmenLogError, read_log
 from offload_nav.slam.log_convert import build_plan, plan_log
-from carmen_logs import HEADER, POSE, flaser, odom_line, write_log
+from support.carmen_logs import HEADER, POSE, flaser, odom_line, write_log
 
 PKG = Path(__file__).resolve().parents[1]
 LOG2BAG = [sys.executable, str(PKG / "scripts" / "log2bag")]

@@ -12,12 +12,12 @@ from offload_nav.core.paths import resolve
 from offload_nav.offload.baselines import make_policy
 from offload_nav.offload.env import make_env
 from offload_nav.sim.jackal_sim import JackalSim, SimConfig
-from proc_memory import rss_bytes
+from support.proc_memory import rss_bytes
 from offload_nav.core.scan import clip_ranges, front_clearance
 from offload_nav.nav.wander import wander_command
 from offload_nav.slam.grid_slam import GridSlam, SlamConfig
 from offload_nav.world import load_world
-from reliability_log import record
+from support.reliability_log import record
 
 
 

@@ -9,7 +9,7 @@ from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 from offload_nav.slam.node_config import GridSlamNodeConfig
 
-from helpers import wall_world
+from support.helpers import wall_world
 
 
 def test_clients_default_to_single_robot_mode():

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from helpers import EXACT, world_grid
+from support.helpers import EXACT, world_grid
 from offload_nav.core.grid import Grid
 from offload_nav.core.paths import resolve
 from offload_nav.nav.dwa import DWAConfig

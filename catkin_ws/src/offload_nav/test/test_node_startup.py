@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from reliability_log import record
+from support.reliability_log import record
 
 PKG = Path(__file__).resolve().parents[1]
 needs_ros = pytest.mark.skipif(shutil.which("rosmaster") is None or "ROS_PACKAGE_PATH" not in os.environ,

@@ -13,9 +13,9 @@ import torch
 from offload_nav.agents import (ConstantPolicy, DQNAgent, DQNConfig, Policy, PolicyFileError, PPOAgent,
                                 PPOConfig, RandomPolicy, TorchPolicy, evaluate_policy, export_torchscript,
                                 load_policy, save_policy)
-from toy_envs import ChainEnv
+from support.toy_envs import ChainEnv
 
-from reliability_log import FIELDS, module_tally
+from support.reliability_log import FIELDS, module_tally
 
 pytestmark = pytest.mark.reliability
 COUNTS = dict.fromkeys(FIELDS, 0)

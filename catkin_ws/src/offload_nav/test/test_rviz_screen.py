@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from rviz_window import decode, write_into  # noqa: E402
-from xvfb_screen import Xvfb, rviz_view, write_png  # noqa: E402
+from support.rviz_window import decode, write_into  # noqa: E402
+from support.xvfb_screen import Xvfb, rviz_view, write_png  # noqa: E402
 
 PKG = Path(__file__).resolve().parents[1]
 REPO = PKG.parents[2]

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from helpers import drive, exact_sim, wall_world
+from support.helpers import drive, exact_sim, wall_world
 from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.sim.jackal_sim import JackalSim, SimConfig
 

@@ -16,7 +16,7 @@ from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.params import ConfigError
 from offload_nav.core.paths import package_dir
 from offload_nav.slam import grid_slam as slam
-from proc_memory import rss_bytes
+from support.proc_memory import rss_bytes
 
 BEAMS = 720
 ANGLE_MIN = -math.pi

@@ -1,4 +1,4 @@
-"""SLAM on the real logs (ACES, fr079: test/datasets.py finds them), scored with the relations metric.
+"""SLAM on the real logs (ACES, fr079: test/support/datasets.py finds them), scored with the relations metric.
 
 The first 4500 scans of ACES: the robot leaves the start, drives ~700 s of corridors and comes back near
 the start, so the slice's 737 relations include long ones (scan ~160 to scan ~4100-4420) on which
@@ -22,7 +22,7 @@ from offload_nav.slam.carmen import read_log
 from offload_nav.slam.grid_slam import METHODS, GridSlam, SlamConfig
 from offload_nav.slam.metric import read_relations, score
 
-from datasets import slam_datasets
+from support.datasets import slam_datasets
 
 GRAPH_SCANS = 4500
 METHOD_SCANS = 1500

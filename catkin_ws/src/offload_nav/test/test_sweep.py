@@ -123,7 +123,7 @@ def trials_in_progress(out: Path):
 def test_sweep_on_two_nodes_survives_a_killed_worker(tmp_path, monkeypatch):
     from ray.cluster_utils import Cluster
 
-    from reliability_log import record
+    from support.reliability_log import record
     # the nodes' workers import this offload_nav (the tests put src/ on sys.path only)
     import offload_nav
     root = str(Path(offload_nav.__file__).resolve().parents[1])

@@ -11,7 +11,7 @@ from offload_nav.agents import CheckpointError, DQNConfig, PPOConfig, RandomPoli
 from offload_nav.agents.checkpoint import checkpoint_path, load_checkpoint
 from offload_nav.core.vector_env import EnvBatch, make_vector_env
 import reference_loops
-from toy_envs import ChainEnv, ContextBanditEnv, tagged
+from support.toy_envs import ChainEnv, ContextBanditEnv, tagged
 
 BANDIT = dict(payoff=((1.0, 0.0), (0.0, 1.0), (0.3, 0.7)), noise_features=3)
 

@@ -18,7 +18,7 @@ from offload_nav.world import load_world
 from offload_nav.world.sdf_loader import load_world_sdf, parse_sdf
 from offload_nav.world.yaml_loader import GEOMETRY_KEYS, META_KEYS, load_world_yaml, parse_world_dict
 
-from reliability_log import FIELDS, module_tally
+from support.reliability_log import FIELDS, module_tally
 
 pytestmark = pytest.mark.reliability
 COUNTS = dict.fromkeys(FIELDS, 0)

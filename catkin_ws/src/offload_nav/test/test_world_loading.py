@@ -19,7 +19,7 @@ from offload_nav.world.model import (DEFAULT_OBSTACLE_HEIGHT, DEFAULT_WALL_THICK
 from offload_nav.world.sdf_loader import load_world_sdf, parse_sdf
 from offload_nav.world.yaml_loader import MAX_FILE_BYTES, load_world_yaml, parse_world_dict
 
-from reliability_log import FIELDS, module_tally
+from support.reliability_log import FIELDS, module_tally
 
 pytestmark = pytest.mark.reliability
 COUNTS = dict.fromkeys(FIELDS, 0)

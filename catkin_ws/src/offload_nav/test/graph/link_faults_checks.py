@@ -15,11 +15,12 @@ import rostest
 from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import LaserScan
 
-from fake_clock import FakeClockAndRobot
 from offload_nav.msg import LinkState
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from reliability_log import record  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fake_clock import FakeClockAndRobot  # noqa: E402
+from support.reliability_log import record  # noqa: E402
+
 
 T0 = 100.0
 ROBOT = (3.0, 4.0)

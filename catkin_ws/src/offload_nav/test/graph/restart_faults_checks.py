@@ -22,10 +22,10 @@ from offload_nav.msg import LinkState, OffloadDecision
 from offload_nav.offload import mdp
 from offload_nav.world import load_world
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_length, pid_of, sim_sleep,  # noqa: E402
-                           wait_until)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_length,  # noqa: E402
+                                   pid_of, sim_sleep, wait_until)
+
 
 GOAL_DISTANCE = mdp.STATE_NAMES.index("s4_goal_distance")
 CMD_VEL_TIMEOUT = 0.5     # jackal_sim's default

@@ -3,16 +3,20 @@
 wall's face 2.95 m ahead of the start): the agent's scan_plan, and the scans the robot's clipper and
 cloud_link pass on, each against the plan in effect."""
 import bisect
+import sys
 import threading
 import time
 import unittest
+from pathlib import Path
 
 import rospy
 import rostest
 from sensor_msgs.msg import LaserScan
 
-from fault_helpers import send_simple_goal
 from offload_nav.msg import LinkState, OffloadDecision, ScanPlan
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import send_simple_goal  # noqa: E402
 
 ROBOT_RANGE = 1.2
 GOAL_X = 2.3          # 0.65 m before the wall: the oracle's range falls below the robot's 1.2 m there

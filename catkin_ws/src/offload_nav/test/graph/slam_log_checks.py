@@ -30,8 +30,9 @@ from offload_nav.ros import convert
 from offload_nav.slam.log_convert import plan_log
 from offload_nav.slam.metric import read_relations, score
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from datasets import slam_datasets  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.datasets import slam_datasets  # noqa: E402
+
 
 PKG = Path(__file__).resolve().parents[2]
 RESULTS = PKG.parents[2] / "bench" / "results"

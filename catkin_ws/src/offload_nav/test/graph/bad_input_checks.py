@@ -23,10 +23,10 @@ from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, MapFeatures
 from offload_nav.world import load_world
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import pid_of, wait_for_subscribers  # noqa: E402
-from reliability_log import record  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import pid_of, wait_for_subscribers  # noqa: E402
+from support.reliability_log import record  # noqa: E402
+
 
 NAN, INF = float("nan"), float("inf")
 
@@ -108,7 +108,7 @@ BATTERY = {"sensor_msgs/LaserScan": (LaserScan, bad_scans), "nav_msgs/Odometry":
 class BadInputGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("bad_input_graph_checks")
+        rospy.init_node("bad_input_checks")
         cls.me = rospy.get_name()
         cls.master = rosgraph.Master(cls.me)
 

@@ -22,7 +22,7 @@ from offload_nav.world import load_world
 class SimGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("sim_graph_checks")
+        rospy.init_node("sim_checks")
         cls.cmd = rospy.Publisher("cmd_vel", Twist, queue_size=1)
         rospy.wait_for_service("jackal_sim/reset", timeout=30)
         cls.reset_srv = rospy.ServiceProxy("jackal_sim/reset", ResetSim)

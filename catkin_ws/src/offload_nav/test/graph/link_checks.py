@@ -7,8 +7,10 @@ clock."""
 import io
 import math
 import statistics
+import sys
 import time
 import unittest
+from pathlib import Path
 
 import numpy as np
 import rospy
@@ -17,8 +19,6 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Bool
 
-from fake_clock import FakeClockAndRobot
-from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.core.paths import resolve
 from offload_nav.core.scan_codec import scan_message_bytes
 from offload_nav.msg import LinkState
@@ -28,6 +28,10 @@ from offload_nav.ros.grid_convert import cells
 from offload_nav.ros.numpy_wire import NumpyLaserScan, NumpyOccupancyGrid
 from offload_nav.srv import ResetLink, ResetLinkRequest
 from offload_nav.world import load_world
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fake_clock import FakeClockAndRobot  # noqa: E402
+from support.latency_allowance import TRANSPORT_ALLOWANCE  # noqa: E402
 
 T0 = 100.0
 ROBOT = (3.0, 4.0)       # 5 m from the access point: ~11.8 Mbit/s with the defaults, loss 0.4 %
@@ -46,7 +50,7 @@ def size_of(msg):
 class LinkGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("link_graph_checks")
+        rospy.init_node("link_checks")
         world = load_world(resolve("test/worlds/wall_ahead.yaml"))
         cls.model = LinkModel(LinkConfig(), world.network)
         cls.scan_pub = rospy.Publisher("/scan_cloud", LaserScan, queue_size=10)
@@ -119,7 +123,7 @@ class LinkGraph(unittest.TestCase):
         grader's CI of 2026-12-21 had one 20000-beam scan 39 ms late among on-time ones) is not the link's delay."""
         delta = TOLERANCE * expected + TRANSPORT_ALLOWANCE
         for latency in latencies:
-            rospy.loginfo("link_graph_checks: %s: latency %.4f s, model %.4f s", what, latency, expected)
+            rospy.loginfo("link_checks: %s: latency %.4f s, model %.4f s", what, latency, expected)
             self.assertGreaterEqual(latency, expected - delta,
                                     f"{what}: latency {latency:.4f} s, model {expected:.4f} s")
         median = statistics.median(latencies)
@@ -146,7 +150,7 @@ class LinkGraph(unittest.TestCase):
             latencies.setdefault((beams, expected), []).append(received - t_sent)
         arrived = {m.header.stamp for _, m in on}
         lost = [i for i, stamp in enumerate(sorted(sent)) if stamp not in arrived]
-        rospy.loginfo("link_graph_checks: scans lost (index in sending order): %s", lost)
+        rospy.loginfo("link_checks: scans lost (index in sending order): %s", lost)
         self.assertEqual(sorted(beams for beams, _ in latencies), [720, 20000])
         for (beams, expected), values in sorted(latencies.items()):
             self.assert_model_latency(f"{beams}-beam scan", values, expected)

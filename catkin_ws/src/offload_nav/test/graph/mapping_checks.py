@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
 """rostest checks of SLAM, link and fusion (launched by mapping.test in the corridor world)."""
+import sys
 import unittest
+from pathlib import Path
 
 import numpy as np
 import rospy
@@ -11,9 +13,11 @@ from nav_msgs.srv import GetMap
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Bool
 
-from latency_allowance import TRANSPORT_ALLOWANCE
 from offload_nav.msg import LinkState, MapFeatures
 from offload_nav.ros.numpy_wire import NumpyOccupancyGrid
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.latency_allowance import TRANSPORT_ALLOWANCE  # noqa: E402
 
 
 def known(msg):
@@ -23,7 +27,7 @@ def known(msg):
 class MappingGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("mapping_graph_checks")
+        rospy.init_node("mapping_checks")
         cls.offload = rospy.Publisher("offload_request", Bool, queue_size=1, latch=True)
         cls.cloud_side, cls.robot_side, cls.link = {}, [], None
         # as arrays, so neither arrival time includes this process decoding 200 000 cells one by one

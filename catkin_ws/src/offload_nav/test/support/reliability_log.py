@@ -7,7 +7,8 @@ records go, one JSON line each, to the file named by ``$OFFLOAD_NAV_RELIABILITY_
 tools/run_tests.sh; also inherited by the rostest nodes, which run as child processes); without it,
 ``record`` does nothing and the test still asserts. ``summary(path)`` totals a log.
 
-Graph-test nodes import it with ``sys.path.insert(0, <test dir>)``.
+The graph checks, which run as scripts, import it as ``support.reliability_log`` with the test folder put
+on ``sys.path`` first.
 """
 from __future__ import annotations
 

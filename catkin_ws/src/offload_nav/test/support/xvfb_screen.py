@@ -1,7 +1,7 @@
 """A headless X screen (Debian's Xvfb) whose framebuffer the tests read as pixels, and what they read in it.
 
 Xvfb -fbdir keeps the screen in a memory-mapped XWD file, so a screenshot is a file read: no xwd, no
-ImageMagick. Used by the rviz screenshot test and `tools/rviz_screenshot.py` (the README's picture).
+ImageMagick. Used by the rviz screenshot test and by the install-space test (the replayed bag in rviz).
 """
 from __future__ import annotations
 

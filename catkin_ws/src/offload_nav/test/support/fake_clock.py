@@ -1,4 +1,4 @@
-"""Shared by the link graph checks (link_graph_checks.py, link_faults_checks.py): this test node is the
+"""Shared by the link graph checks (link_checks.py, link_faults_checks.py): this test node is the
 rest of the system: it publishes /clock (sim time = t0 + wall seconds since start, in 1 ms steps) and
 the robot's true position on /ground_truth/odom (50 Hz, world frame), in a thread."""
 import threading

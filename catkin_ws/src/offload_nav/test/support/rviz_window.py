@@ -4,8 +4,8 @@ rviz restores its dock layout from it. Without it Qt sizes the docks from their 
 tree (long display names) takes most of the window: the 3D view ends up a strip at the edge. The shipped
 configs carry a state made here:
 
-    python3 test/rviz_window.py                  # prints the hex for the shipped layout
-    python3 test/rviz_window.py rviz/*.rviz      # writes it into the configs' Window Geometry
+    python3 test/support/rviz_window.py                  # prints the hex for the shipped layout
+    python3 test/support/rviz_window.py rviz/*.rviz      # writes it into the configs' Window Geometry
 
 The format (Qt 5, qdockarealayout.cpp): int 0xff (version marker), int 0 (version), uchar 0xfd (dock
 areas), int n, then per area int area (0 left, 1 right, 2 top, 3 bottom), QSize, uchar 0xfc (sequence),

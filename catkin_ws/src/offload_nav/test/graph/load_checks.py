@@ -24,10 +24,10 @@ from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import UInt64
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import pid_of  # noqa: E402
-from reliability_log import record  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import pid_of  # noqa: E402
+from support.reliability_log import record  # noqa: E402
+
 
 NODES = ["/jackal_sim", "/scan_clipper_local", "/scan_clipper_cloud", "/robot_slam", "/cloud_slam", "/cloud_link",
          "/map_fusion"]
@@ -81,7 +81,7 @@ def collect(window: float):
 class LoadGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("load_graph_checks")
+        rospy.init_node("load_checks")
         deadline = rospy.Time.now() + rospy.Duration(60.0)
         while rospy.Time.now() < deadline and not all(n in rosnode.get_node_names() for n in NODES):
             rospy.sleep(0.5)

@@ -129,7 +129,7 @@ class NodeProcesses:
 def check_all_alive(test, record_as: str, procs: NodeProcesses, faults: int = 0) -> None:
     """The end of a fault test: records the run for the reliability figures (a node whose process died
     counts as a crash, see :class:`NodeProcesses`), then fails ``test`` if any node's process died."""
-    from reliability_log import record
+    from .reliability_log import record
     dead = procs.crashed()
     record(record_as, faults=faults, runs=1, crashes=len(dead), lost=0)
     test.assertEqual(dead, [], "nodes died (their processes are gone)")

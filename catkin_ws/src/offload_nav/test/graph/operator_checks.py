@@ -9,6 +9,7 @@ import json
 import math
 import os
 import subprocess
+import sys
 import threading
 import time
 import unittest
@@ -23,12 +24,14 @@ from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import InteractiveMarkerFeedback, InteractiveMarkerInit
 
-from fault_helpers import Recorder, wait_for_subscribers
 from offload_nav.msg import Collision, LinkState, OffloadDecision, OperatorCommand
 from offload_nav.offload import mdp
 from offload_nav.offload.corrections import read_corrections
 from offload_nav.ros import convert
 from offload_nav.srv import SetOperator
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import Recorder, wait_for_subscribers  # noqa: E402
 
 T0, RATE, SPEED = 100.0, 2.0, 0.5
 GOAL = (12.0, 0.0)
@@ -92,7 +95,7 @@ def operator(*args, timeout=30):
 class OperatorGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("operator_graph_checks")
+        rospy.init_node("operator_checks")
         cls.graph = FakeGraph()
         cls.decisions = Recorder("offload_agent/decision", OffloadDecision)
         cls.topic = rospy.Publisher("offload_agent/operator", OperatorCommand, queue_size=10)
@@ -189,7 +192,7 @@ class OperatorGraph(unittest.TestCase):
         until = [e.id for e in entries.values() if e.title == "until released"
                  and entries[e.parent_id].title == "force cloud"][0]
         fb = InteractiveMarkerFeedback(marker_name="operator", event_type=InteractiveMarkerFeedback.MENU_SELECT,
-                                       menu_entry_id=until, client_id="operator_graph_checks")
+                                       menu_entry_id=until, client_id="operator_checks")
         fb.header.frame_id = "base_link"
         self.feedback.publish(fb)
         held = self.wait_decisions(lambda d: d.operator_override and d.action == 1, 2)

@@ -2,22 +2,26 @@
 """rostest checks of the offload agent node (launched by agent.test)."""
 import math
 import subprocess
+import sys
 import time
 import unittest
+from pathlib import Path
 
 import rospy
 import rostest
 from visualization_msgs.msg import MarkerArray
 
-from fault_helpers import send_simple_goal
 from offload_nav.msg import OffloadDecision, ScanPlan
 from offload_nav.offload import mdp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import send_simple_goal  # noqa: E402
 
 
 class AgentGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("agent_graph_checks")
+        rospy.init_node("agent_checks")
         cls.decisions, cls.plans = [], []
         rospy.Subscriber("offload_agent/decision", OffloadDecision, cls.decisions.append, queue_size=50)
         rospy.Subscriber("scan_plan", ScanPlan, cls.plans.append, queue_size=50)

@@ -20,15 +20,14 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from std_msgs.msg import UInt64
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import pid_of  # noqa: E402
-from reliability_log import record  # noqa: E402
-
-from offload_nav.core.geometry import quat_to_yaw  # noqa: E402
-from offload_nav.core.paths import resolve  # noqa: E402
+from offload_nav.core.geometry import quat_to_yaw
+from offload_nav.core.paths import resolve
 from offload_nav.world import load_world
-from offload_nav.world.model import footprint_contains, obstacle_extent_2d  # noqa: E402
+from offload_nav.world.model import footprint_contains, obstacle_extent_2d
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import pid_of  # noqa: E402
+from support.reliability_log import record  # noqa: E402
 
 ROBOTS = ("robot1", "robot2")
 NODES = ["/cloud_slam"] + [f"/{r}/{n}" for r in ROBOTS for n in
@@ -90,7 +89,7 @@ def yaw_of(q):
 class TwoRobotsGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("two_robots_graph_checks")
+        rospy.init_node("two_robots_checks")
         cls.world = load_world(resolve("dead_end.yaml", "worlds"))
         cls.mask, cls.origin = obstacle_mask(cls.world)
         cls.robot_side = {r: [] for r in ROBOTS}       # maps after the link: (arrival, msg, publisher)

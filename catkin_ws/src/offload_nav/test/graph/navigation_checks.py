@@ -31,7 +31,7 @@ def pose_msg(x, y, frame="world", yaw=0.0):
 class NavigationGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("navigation_graph_checks")
+        rospy.init_node("navigation_checks")
         cls.client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
         assert cls.client.wait_for_server(rospy.Duration(60)), "no move_base action server"
         cls.simple = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1)

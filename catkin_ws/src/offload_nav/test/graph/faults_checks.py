@@ -20,15 +20,15 @@ from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, OffloadDecision
 from offload_nav.world import load_world
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_length, sim_sleep, wait_until,  # noqa: E402
-                           world_goal_in_map)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.fault_helpers import (NodeProcesses, Recorder, check_all_alive, now, path_length,  # noqa: E402
+                                   sim_sleep, wait_until, world_goal_in_map)
+
 
 class FaultsGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        rospy.init_node("faults_graph_checks")
+        rospy.init_node("faults_checks")
         cls.link = Recorder("link_state", LinkState)
         cls.decisions = Recorder("offload_agent/decision", OffloadDecision)
         cls.maps = Recorder("cloud_map", OccupancyGrid, queue_size=10)
