@@ -187,18 +187,13 @@ def test_setup_py_installs_every_subpackage():
 
 # --- the tests' own layout -----------------------------------------------------------------------
 
-# helpers in test/ rather than test/support/: the agents' training loops of before, kept for comparison
-HELPERS_OUTSIDE_SUPPORT = {"reference_loops.py"}
 GRAPH_DIRS = ("graph", "graph_bench")     # rostest graph tests (`make test`) and the graph benches
 
 
 def test_test_helpers_live_in_support():
     """test/ holds the tests (test_*.py) and conftest.py; what they share is a module of test/support/."""
-    stray = sorted(p.name for p in TEST.glob("*.py")
-                   if not p.name.startswith("test_") and p.name != "conftest.py" and p.name not in HELPERS_OUTSIDE_SUPPORT)
+    stray = sorted(p.name for p in TEST.glob("*.py") if not p.name.startswith("test_") and p.name != "conftest.py")
     assert not stray, f"helpers outside test/support/: {stray}"
-    gone = sorted(n for n in HELPERS_OUTSIDE_SUPPORT if not (TEST / n).is_file())
-    assert not gone, f"HELPERS_OUTSIDE_SUPPORT lists files that are gone: {gone}"
     assert (TEST / "support" / "__init__.py").is_file(), "test/support/ is no package"
 
 

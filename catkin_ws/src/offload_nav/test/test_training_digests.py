@@ -1,11 +1,11 @@
 """The trainers' numerics, pinned: seeded short runs of every algorithm (straight and resumed, one env
 and two, with corrections, the command line on the real env) give the stored digests of their weights,
 optimizer state and episodes, and the shipped policies' weights are the stored ones
-(test/training_digests.py computes them; its --shipped retrains the shipped policies)."""
+(test/support/training_digests.py computes them; its --shipped retrains the shipped policies)."""
 import pytest
 import torch
 
-import training_digests as td
+from support import training_digests as td
 
 STORED = td.load()
 
@@ -15,7 +15,7 @@ def test_a_seeded_short_run_gives_the_stored_digests(name):
     got = td.run_digests(name)
     assert got == td.expected(STORED, name), (
         f"{name}: the numerics changed (torch {torch.__version__}, stored with {STORED['torch']}); if that is "
-        "intended, store the new digests with `python test/training_digests.py --write`")
+        "intended, store the new digests with `python test/support/training_digests.py --write`")
 
 
 def test_every_stored_run_is_computed():

@@ -5,10 +5,10 @@ shapes and bytes) and of every episode the run reported, so one flipped bit of a
 changed episode changes it. ``training_digests.json`` beside this file holds them;
 test_training_digests.py recomputes and compares them, and fails when the numerics change.
 
-    python test/training_digests.py                 # the short runs' digests, compared with the file
-    python test/training_digests.py --write         # store them (only for an intended change)
-    python test/training_digests.py --shipped DIR   # retrain models/*.pt by their recorded commands in
-                                                    # DIR (minutes each) and compare their weights
+    python test/support/training_digests.py                 # the short runs' digests, compared with the file
+    python test/support/training_digests.py --write         # store them (only for an intended change)
+    python test/support/training_digests.py --shipped DIR   # retrain models/*.pt by their recorded commands
+                                                            # in DIR (minutes each) and compare their weights
 
 For each shipped policy the file keeps the digest of its weights (``weights``) and of the weights its
 recorded command gives with this code (``retrained``); the two differ when the env or the trainers
@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 HERE = Path(__file__).resolve().parent
-PKG = HERE.parent
+PKG = HERE.parents[1]
 DIGESTS = HERE / "training_digests.json"
 SHIPPED = ("offload_ddqn.pt", "offload_dqn.pt", "offload_ppo.pt", "offload_ddqn_3range.pt")
 
@@ -93,8 +93,8 @@ def policy_file_digest(path: str | os.PathLike) -> str:
 
 # --- the seeded short runs ----------------------------------------------------------------------
 def _toys():
-    sys.path.insert(0, str(HERE))
-    import toy_envs
+    sys.path.insert(0, str(HERE.parent))       # test/, when this file runs as a script
+    from support import toy_envs
     return toy_envs
 
 
