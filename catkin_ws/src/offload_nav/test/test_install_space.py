@@ -118,6 +118,9 @@ def test_install_space_holds_the_package(installed):
     pkg = next((installed.prefix / "lib").glob("python3*/dist-packages/offload_nav"))
     for module in ("_slam_core", "_planner_core", "_nav_core", "_sim_core"):
         assert list(pkg.glob(f"{module}*.so")), f"C++ module {module} not installed in {pkg}"
+    src = PKG / "src" / "offload_nav"
+    missing = sorted(str(p.relative_to(src)) for p in src.rglob("*.py") if not (pkg / p.relative_to(src)).is_file())
+    assert not missing, f"modules of src/offload_nav not installed in {pkg} (setup.py's PACKAGES?): {missing}"
     # and the installed package is the one Python and ROS find (nothing from the source tree or devel)
     out = subprocess.run(installed.command(
         "python -c 'import offload_nav, offload_nav._slam_core as s, offload_nav._planner_core as p; "
@@ -166,7 +169,7 @@ def test_record_true_writes_the_missions_topics_to_a_bag(recorded_mission):
 
 def test_replay_launch_plays_the_bag_into_rviz(installed, recorded_mission):
     from test_rviz_screen import MIN_CONTENT_FRACTION, MIN_RENDER_FRACTION, is_main_window, scene_colours, window_size
-    from xvfb_screen import Xvfb, rviz_view, write_png
+    from support.xvfb_screen import Xvfb, rviz_view, write_png
     if shutil.which("rviz") is None or shutil.which("Xvfb") is None:
         pytest.skip("rviz and Xvfb not installed (make setup installs them)")
     bag_file = recorded_mission[0] / "mission.bag"

@@ -1,24 +1,36 @@
-"""The package layout is the architecture: which subsystem may import which, ROS only in nodes/, no
-import circles (every import counts, also those inside functions)."""
+"""The package layout is the architecture: which subsystem may import which, ROS only in the adapters
+(ros/), the nodes and the CLIs, no import circles (every import counts, also those inside functions);
+nodes/ holds the nodes, cli/ the command-line tools. And the tests' own layout: helpers in
+test/support/, each graph test's checks named after it."""
 import ast
+import os
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "offload_nav"
+PKG = Path(__file__).resolve().parents[1]
+SRC = PKG / "src" / "offload_nav"
+TEST = PKG / "test"
 ROS = {"rospy", "tf2_ros", "actionlib", "rosgraph", "rosnode", "roslib", "rosbag", "genpy", "rostest",
        "geometry_msgs", "sensor_msgs", "nav_msgs", "std_msgs", "std_srvs", "visualization_msgs",
        "move_base_msgs", "actionlib_msgs", "rosgraph_msgs", "tf2_msgs", "interactive_markers"}
+MESSAGES = {"msg", "srv"}     # offload_nav.msg / .srv: generated ROS messages and services
 SUBSYSTEMS = ("world", "sim", "slam", "net", "nav")
+ROS_FREE = ("core", *SUBSYSTEMS, "agents", "offload")
 ALLOWED = {   # subpackage -> the subpackages it may import (besides itself)
     "core": set(),
     "world": {"core"},
     **{s: {"core", "world"} for s in SUBSYSTEMS if s != "world"},
     "agents": {"core"},
     "offload": {"core", "world", "sim", "slam", "net", "nav", "agents"},
-    "cli": {"core", "world", "sim", "slam", "net", "nav", "agents", "offload", "nodes"},
-    "nodes": {"core", "world", "sim", "slam", "net", "nav", "agents", "offload", "msg", "srv"},
+    "ros": {*ROS_FREE, *MESSAGES},                  # the ROS adapters
+    "nodes": {*ROS_FREE, "ros", *MESSAGES},
+    "cli": {*ROS_FREE, "ros", *MESSAGES},
 }
+USES_ROS = {"ros", "nodes", "cli"}
 NATIVE = {"_slam_core": {"slam"}, "_planner_core": {"nav"}, "_nav_core": {"nav"}, "_sim_core": {"sim"}}    # the C++ modules and who may load them
 
 
@@ -68,8 +80,10 @@ def test_imports_follow_the_layers(name):
     bad = []
     for target, line in imports_of(name, MODULES[name]):
         root = target.split(".")[0]
-        if root in ROS and own != "nodes":
-            bad.append(f"line {line}: {target} (ROS outside nodes/)")
+        if root in ROS and own not in USES_ROS:
+            bad.append(f"line {line}: {target} (ROS outside {', '.join(f'{u}/' for u in sorted(USES_ROS))})")
+        if root == "argparse" and own != "cli":
+            bad.append(f"line {line}: argparse (a command line belongs in cli/)")
         if root != "offload_nav" or target == "offload_nav":
             continue
         other = subsystem(target)
@@ -78,6 +92,8 @@ def test_imports_follow_the_layers(name):
                 bad.append(f"line {line}: {target} (the C++ module belongs to {NATIVE[other]})")
         elif other != own and other not in ALLOWED.get(own, set()):
             bad.append(f"line {line}: {target} ({own} may import {sorted(ALLOWED.get(own, set())) or 'nothing'})")
+        elif other == own == "nodes" and target != name:
+            bad.append(f"line {line}: {target} (a node imports no other node: what two share is an adapter in ros/)")
     assert not bad, f"{MODULES[name]}:\n" + "\n".join(bad)
 
 
@@ -115,3 +131,106 @@ def test_test_only_code_is_not_shipped():
     for path in SRC.rglob("*.py"):
         text = path.read_text()
         assert "toy_envs" not in text and "def world_grid" not in text and "def rss_bytes" not in text, path
+
+
+# --- nodes/, ros/, cli/ and what installs them ---------------------------------------------------
+
+def script_mains() -> dict:
+    """scripts/<name> -> the modules it imports ``main`` from."""
+    out = {}
+    for f in sorted((PKG / "scripts").iterdir()):
+        tree = ast.parse(f.read_text(), str(f))
+        out[f.name] = [n.module for n in ast.walk(tree)
+                       if isinstance(n, ast.ImportFrom) and any(a.name == "main" for a in n.names)]
+    return out
+
+
+SCRIPTS = script_mains()
+
+
+@pytest.mark.parametrize("script", sorted(SCRIPTS))
+def test_every_script_starts_a_node_or_a_command_line_tool(script):
+    """scripts/<name> runs the main of nodes/<name>_node.py (a node) or of a module in cli/ (a tool)."""
+    mains = SCRIPTS[script]
+    assert len(mains) == 1, f"scripts/{script} imports main from {mains or 'nothing'}, not from one module"
+    target = mains[0]
+    assert target in MODULES, f"scripts/{script}: {target} is no module of the package"
+    assert target == f"offload_nav.nodes.{script}_node" or subsystem(target) == "cli", \
+        f"scripts/{script} runs {target}: a node's script runs offload_nav.nodes.{script}_node, a tool's a cli/ module"
+
+
+def test_nodes_holds_only_the_nodes():
+    """Every module in nodes/ is a node a script starts: what nodes share is an adapter (ros/), a
+    command-line tool lives in cli/."""
+    started = {m for mains in SCRIPTS.values() for m in mains}
+    stray = sorted(m for m in MODULES if subsystem(m) == "nodes" and m != "offload_nav.nodes" and m not in started)
+    assert not stray, f"nodes/ holds modules no script starts (adapters belong in ros/, tools in cli/): {stray}"
+
+
+@pytest.mark.parametrize("name", sorted(m for m in MODULES if subsystem(m) == "ros" and m != "offload_nav.ros"))
+def test_every_adapter_speaks_ros(name):
+    """A module in ros/ imports ROS (rospy, a message package or offload_nav's messages); one that does
+    not is ROS-free and belongs in its subsystem, where the training env can use it."""
+    targets = [t for t, _ in imports_of(name, MODULES[name])]
+    assert any(t.split(".")[0] in ROS or (t.startswith("offload_nav.") and subsystem(t) in MESSAGES)
+               for t in targets), f"{MODULES[name]} imports no ROS: move it out of ros/ ({targets})"
+
+
+def test_setup_py_installs_every_subpackage():
+    """catkin installs the packages setup.py lists: they must be the folders of src/offload_nav."""
+    tree = ast.parse((PKG / "setup.py").read_text())
+    assign = next(n for n in tree.body if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "PACKAGES")
+    listed = eval(compile(ast.Expression(assign.value), "setup.py", "eval"))     # the repository's own setup.py
+    on_disk = ["offload_nav"] + [f"offload_nav.{d.name}" for d in sorted(SRC.iterdir()) if (d / "__init__.py").is_file()]
+    assert sorted(listed) == sorted(on_disk), f"setup.py PACKAGES {sorted(listed)}; src/offload_nav holds {on_disk}"
+
+
+# --- the tests' own layout -----------------------------------------------------------------------
+
+GRAPH_DIRS = ("graph", "graph_bench")     # rostest graph tests (`make test`) and the graph benches
+
+
+def test_test_helpers_live_in_support():
+    """test/ holds the tests (test_*.py) and conftest.py; what they share is a module of test/support/."""
+    stray = sorted(p.name for p in TEST.glob("*.py") if not p.name.startswith("test_") and p.name != "conftest.py")
+    assert not stray, f"helpers outside test/support/: {stray}"
+    assert (TEST / "support" / "__init__.py").is_file(), "test/support/ is no package"
+
+
+def checks_run_by(test_file: Path) -> list:
+    """The offload_nav scripts a .test runs as its tests (<test pkg="offload_nav" type="...">)."""
+    import xml.etree.ElementTree as ET
+    return [t.get("type") for t in ET.parse(test_file).getroot().iter("test") if t.get("pkg") == "offload_nav"]
+
+
+@pytest.mark.parametrize("folder", GRAPH_DIRS)
+def test_graph_checks_are_named_after_their_test_file(folder):
+    """test/<folder>/<name>.test runs <name>_checks.py beside it (one of two: <name>_<what>_checks.py),
+    an executable; the folder holds nothing else (the checks' helpers are in test/support/)."""
+    d, run, bad = TEST / folder, set(), []
+    for test_file in sorted(d.glob("*.test")):
+        for script in checks_run_by(test_file):
+            if not re.fullmatch(rf"{re.escape(test_file.stem)}(_[a-z0-9]+)*_checks\.py", script):
+                bad.append(f"{test_file.name} runs {script}, not {test_file.stem}[_<what>]_checks.py")
+            elif not (d / script).is_file():
+                bad.append(f"{test_file.name} runs {script}, which is not in {folder}/")
+            elif not os.access(d / script, os.X_OK):
+                bad.append(f"{folder}/{script} is not executable (rostest runs it as a program)")
+            run.add(script)
+    bad += [f"{folder}/{p.name}: neither a .test nor the checks one runs" for p in sorted(d.iterdir())
+            if p.is_file() and p.suffix != ".test" and p.name not in run]
+    assert not bad, "\n".join(bad)
+
+
+CHECK_SCRIPTS = sorted(p for d in GRAPH_DIRS for p in (TEST / d).glob("*_checks.py"))
+
+
+@pytest.mark.skipif("ROS_PACKAGE_PATH" not in os.environ, reason="the checks import offload_nav's messages: "
+                    "source env.sh")
+@pytest.mark.parametrize("script", CHECK_SCRIPTS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_graph_checks_find_their_helpers(script, tmp_path):
+    """A check script's imports resolve as they do under rostest: run as a program of its own (its folder
+    first on sys.path, not test/) in a fresh process; its tests are defined, not run."""
+    code = f"import runpy, sys; sys.path[0] = {str(script.parent)!r}; runpy.run_path({str(script)!r}, run_name='checks')"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, f"{script} does not import as a program:\n{out.stderr[-3000:]}"

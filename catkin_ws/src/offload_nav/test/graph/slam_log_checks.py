@@ -25,13 +25,14 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
 from tf2_msgs.msg import TFMessage
 
-from offload_nav.nodes import convert
-from offload_nav.nodes.log2bag import write_bag
+from offload_nav.cli.log2bag import write_bag
+from offload_nav.ros import convert
 from offload_nav.slam.log_convert import plan_log
 from offload_nav.slam.metric import read_relations, score
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from datasets import slam_datasets  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
+from support.datasets import slam_datasets  # noqa: E402
+
 
 PKG = Path(__file__).resolve().parents[2]
 RESULTS = PKG.parents[2] / "bench" / "results"
