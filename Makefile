@@ -17,7 +17,7 @@ reliability: setup
 
 # the checks that hold only on a fast, otherwise idle host (latency allowances, throughput, RSS bounds)
 perf: setup
-	@OFFLOAD_NAV_PERF=1 bash tools/run_tests.sh -m perf
+	@bash tools/run_tests.sh -m perf
 
 bench: setup
 	@bash tools/run_bench.sh

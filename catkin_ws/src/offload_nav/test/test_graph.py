@@ -17,6 +17,9 @@ RELIABILITY = {"bad_input.test", "sim.test", "faults.test", "link_faults.test", 
                "two_robots.test", "load.test"}
 TESTS = [pytest.param(name, marks=pytest.mark.reliability) if name in RELIABILITY else name
          for name in sorted(p.name for p in GRAPH_DIR.glob("*.test"))]
+# graph tests whose checks include some that hold only on a fast, otherwise idle host (support/perf.py):
+# `make perf` runs these again with those checks on
+PERF = ("link.test", "load.test", "mapping.test")
 TIMEOUT_S = 700
 
 needs_ros = pytest.mark.skipif(shutil.which("rostest") is None or "ROS_PACKAGE_PATH" not in os.environ,
@@ -47,11 +50,24 @@ def failures(results_dir: Path) -> tuple[int, list[str]]:
 @pytest.mark.timeout(TIMEOUT_S + 60)
 @pytest.mark.parametrize("launch_file", TESTS)
 def test_rostest(launch_file, tmp_path):
+    run_rostest(launch_file, tmp_path, perf=False)
+
+
+@needs_ros
+@pytest.mark.perf
+@pytest.mark.timeout(TIMEOUT_S + 60)
+@pytest.mark.parametrize("launch_file", PERF)
+def test_rostest_with_perf_checks(launch_file, tmp_path):
+    run_rostest(launch_file, tmp_path, perf=True)
+
+
+def run_rostest(launch_file: str, tmp_path: Path, perf: bool) -> None:
     log = tmp_path / "rostest.log"
     started = time.time()
+    env = {**os.environ, "OFFLOAD_NAV_PERF": "1" if perf else "0"}
     with open(log, "w") as out:
         proc = subprocess.run(["rostest", "--results-base-dir", str(tmp_path / "results"), "offload_nav",
-                               launch_file], stdout=out, stderr=subprocess.STDOUT, timeout=TIMEOUT_S)
+                               launch_file], stdout=out, stderr=subprocess.STDOUT, timeout=TIMEOUT_S, env=env)
     text = log.read_text(errors="replace")
     count, problems = failures(tmp_path / "results")
     assert count > 0, f"{launch_file}: no test results written (exit {proc.returncode}):\n{text[-4000:]}"
@@ -80,3 +96,9 @@ def test_failures_counts_an_error_outside_the_test_cases(tmp_path):
                                             '<testcase classname="rostest" name="testx"/></testsuite>')
     count, problems = failures(tmp_path)
     assert count == 1 and len(problems) == 1 and "outside the test cases" in problems[0]
+
+
+def test_the_perf_pass_runs_graph_tests_that_have_perf_checks():
+    with_perf = {p.name.replace("_checks.py", ".test") for p in GRAPH_DIR.glob("*_checks.py")
+                 if "support import perf" in p.read_text()}
+    assert set(PERF) == with_perf

@@ -32,6 +32,7 @@ from offload_nav.world import load_world
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # test/: the helpers in test/support
 from support.fake_clock import FakeClockAndRobot  # noqa: E402
 from support.latency_allowance import TRANSPORT_ALLOWANCE  # noqa: E402
+from support import perf  # noqa: E402
 
 T0 = 100.0
 ROBOT = (3.0, 4.0)       # 5 m from the access point: ~11.8 Mbit/s with the defaults, loss 0.4 %
@@ -117,16 +118,19 @@ class LinkGraph(unittest.TestCase):
         return sent
 
     def assert_model_latency(self, what, latencies, expected):
-        """The median latency within TOLERANCE + TRANSPORT_ALLOWANCE of the model's on both sides, and each
-        message no earlier than that (the link's sim clock can lag the sender's, hence the allowance below
-        too). Each message is not held to the upper bound: one held up by the host's scheduler (a
-        20000-beam scan tens of ms late among on-time ones) is not the link's delay."""
+        """Each message no earlier than the model's latency less TOLERANCE + TRANSPORT_ALLOWANCE (the link's
+        sim clock can lag the sender's, hence the allowance below too): a link without its modelled delay
+        fails on any host. The median no later than the model's plus as much holds only on an idle host
+        (`make perf`): a loaded one delays every message."""
         delta = TOLERANCE * expected + TRANSPORT_ALLOWANCE
         for latency in latencies:
             rospy.loginfo("link_checks: %s: latency %.4f s, model %.4f s", what, latency, expected)
             self.assertGreaterEqual(latency, expected - delta,
                                     f"{what}: latency {latency:.4f} s, model {expected:.4f} s")
         median = statistics.median(latencies)
+        self.assertGreaterEqual(median, expected - delta)
+        if not perf.enabled():
+            return
         self.assertAlmostEqual(median, expected, delta=delta,
                                msg=f"{what}: median latency {median:.4f} s, model {expected:.4f} s "
                                    f"(latencies {[round(x, 4) for x in latencies]})")
