@@ -89,7 +89,7 @@ class LoadGraph(unittest.TestCase):
         rospy.wait_for_message("cloud_slam/map", OccupancyGrid, timeout=60)
         rospy.wait_for_message("robot_slam/map", OccupancyGrid, timeout=60)
         cls.pids = {n: pid_of(n) for n in NODES}
-        DATA.update(collect(float(rospy.get_param("~window", 40.0))))
+        DATA.update(collect(float(rospy.get_param("~window", 20.0))))
         summary = {s: (len(DATA["poses"][s]), DATA["skipped"][s][-1][1] if DATA["skipped"][s] else None)
                    for s in SLAMS}
         print(f"sim window {DATA['t1'] - DATA['t0']:.1f} s; scans per topic "

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """rostest checks of the running simulator graph (launched by sim.test in the wall_ahead world)."""
 import math
+import time
 import unittest
 
 import numpy as np
@@ -48,6 +49,19 @@ class SimGraph(unittest.TestCase):
         t = Twist()
         t.linear.x, t.angular.z = v, w
         return t
+
+    def test_scans_come_at_the_scan_rate_of_sim_time(self):
+        stamps = []
+        sub = rospy.Subscriber("scan", LaserScan, lambda m: stamps.append(m.header.stamp.to_sec()), queue_size=50)
+        deadline = time.monotonic() + 30.0
+        while len(stamps) < 21 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        sub.unregister()
+        self.assertGreaterEqual(len(stamps), 21, "fewer than 21 scans in 30 s")
+        gaps = np.diff(stamps[:21])
+        # 10 Hz (jackal_sim's scan_rate) of sim time, each scan stamped one period after the last
+        self.assertAlmostEqual(float(np.median(gaps)), 0.1, delta=1e-3, msg=str(gaps))
+        self.assertTrue(np.all(gaps > 0), gaps)
 
     def test_odom_and_tf_present(self):
         odom = rospy.wait_for_message("odom", Odometry, timeout=10)
