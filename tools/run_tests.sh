@@ -23,7 +23,7 @@ else
   # the units two at a time (2 cores), then the tests that start ROS graphs or rviz alone: their nodes
   # keep sim time against the wall clock and must not share the cores (conftest.py marks them serial)
   echo "[test] units (parallel)"
-  "${PYTEST[@]}" -n 2 -m "not serial and not perf" test
+  "${PYTEST[@]}" -n 2 --dist loadfile -m "not serial and not perf" test
   rc=$?
   echo "[test] ROS graphs, install space, rviz (one at a time)"
   "${PYTEST[@]}" -m "serial and not perf" test

@@ -32,6 +32,8 @@ VENV_BIN = REPO / ".venv" / "bin"
 SCRIPTS = sorted(p.name for p in (PKG / "scripts").iterdir())
 SHARE_DIRS = ("config", "data", "launch", "models", "rviz", "urdf", "worlds")
 RTF = "2.0"
+# the shortest shipped mission in which the shipped policy still queries the cloud (twice)
+WORLD = "open_room.yaml"
 
 pytestmark = pytest.mark.skipif(
     shutil.which("catkin_make") is None or not (VENV_BIN / "python").exists() or "ROS_PACKAGE_PATH" not in os.environ,
@@ -138,7 +140,7 @@ def recorded_mission(installed):
     port = free_port()
     t0 = time.monotonic()
     proc = installed.run(f"roslaunch -p {port} offload_nav offload_nav.launch mission:=true record:=true "
-                         f"real_time_factor:={RTF} out_dir:={out}", port, timeout=420, log=log)
+                         f"world:={WORLD} real_time_factor:={RTF} out_dir:={out}", port, timeout=420, log=log)
     print(f"installed mission with record:=true: {time.monotonic() - t0:.0f} s", flush=True)
     return out, proc.returncode, log
 
@@ -213,20 +215,20 @@ def test_evaluate_ros_end_to_end(installed):
     env's is parity.test's, the policies' ranking the fast evaluation's, cloud_slam killed faults.test's.)"""
     port = free_port()
     graph_log, eval_log, out = installed.tmp / "eval_graph.log", installed.tmp / "evaluate.log", installed.tmp / "eval"
-    graph = installed.start(f"roslaunch -p {port} offload_nav offload_nav.launch agent:=false world:=dead_end.yaml "
+    graph = installed.start(f"roslaunch -p {port} offload_nav offload_nav.launch agent:=false world:={WORLD} "
                             f"real_time_factor:={RTF}", port, graph_log)
     try:
         wait_for_master(port, graph)
         t0 = time.monotonic()
         proc = installed.run(f"rosrun offload_nav evaluate --ros --policies offload_ddqn.pt "
-                             f"--worlds dead_end.yaml --seeds 1 --max-episode-time 120 --out {out}", port,
+                             f"--worlds {WORLD} --seeds 1 --max-episode-time 120 --out {out}", port,
                              timeout=600, log=eval_log)
         print(f"evaluate --ros, one episode: {time.monotonic() - t0:.0f} s", flush=True)
     finally:
         stop(graph)
     assert proc.returncode == 0, f"evaluate --ros failed (exit {proc.returncode}):\n{tail(eval_log)}\n{tail(graph_log)}"
     rows = list(csv.DictReader(open(out / "episodes.csv")))
-    assert len(rows) == 1 and rows[0]["policy"] == "offload_ddqn" and rows[0]["world"] == "dead_end.yaml", rows
+    assert len(rows) == 1 and rows[0]["policy"] == "offload_ddqn" and rows[0]["world"] == WORLD, rows
     ep = rows[0]
     print(f"through ROS: {ep}", flush=True)
     assert ep["success"] in ("1", "True", "true"), f"the shipped policy did not reach the goal through ROS: {ep}"
