@@ -48,14 +48,21 @@ class ScanRangeGraph(unittest.TestCase):
         else:
             raise AssertionError("cloud_link never reported the cloud available")
         cls.goal = send_simple_goal(GOAL_X)
+        # the episode's decisions are those from the goal on: one made before the agent's first 12 m scan
+        # arrived rightly asks for the full range (nothing is known ahead)
+        cls.t_goal = rospy.Time.now().to_sec()
         # drive to the goal and a few decisions beyond (sim time)
         deadline = time.monotonic() + 150
         while time.monotonic() < deadline:
-            with cls.lock:
-                on_board = [d for d in cls.decisions if not d.action]
-                if len(cls.decisions) >= 6 and len(on_board) >= 3:
-                    break
+            decisions = cls.episode_decisions()
+            if len(decisions) >= 6 and len([d for d in decisions if not d.action]) >= 3:
+                break
             time.sleep(0.2)
+
+    @classmethod
+    def episode_decisions(cls) -> list:
+        with cls.lock:
+            return [d for d in cls.decisions if d.header.stamp.to_sec() >= cls.t_goal]
 
     @classmethod
     def keep(cls, where, item):
@@ -82,7 +89,8 @@ class ScanRangeGraph(unittest.TestCase):
 
     def test_the_agent_publishes_the_oracles_range(self):
         with self.lock:
-            decisions, ranges = list(self.decisions), [self.range_of(p) for _, p in self.plans]
+            ranges = [self.range_of(p) for _, p in self.plans]
+        decisions = self.episode_decisions()
         self.assertGreaterEqual(len(decisions), 6)
         for d in decisions:
             self.assertEqual(d.choice, -1, "oracle-range picks a range of its own")
@@ -103,7 +111,9 @@ class ScanRangeGraph(unittest.TestCase):
 
     def test_the_clipped_scans_match_the_range_in_effect(self):
         with self.lock:
-            local, cloud = list(self.local), list(self.cloud)
+            local = list(self.local)
+            # offloaded from the goal on, once the plan made before it has given way (a decision period)
+            cloud = [m for m in self.cloud if m.header.stamp.to_sec() >= self.t_goal + RANGE_LAG]
         checked_local = []      # (range_max, the range in effect at its stamp, those within RANGE_LAG)
         for m in local:
             t = m.header.stamp.to_sec()
