@@ -55,6 +55,31 @@ def test_round_trip_trinary_classes_and_geometry(tmp_path, grid):
     assert np.array_equal(load_map(yml2).data, back.data)
 
 
+@pytest.mark.parametrize("value,shown", [(0.05, "0.05"), (float(np.float32(0.05)), "0.05"),
+                                         (float(np.float32(-12.3)), "-12.3"), (float(np.float32(0.025)), "0.025"),
+                                         (1.0 / 3.0, "0.333333333"), (-1.5, "-1.5"), (2.0, "2.0")])
+def test_yaml_floats_are_rounded(value, shown):
+    assert repr(map_io.yaml_float(value)) == shown
+
+
+def test_a_float32_grid_is_saved_with_short_numbers_and_loads_the_same(tmp_path):
+    # the SLAM core's geometry is float32: 0.05 arrives as 0.05000000074505806
+    data = np.array([[0, 100, -1], [100, 0, 0]], dtype=np.int8)
+    res, ox, oy = (float(np.float32(v)) for v in (0.05, -12.3, 7.1))
+    assert repr(res) == "0.05000000074505806"
+    grid = Grid(data, res, ox, oy)
+    _, yml = save_map(grid, tmp_path / "slam")
+    text = yml.read_text()
+    assert "resolution: 0.05\n" in text and "origin: [-12.3, 7.1, 0.0]" in text, text
+    back = load_map(yml)
+    assert np.array_equal(back.data, grid.data)
+    # the same float32 geometry, and within a nanometre as doubles
+    for got, saved in zip((back.resolution, back.origin_x, back.origin_y), (res, ox, oy)):
+        assert np.float32(got) == np.float32(saved) and abs(got - saved) < 1e-6
+    assert np.array_equal(load_map(save_map(back, tmp_path / "again")[1]).data, back.data)
+    assert yml.read_text() == (tmp_path / "again.yaml").read_text().replace("again.pgm", "slam.pgm")
+
+
 def test_load_map_server_variants(tmp_path):
     # a hand-written map_server map: comment in the header, negate 1, scale mode, maxval 255
     img = np.array([[0, 255, 128]], dtype=np.uint8)

@@ -85,6 +85,19 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+def yaml_float(x: float) -> float:
+    """``x`` as the YAML should show it: a value that is exactly a float32 (the SLAM core's resolution
+    and origin) as the shortest decimal giving that float32 back (0.05, not 0.05000000074505806), any
+    other rounded to 1e-9 (a nanometre, for metres)."""
+    x = float(x)
+    if not math.isfinite(x):
+        return x
+    single = np.float32(x)
+    if float(single) == x:
+        return float(str(single))       # numpy prints a float32 as its shortest round-tripping decimal
+    return round(x, 9)
+
+
 def save_map(grid: Grid, path_stem: str | os.PathLike) -> tuple[Path, Path]:
     """Writes ``<path_stem>.pgm`` and ``<path_stem>.yaml`` atomically; returns their paths.
 
@@ -97,8 +110,8 @@ def save_map(grid: Grid, path_stem: str | os.PathLike) -> tuple[Path, Path]:
 
     img = to_pgm_pixels(grid)
     pgm = b"P5\n%d %d\n255\n" % (grid.width, grid.height) + np.ascontiguousarray(img).tobytes()
-    meta = {"image": pgm_path.name, "resolution": float(grid.resolution),
-            "origin": [float(grid.origin_x), float(grid.origin_y), 0.0], "negate": 0,
+    meta = {"image": pgm_path.name, "resolution": yaml_float(grid.resolution),
+            "origin": [yaml_float(grid.origin_x), yaml_float(grid.origin_y), 0.0], "negate": 0,
             "occupied_thresh": OCCUPIED_THRESH, "free_thresh": FREE_THRESH, "mode": "trinary"}
     text = yaml.safe_dump(meta, default_flow_style=None, sort_keys=False)
 
