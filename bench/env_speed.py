@@ -196,8 +196,10 @@ def main() -> None:
         train_minutes = float("nan")
         if args.train_steps > 0:
             t0 = time.perf_counter()
+            # timed only: a short run need not learn
             subprocess.run([sys.executable, str(PKG / "scripts" / "train"), "--algo", "ddqn", "--steps",
-                            str(args.train_steps), "--out", os.path.join(tmp, "train"), "--quiet"], check=True)
+                            str(args.train_steps), "--out", os.path.join(tmp, "train"), "--quiet",
+                            "--allow-untrained"], check=True)
             train_minutes = (time.perf_counter() - t0) / 60.0
             notes.append(f"train_default_minutes: a fresh {args.train_steps}-step Double DQN run timed here")
         elif DEFAULT_POLICY.exists():

@@ -276,7 +276,8 @@ def test_train_cli_with_feedback_and_init_end_to_end(tmp_path, capsys):
     log = write_log(tmp_path / "corrections.jsonl")
     out = tmp_path / "run"
     args = ["--algo", "ddqn", "--env", "OffloadNav-OpenRoom-v0", "--steps", "20", "--max-episode-time", "6",
-            "--feedback", str(log), "--init", str(init), "--out", str(out), "--quiet"]
+            "--feedback", str(log), "--init", str(init), "--out", str(out), "--quiet",
+            "--allow-untrained"]
     assert main(args) == 0
     err = capsys.readouterr().err
     assert "3 corrections read from 1 log(s), 2 of them with a logged reward and next state" in err

@@ -21,7 +21,7 @@ pytestmark = pytest.mark.reliability
 PKG = Path(__file__).resolve().parents[1]
 TRAIN = [sys.executable, str(PKG / "scripts" / "train"), "--algo", "ddqn", "--env", "OffloadNav-OpenRoom-v0",
          "--steps", "160", "--warm-start", "1", "--max-episode-time", "12", "--checkpoint-interval", "40",
-         "--quiet"]
+         "--quiet", "--allow-untrained"]
 EVALUATE = [sys.executable, str(PKG / "scripts" / "evaluate"), "--policies", "all-cloud", "heuristic",
             "--worlds", "open_room.yaml", "--seeds", "3", "--max-episode-time", "10", "--quiet"]
 

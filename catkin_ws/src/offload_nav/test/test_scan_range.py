@@ -237,10 +237,12 @@ def test_train_takes_any_list_of_ranges(tmp_path):
     from offload_nav.cli.train import main
     out = tmp_path / "four"
     assert main(["--algo", "ppo", "--env", "OffloadNav-OpenRoom-v0", "--ranges", "0.6", "1.2", "4", "12",
-                 "--steps", "8", "--max-episode-time", "4", "--out", str(out), "--quiet"]) == 0
+                 "--steps", "8", "--max-episode-time", "4", "--out", str(out), "--quiet",
+                 "--allow-untrained"]) == 0
     policy = make_policy(str(out / "policy.pt"))
     assert policy.ranges == (0.6, 1.2, 4.0, 12.0) and policy.model.n_actions == 4
-    assert main(["--ranges", "4", "1.2", "--steps", "8", "--out", str(tmp_path / "bad"), "--quiet"]) == 2
+    assert main(["--ranges", "4", "1.2", "--steps", "8", "--out", str(tmp_path / "bad"), "--quiet",
+                 "--allow-untrained"]) == 2
 
 
 @pytest.mark.parametrize("algo", ["dqn", "ddqn", "ppo"])
@@ -249,7 +251,7 @@ def test_each_trainer_trains_on_the_multi_range_env_and_the_policy_keeps_its_ran
     out = tmp_path / algo
     assert main(["--algo", algo, "--env", "OffloadNav-Mixed-3Range-v0", "--worlds", "open_room.yaml",
                  "--steps", "24", "--warm-start", "1", "--max-episode-time", "6", "--out", str(out),
-                 "--quiet"]) == 0
+                 "--quiet", "--allow-untrained"]) == 0
     policy = make_policy(str(out / "policy.pt"))
     assert policy.ranges == (1.2, 4.0, 12.0) and policy.model.n_actions == 3
     obs = np.zeros(mdp.STATE_SIZE, np.float32)

@@ -17,7 +17,8 @@ from offload_nav.cli import sweep
 PKG = Path(__file__).resolve().parents[1]
 SWEEP = [sys.executable, str(PKG / "scripts" / "sweep")]
 GRID = ["--algos", "dqn", "ppo", "--priorities", "balance", "--seeds", "2", "--worlds", "open_room.yaml",
-        "--steps", "100", "--eval-seeds", "1", "--max-episode-time", "6", "--warm-start", "1"]
+        "--steps", "100", "--eval-seeds", "1", "--max-episode-time", "6", "--warm-start", "1",
+        "--allow-untrained"]
 
 
 @pytest.mark.parametrize("flag,value", [("--algos", "sac"), ("--priorities", "speed"), ("--worlds", "nowhere.yaml"),

@@ -196,7 +196,7 @@ def _cli(algo, envs=1):
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         args = ["--algo", algo, "--env", "OffloadNav-OpenRoom-v0", "--steps", "40", "--warm-start", "1",
-                "--max-episode-time", "6", "--envs", str(envs), "--out", str(out), "--quiet"]
+                "--max-episode-time", "6", "--envs", str(envs), "--out", str(out), "--quiet", "--allow-untrained"]
         if main(args) != 0:
             raise RuntimeError(f"train {' '.join(args)} failed")
         state = torch.load(out / "policy.pt", weights_only=True)["state_dict"]

@@ -108,6 +108,7 @@ class DQNAgent(Policy):
         self.trained_steps = 0
         self.last_q_mean: Optional[float] = None
         self.last_margin_loss: Optional[float] = None
+        self.outcome = None     # what the run that trained it did (training.RunOutcome), set by train()
         # a fine-tune's reference: the initial Q-network, frozen (None: no anchor; see feedback.py)
         self.anchor_net: Optional[torch.nn.Module] = None
         self.anchor_weight, self.anchor_radius = 0.0, 0.0
@@ -258,13 +259,15 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
         agent.fine_tune_from(run.learning)
         buffer = ReplayBuffer(config.buffer_size, run.obs_size)
         ckpt = run.start(agent, resume, lambda: {"replay": arrays_to_tensors(buffer.state_dict())})
+        # the pre-training's gradient steps are not counted in gradient_steps (the episodes report that)
+        pretrained = fc.pretrain_steps if demos is not None else 0
         if ckpt is not None:
             buffer.load_state_dict(tensors_to_arrays(ckpt["replay"]))
             if ckpt["finished"]:
-                return agent
+                return run.outcome(agent, run.count["gradient_steps"] + pretrained)
         elif warm_start_policy is not None and run.learning.init is None:   # a fine-tune starts from its file
             if not run.warm_start(warm_start_policy, warm_env, config.warm_start_episodes, buffer.add):
-                return agent
+                return run.outcome(agent, 0)
         if ckpt is None and demos is not None:
             agent.pretrain(demos, fc, rng)   # a kill before the first checkpoint repeats it
 
@@ -291,9 +294,9 @@ def train(env, total_steps: int, config: Optional[DQNConfig] = None, *, callback
             if run.report(lambda episode: dict(epsilon=float(epsilons[episode.env]), stats={
                     "q_mean": mean_or_none(episode.q_means), "gradient_steps": run.count["gradient_steps"],
                     **({"margin_loss": agent.last_margin_loss} if demos is not None else {})})):
-                return agent
+                return run.outcome(agent, run.count["gradient_steps"] + pretrained)
         run.save(finished=True)
-        return agent
+        return run.outcome(agent, run.count["gradient_steps"] + pretrained)
 
 
 def check_warm_start_env(run: TrainingRun, warm_env, needed: bool) -> None:

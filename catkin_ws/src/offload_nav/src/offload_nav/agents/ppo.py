@@ -91,6 +91,7 @@ class PPOAgent(Policy):
         self.anchor_weight, self.anchor_radius = 0.0, 0.0
         self.anchor_free: Optional[torch.Tensor] = None     # the corrected states: not held near them
         self.trained_steps = 0
+        self.outcome = None     # what the run that trained it did (training.RunOutcome), set by train()
         self._obs = torch.zeros(1, self.obs_size)
 
     algorithm = "ppo"
@@ -256,9 +257,10 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
         ckpt = run.start(agent, resume, lambda: {
             "rollout": arrays_to_tensors(rollout.state_dict()), "last_stats": dict(last_stats),
             "last_obs": torch.from_numpy(run.last_observations())})   # for the cut of a resumed vector run
+        pretrained = fc.pretrain_steps if demos is not None else 0   # not counted in updates
         if ckpt is not None:
             if ckpt["finished"]:
-                return agent
+                return run.outcome(agent, run.count["updates"] + pretrained)
             resume_rollout(rollout, ckpt, agent, run)
             last_stats = dict(ckpt.get("last_stats", {}))
         elif demos is not None:
@@ -284,9 +286,9 @@ def train(env, total_steps: int, config: Optional[PPOConfig] = None, *, callback
                 for episode in run.running_episodes() + run.ended:   # every episode the update ran in
                     episode.losses.append(last_stats["loss"])
             if run.report(lambda episode: dict(stats={**last_stats, "updates": run.count["updates"]})):
-                return agent
+                return run.outcome(agent, run.count["updates"] + pretrained)
         run.save(finished=True)
-        return agent
+        return run.outcome(agent, run.count["updates"] + pretrained)
 
 
 def resume_rollout(rollout: RolloutBuffer, ckpt: dict, agent: PPOAgent, run: TrainingRun) -> None:

@@ -23,6 +23,9 @@ all its envs (the interrupted ones are not reported; DQN keeps their transitions
 ends them in its partial rollout as a time limit would). The number of envs may change across a
 resume, except for a partial PPO rollout.
 
+What a call did (fresh or resumed, from which step, how many updates) is :class:`RunOutcome`, the
+returned agent's ``outcome``: a run that ended before its first update says so there.
+
 Training runs single-threaded with deterministic torch: the same config and env give bit-identical
 weights. The corrections and initial policy of :mod:`.feedback` go into the checkpoint's config check.
 """
@@ -56,6 +59,22 @@ class Running:
     terminated: bool = False
     truncated: bool = False
     info: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What one call of a trainer did, for its caller to report (``agent.outcome``; not part of the
+    agent's state, so weights and checkpoints are as without it)."""
+    total_steps: int
+    global_step: int
+    """Env steps done when the call returned (``total_steps`` unless the callback stopped it)."""
+    resumed_from: Optional[int]
+    """The global step of the checkpoint the call resumed from; None: a fresh run."""
+    already_finished: bool
+    """The checkpoint was of the finished run: the call did no work."""
+    updates: int
+    """Gradient steps (DQN) or updates (PPO) of the whole run, resumed parts and pre-training included;
+    0: the weights are the initial ones (fresh, or the initial policy file's)."""
 
 
 def check_action(action, n_actions: int, who: str) -> int:
@@ -96,6 +115,8 @@ class TrainingRun:
         self.ended: list[Running] = []        # the episodes the last vector step ended
         self.agent = None
         self._extra_state: Callable[[], dict] = dict
+        self.resumed_from: Optional[int] = None
+        self.already_finished = False
 
     @property
     def global_step(self) -> int:
@@ -111,7 +132,16 @@ class TrainingRun:
         buffer, the partial rollout); with ``resume`` and this run's checkpoint on disk restores the
         agent, the generators and the counters from it and returns it, else None."""
         self.agent, self._extra_state = agent, extra_state
-        return self.checkpoint.resume(agent, self.rng, self.count) if resume else None
+        ckpt = self.checkpoint.resume(agent, self.rng, self.count) if resume else None
+        if ckpt is not None:
+            self.resumed_from, self.already_finished = self.count["global_step"], bool(ckpt["finished"])
+        return ckpt
+
+    def outcome(self, agent, updates: int):
+        """``agent`` with its :class:`RunOutcome` (``updates``: the algorithm's count of them), to return."""
+        agent.outcome = RunOutcome(self.total_steps, self.count["global_step"], self.resumed_from,
+                                   self.already_finished, int(updates))
+        return agent
 
     def save(self, finished: bool = False) -> None:
         self.checkpoint.save(self.agent, self.rng, self.count, finished, **self._extra_state(), envs=self.n_envs)

@@ -68,12 +68,15 @@ def parse_args(argv=None):
                    "and evaluation")
     p.add_argument("--warm-start", type=int, default=None, help="DQN/DDQN: heuristic episodes first "
                    "(train's --warm-start)")
-    p.add_argument("--out", default="results/sweep")
+    p.add_argument("--out", default="results/sweep", help="output folder: one folder per trial, the "
+                   "results table and its figures (a rerun keeps the finished trials; default %(default)s)")
     p.add_argument("--workers", type=int, default=None, help="trials at a time (default: the CPUs of this "
                    "machine, or of the cluster)")
     p.add_argument("--address", default=None, help="HOST:PORT of a running Ray cluster (default: "
                    "$RAY_ADDRESS, else Ray starts locally)")
     p.add_argument("--retries", type=int, default=3, help="times Ray reruns a trial whose worker died")
+    p.add_argument("--allow-untrained", action="store_true", help="train's --allow-untrained: trials whose "
+                   "--steps end before the first update (a smoke test of the sweep)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     args = p.parse_args(argv)
     for flag, value, low in (("--steps", args.steps, 1), ("--eval-seeds", args.eval_seeds, 1),
@@ -92,6 +95,10 @@ def parse_args(argv=None):
         if problem:
             p.error(f"--worlds: {problem}")
     args.algos, args.priorities = unique(args.algos), unique(args.priorities)
+    for algo in args.algos:     # train refuses such trials: say so once, before any starts
+        refused = short_trial(args, algo)
+        if refused:
+            p.error(f"--steps: {refused}")
     args.worlds, args.env_ids = unique(args.worlds or []), unique(args.env_ids or [])
     stems = [trial_stem(t) for t in args.worlds + args.env_ids]
     clash = sorted({s for s in stems if stems.count(s) > 1})
@@ -146,6 +153,14 @@ def plan_trials(args) -> list[Trial]:
             for s in args.seeds]
 
 
+def short_trial(args, algo: str):
+    """Why train would refuse this sweep's trials of ``algo`` as too short to learn (None: it would not)."""
+    from offload_nav.cli import train
+    return train.refuse_short_run(argparse.Namespace(
+        algo=algo, steps=args.steps, envs=1, seed=0, warm_start=args.warm_start, checkpoint_interval=None,
+        feedback=None, init=None, allow_untrained=args.allow_untrained))
+
+
 def trial_spec(args, trial: Trial) -> dict:
     """Everything a trial's result depends on (the task's only input besides its folder)."""
     from offload_nav.cli.evaluate import options_world
@@ -157,7 +172,7 @@ def trial_spec(args, trial: Trial) -> dict:
     return {"trial": trial.id, "algo": trial.algo, "priority": trial.priority, "world": trial.world, "env": env,
             "worlds": worlds, "custom_worlds": trial.world not in ENV_IDS, "seed": trial.seed,
             "steps": args.steps, "eval_seeds": args.eval_seeds, "max_episode_time": args.max_episode_time,
-            "warm_start": args.warm_start}
+            "warm_start": args.warm_start, "allow_untrained": args.allow_untrained}
 
 
 # --- one trial (a Ray task) ----------------------------------------------------------------------
@@ -171,6 +186,8 @@ def train_argv(spec: dict, folder: Path) -> list[str]:
         argv += ["--max-episode-time", str(spec["max_episode_time"])]
     if spec["warm_start"] is not None:
         argv += ["--warm-start", str(spec["warm_start"])]
+    if spec.get("allow_untrained"):
+        argv += ["--allow-untrained"]
     return argv
 
 

@@ -9,6 +9,15 @@ Writes to ``--out``: ``episodes.csv`` (one row per episode, appended as it ends)
 robot) and ``run.json`` (the arguments and the command line). TensorBoard scalars too when the
 ``tensorboard`` package is installed.
 
+A run that cannot learn is refused (exit 2): DQN's first gradient step comes once its replay buffer
+holds ``learning_starts`` transitions (config/dqn.yaml, 1000; the warm start's count), PPO's first
+update after a full rollout of ``n_steps`` (config/ppo.yaml, 512), so a shorter ``--steps`` would end
+with the initial weights. ``--allow-untrained`` runs it anyway (the warm start alone, a smoke test):
+it warns and writes ``policy.pt`` with ``"untrained": true`` in its metadata. A run that still ended
+without an update without that flag writes ``policy.untrained.pt`` / ``policy.untrained.ts`` instead
+and exits 1. A run started again says that it resumed and from which step; one whose checkpoint is
+finished says so and exits 0 without training again.
+
 ``--envs N`` collects the experience with N envs at once, each in its own process (gymnasium's
 AsyncVectorEnv; env i seeded with --seed + i, every episode reseeded from the trainer's generator as
 with one env); the updates stay in this process. ``--envs 1`` (the default) steps one env in this
@@ -53,7 +62,8 @@ def parse_args(argv=None):
     p.add_argument("--ranges", nargs="+", type=float, help="scan ranges, m, one action each, instead of the "
                    "env id's (e.g. 0.6 1.2 4 12: within 1.2 m on board, longer ones cloud queries)")
     p.add_argument("--steps", type=int, default=3000, help="env steps (decisions) to train for")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the networks, exploration and env resets "
+                   "(the same seed and arguments give the same weights)")
     p.add_argument("--envs", type=int, default=1, help=f"envs collecting experience in parallel, one process "
                    f"each (1 to {MAX_ENVS}; about one per core); env i is seeded with --seed + i. 1: one env "
                    "in this process, as without the flag. Resuming an N-env run starts fresh episodes")
@@ -71,6 +81,9 @@ def parse_args(argv=None):
                    "PPO's critic starts fresh")
     p.add_argument("--out", default=None, help="output folder (default results/train/<algo>_<priority>_s<seed>)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
+    p.add_argument("--allow-untrained", action="store_true", help="run even when --steps ends before the "
+                   "first update (DQN: learning_starts, PPO: n_steps), e.g. for the warm start alone; the "
+                   "policy's metadata then says untrained")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     if args.steps < 1:
@@ -203,16 +216,23 @@ def make_training_envs(args):
     return make_vector_env([functools.partial(make_worker_env, args, i) for i in range(args.envs)])
 
 
-def open_episode_log(out: Path, resume: bool) -> EpisodeLog:
-    """episodes.csv, cut back to the episodes the checkpoint covers when resuming."""
-    counters = None
-    if resume and (out / "checkpoint.pt").exists():
-        from offload_nav.agents.checkpoint import load_checkpoint
-        counters = load_checkpoint(out / "checkpoint.pt").get("counters", {})
-    log = EpisodeLog(out / "episodes.csv", counters)
+def peek_checkpoint(out: Path) -> Optional[dict]:
+    """The checkpoint in ``out`` (its counters, total_steps, finished flag; CheckpointError when it is
+    unreadable), None when there is none. The trainer checks it belongs to this run."""
+    if not (out / "checkpoint.pt").exists():
+        return None
+    from offload_nav.agents.checkpoint import load_checkpoint
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    return {"counters": dict(ckpt.get("counters", {})), "total_steps": ckpt.get("total_steps"),
+            "finished": bool(ckpt.get("finished")), "algorithm": ckpt.get("algorithm")}
+
+
+def open_episode_log(out: Path, peeked: Optional[dict]) -> EpisodeLog:
+    """episodes.csv, cut back to the episodes the checkpoint (``peeked``) covers when resuming."""
+    log = EpisodeLog(out / "episodes.csv", peeked["counters"] if peeked is not None else None)
     if log.dropped:
-        print(f"train: resuming from {out / 'checkpoint.pt'}; {log.dropped} episode row(s) after it "
-              "dropped from episodes.csv (they are played again)", file=sys.stderr)
+        print(f"train: {log.dropped} episode row(s) after the checkpoint dropped from episodes.csv (they are "
+              "played again)", file=sys.stderr)
     return log
 
 
@@ -260,31 +280,60 @@ def check_init(args, env) -> None:
                      observation_names=observation_names_of(env, size) or mdp.STATE_NAMES)
 
 
-def run_trainer(args, env, out: Path, on_episode, resume: bool, envs=None, feedback=None):
-    """Trains --algo for --steps with the configs of config/dqn.yaml or config/ppo.yaml (and
-    config/feedback.yaml with ``feedback`` or --init); returns the agent.
-    ``envs``: the vector env of --envs > 1 (``env`` then only plays DQN's warm-start episodes)."""
+def trainer_config(args):
+    """--algo's config as the trainer gets it: config/dqn.yaml or config/ppo.yaml with --seed,
+    --checkpoint-interval, --warm-start and (DQN) --algo's target."""
     from offload_nav.agents import dqn, ppo
+    from offload_nav.core.params import load_yaml
+    from offload_nav.core.paths import package_dir
+    config_dir = package_dir() / "config"
+    interval = {"checkpoint_interval": args.checkpoint_interval} if args.checkpoint_interval else {}
+    if args.algo in ("dqn", "ddqn"):
+        cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
+        return replace(cfg, double=args.algo == "ddqn", seed=args.seed, **interval,
+                       **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
+    return replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed, **interval)
+
+
+def feedback_config():
     from offload_nav.agents.feedback import FeedbackConfig
     from offload_nav.core.params import load_yaml
     from offload_nav.core.paths import package_dir
+    return load_yaml(FeedbackConfig, package_dir() / "config" / "feedback.yaml")
+
+
+def first_update(args, cfg) -> Optional[tuple[int, str]]:
+    """The --steps the run needs for its first update and why; None when it learns before its first
+    env step (pre-training on --feedback's corrections)."""
+    if args.feedback and feedback_config().pretrain_steps > 0:
+        return None
+    if args.algo == "ppo":
+        steps = -(-cfg.n_steps // args.envs) * args.envs    # a rollout is ceil(n_steps / N) steps of each env
+        return steps, (f"PPO's first update comes after a full rollout of n_steps = {cfg.n_steps} "
+                       "(config/ppo.yaml)" + (f", {steps} env steps with --envs {args.envs}"
+                                              if steps != cfg.n_steps else ""))
+    warm = "" if args.init or not cfg.warm_start_episodes else \
+        f"; the warm start's {cfg.warm_start_episodes} episode(s) add their steps"
+    return cfg.learning_starts, (f"DQN's first gradient step comes once its replay buffer holds "
+                                 f"learning_starts = {cfg.learning_starts} transitions (config/dqn.yaml{warm})")
+
+
+def run_trainer(args, env, out: Path, on_episode, resume: bool, envs=None, feedback=None):
+    """Trains --algo for --steps with :func:`trainer_config` (and config/feedback.yaml with ``feedback``
+    or --init); returns the agent, its ``outcome`` saying what the run did.
+    ``envs``: the vector env of --envs > 1 (``env`` then only plays DQN's warm-start episodes)."""
+    from offload_nav.agents import dqn, ppo
     from offload_nav.offload.baselines import Heuristic, HeuristicConfig
-    config_dir = package_dir() / "config"
-    interval = {"checkpoint_interval": args.checkpoint_interval} if args.checkpoint_interval else {}
+    cfg = trainer_config(args)
     # without --feedback / --init the trainers are called as before them
     learning = {} if feedback is None and not args.init else {
-        "feedback": feedback, "init_policy": args.init,
-        "feedback_config": load_yaml(FeedbackConfig, config_dir / "feedback.yaml")}
+        "feedback": feedback, "init_policy": args.init, "feedback_config": feedback_config()}
     if args.algo in ("dqn", "ddqn"):
-        cfg = load_yaml(dqn.DQNConfig, config_dir / "dqn.yaml")
-        cfg = replace(cfg, double=args.algo == "ddqn", seed=args.seed, **interval,
-                      **({"warm_start_episodes": args.warm_start} if args.warm_start is not None else {}))
         # several ranges: the heuristic queries the cloud at the longest
         heuristic = Heuristic(HeuristicConfig(cloud_action=int(env.action_space.n) - 1))
         return dqn.train(envs if envs is not None else env, args.steps, cfg, callback=on_episode,
                          checkpoint_dir=out, warm_start_policy=heuristic, resume=resume, warm_start_env=env,
                          **learning)
-    cfg = replace(load_yaml(ppo.PPOConfig, config_dir / "ppo.yaml"), seed=args.seed, **interval)
     return ppo.train(envs if envs is not None else env, args.steps, cfg, callback=on_episode,
                      checkpoint_dir=out, resume=resume, **learning)
 
@@ -298,26 +347,75 @@ def feedback_record(args, feedback) -> dict:
             "init_policy": args.init}
 
 
+def policy_stem(args, agent) -> str:
+    """"policy", or "policy.untrained" for a run that made no update without --allow-untrained."""
+    return "policy.untrained" if agent.outcome.updates == 0 and not args.allow_untrained else "policy"
+
+
 def save_results(args, agent, env, out: Path, minutes: float, command: str, learning: Optional[dict] = None) -> None:
-    """policy.pt (weights-only, with the run's metadata: the env's scan ranges when it has more than the
-    thesis' two actions; the --feedback logs, their counts and the --init file when given), policy.ts
-    (TorchScript), reward_curve.png."""
+    """<stem>.pt (weights-only, with the run's metadata: the env's scan ranges when it has more than the
+    thesis' two actions; the --feedback logs, their counts and the --init file when given; whether the
+    run made no update), <stem>.ts (TorchScript), reward_curve.png; <stem> of :func:`policy_stem`."""
     from offload_nav.agents.policy_io import export_torchscript, save_policy
+    stem = policy_stem(args, agent)
     meta = {"algo": args.algo, "priority": args.priority, "env": args.env, "steps": args.steps,
             "seed": args.seed, "envs": args.envs, "train_minutes": round(minutes, 2), "command": command,
-            **(learning or {})}
+            "untrained": agent.outcome.updates == 0, **(learning or {})}
     actions = env.unwrapped.actions
     if not actions.is_default:
         meta["ranges"] = list(actions.ranges)
-    save_policy(out / "policy.pt", agent, observation_names=mdp.STATE_NAMES, extra=meta)
-    export_torchscript(out / "policy.ts", agent, observation_names=mdp.STATE_NAMES)
+    save_policy(out / f"{stem}.pt", agent, observation_names=mdp.STATE_NAMES, extra=meta)
+    export_torchscript(out / f"{stem}.ts", agent, observation_names=mdp.STATE_NAMES)
     plot_reward_curve(out / "episodes.csv", out / "reward_curve.png", f"{args.algo} ({args.priority})")
+
+
+def refuse_short_run(args) -> Optional[str]:
+    """Why --steps cannot reach the first update (None when it can, or with --allow-untrained)."""
+    if args.allow_untrained:
+        return None
+    need = first_update(args, trainer_config(args))
+    if need is None or args.steps >= need[0]:
+        return None
+    return (f"--steps {args.steps} is below {need[0]}: {need[1]}, so this run would end with its initial "
+            f"weights. Train for --steps {need[0]} or more, or pass --allow-untrained to run it anyway "
+            "(e.g. for the warm start alone)")
+
+
+def resume_note(args, out: Path, peeked: Optional[dict]) -> Optional[str]:
+    """What a run started again is about to do, before it does it (None: a fresh run)."""
+    if peeked is None or peeked["total_steps"] != args.steps or peeked["finished"]:
+        return None     # another run's checkpoint: the trainer says why it refuses it; a finished one: after
+    c = peeked["counters"]
+    return (f"train: resuming from {out / 'checkpoint.pt'} at step {c.get('global_step', 0)} of {args.steps} "
+            f"(episode {c.get('episodes', 0)}; --no-resume starts afresh)")
+
+
+def untrained_note(args, agent, stem: str) -> str:
+    need = first_update(args, trainer_config(args))
+    why = f" ({need[1]})" if need is not None else ""
+    return (f"train: warning: no update in {agent.outcome.global_step} steps{why}: {stem}.pt holds the "
+            f"{'--init policy' if args.init else 'initial'} weights, untrained")
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    try:
+        refused = refuse_short_run(args)
+    except ConfigError as exc:
+        print(f"train: {exc}", file=sys.stderr)
+        return 2
+    if refused:
+        print(f"train: {refused}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    from offload_nav.agents.checkpoint import CheckpointError
+    resume = not args.no_resume
+    try:
+        peeked = peek_checkpoint(out) if resume else None
+    except CheckpointError as exc:      # a damaged checkpoint: say which, no traceback
+        print(f"train: {exc} (--no-resume starts afresh)", file=sys.stderr)
+        return 2
     try:
         env = make_training_env(args)
     except ConfigError as exc:      # a bad --ranges / --worlds: say which, no traceback
@@ -338,8 +436,10 @@ def main(argv=None) -> int:
         print(f"train: {learning['feedback_corrections']} corrections read from {len(args.feedback)} log(s), "
               f"{learning['feedback_transitions']} of them with a logged reward and next state (transitions)",
               file=sys.stderr)
-    resume = not args.no_resume
-    log = open_episode_log(out, resume)
+    note = resume_note(args, out, peeked)
+    if note:
+        print(note, file=sys.stderr)
+    log = open_episode_log(out, peeked)
     progress = Progress(args.steps, args.quiet)
     writer = tensorboard_writer(out)
     command = " ".join(["rosrun offload_nav train"] + (argv if argv is not None else sys.argv[1:]))
@@ -357,8 +457,8 @@ def main(argv=None) -> int:
         return True
 
     t0 = time.monotonic()
-    from offload_nav.agents.checkpoint import CheckpointError
-    envs = make_training_envs(args) if args.envs > 1 else None
+    # a finished checkpoint needs no env processes: the trainer only checks it and returns its agent
+    envs = make_training_envs(args) if args.envs > 1 and not (peeked or {}).get("finished") else None
     try:
         agent = run_trainer(args, env, out, on_episode, resume, envs, feedback)
     except (CheckpointError, PolicyFileError) as exc:   # another run's checkpoint in --out, an --init file
@@ -372,12 +472,29 @@ def main(argv=None) -> int:
             envs.close()
     progress.close()
     minutes = (time.monotonic() - t0) / 60.0
-    save_results(args, agent, env, out, minutes, command, learning)
+    outcome, stem = agent.outcome, policy_stem(args, agent)
+    done = outcome.already_finished and (out / f"{stem}.pt").exists() and (out / f"{stem}.ts").exists()
+    if not done:    # a finished run's files are rewritten only when missing (killed before they were written)
+        save_results(args, agent, env, out, minutes, command, learning)
     if writer is not None:
         writer.close()
     env.close()
-    print(f"train: {args.algo} {args.steps} steps in {minutes:.1f} min; policy {out / 'policy.pt'}, "
-          f"TorchScript {out / 'policy.ts'}, curve {out / 'reward_curve.png'}")
+    files = f"policy {out / (stem + '.pt')}, TorchScript {out / (stem + '.ts')}, curve {out / 'reward_curve.png'}"
+    if outcome.already_finished:
+        print(f"train: {out / 'checkpoint.pt'} holds this run, finished ({outcome.total_steps} steps): nothing "
+              f"to do (--no-resume trains afresh); {files}")
+    elif outcome.resumed_from is not None:
+        print(f"train: {args.algo} resumed at step {outcome.resumed_from}: steps {outcome.resumed_from}-"
+              f"{outcome.global_step} in {minutes:.1f} min ({outcome.updates} updates in all); {files}")
+    else:
+        print(f"train: {args.algo} {outcome.global_step} steps in {minutes:.1f} min ({outcome.updates} updates); "
+              f"{files}")
+    if outcome.updates == 0:
+        print(untrained_note(args, agent, stem), file=sys.stderr)
+        if not args.allow_untrained:
+            print(f"train: written as {stem}.pt, not policy.pt: pass --allow-untrained to accept an untrained "
+                  "policy", file=sys.stderr)
+            return 1
     return 0
 
 
