@@ -30,6 +30,14 @@ def test_short_evaluation_writes_table_and_plots_and_resumes(tmp_path):
     assert (out / "episodes.csv").read_text() == episodes
 
 
+def test_the_progress_line_names_the_split_as_a_split(tmp_path, capsys):
+    assert main(["--policies", "heuristic", "--worlds", "open_room.yaml", "--seeds", "1", "--max-episode-time", "4",
+                 "--out", str(tmp_path / "eval")]) == 0
+    err = capsys.readouterr().err
+    assert "[1/1] evaluating heuristic on the train split: open_room.yaml seed 0: " in err, err
+    assert "] train heuristic" not in err
+
+
 def test_ratios_come_from_the_rows():
     def row(policy, comp, ttg, success, queries):
         return {"split": "train", "policy": policy, "success": str(success), "time_to_goal": ttg,

@@ -48,18 +48,21 @@ def parse_args(argv=None):
     p.add_argument("--policies", nargs="+", default=default,
                    help="baseline names and/or policy files (default: the baselines and models/*.pt)")
     p.add_argument("--worlds", nargs="+", default=["dead_end.yaml", "office.yaml", "open_room.yaml",
-                                                  "cylinders.yaml"])
+                                                  "cylinders.yaml"],
+                   help="world files of the train split, by name (worlds/) or path (default: %(default)s)")
     p.add_argument("--seeds", type=int, default=3, help="episodes per (policy, world): seeds 0..N-1")
     p.add_argument("--held-out", action="store_true", help="also evaluate the held-out split")
-    p.add_argument("--max-episode-time", type=float, default=None)
-    p.add_argument("--out", default="results/eval")
+    p.add_argument("--max-episode-time", type=float, default=None, metavar="S",
+                   help="sim seconds before an episode ends as failed (default: the env's own limit)")
+    p.add_argument("--out", default="results/eval", help="output folder: episodes.csv, trajectories, "
+                   "summary.csv / summary.md and the figures (an interrupted run resumes; default %(default)s)")
     p.add_argument("--ros", action="store_true", help="run the episodes through the running ROS graph "
                    "(roslaunch offload_nav offload_nav.launch agent:=false world:=...) instead of the fast env")
     p.add_argument("--workers", type=int, default=1, help="episodes in parallel, as Ray tasks (default 1: "
                    "in this process, without Ray)")
     p.add_argument("--address", default=None, help="HOST:PORT of a running Ray cluster for --workers "
                    "(default: $RAY_ADDRESS, else Ray starts locally)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
     args = p.parse_args(argv)
     if args.workers < 1:
         p.error(f"--workers must be >= 1, not {args.workers}")
@@ -204,9 +207,9 @@ class Committer:
         self.played += 1
         if not self.args.quiet:
             eta = (time.monotonic() - self.t_start) / self.played * (self.total - count)
-            sys.stderr.write(f"\r[{count}/{self.total}] {row['split']} {row['policy']} {row['world']} seed "
-                             f"{row['seed']}: {'success' if ep['success'] else 'failed '} in {ep['sim_time']:.0f} s, "
-                             f"{ep['cloud_queries']} queries; eta {eta / 60:.1f} min   ")
+            sys.stderr.write(f"\r[{count}/{self.total}] evaluating {row['policy']} on the {row['split']} split: "
+                             f"{row['world']} seed {row['seed']}: {'success' if ep['success'] else 'failed '} in "
+                             f"{ep['sim_time']:.0f} s, {ep['cloud_queries']} queries; eta {eta / 60:.1f} min   ")
             sys.stderr.flush()
 
     def close(self) -> None:
