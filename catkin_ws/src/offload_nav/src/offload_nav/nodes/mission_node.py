@@ -29,6 +29,7 @@ from offload_nav.msg import LinkState, OffloadDecision
 from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy
 from offload_nav.offload.mission_report import MissionReport, save_report
 from offload_nav.ros.graph_counters import GraphCounters
+from offload_nav.ros.startup import end_launch
 from offload_nav.ros.grid_convert import grid_from_msg
 from offload_nav.world import load_world
 
@@ -200,6 +201,11 @@ def main() -> None:
     except (ValueError, OSError) as exc:
         rospy.logfatal("mission: %s", exc)
         raise SystemExit(1)
-    code = mission.run()
+    try:
+        code = mission.run()
+    except (KeyboardInterrupt, rospy.ROSInterruptException):    # Ctrl-C before the end: no report
+        raise SystemExit(130)
+    # done (the report says how it went): the launch stops as on Ctrl-C, not with a required node's death
+    end_launch()
     rospy.signal_shutdown("mission finished")
     raise SystemExit(code)

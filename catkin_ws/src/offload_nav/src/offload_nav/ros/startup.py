@@ -5,7 +5,11 @@ traceback helps nobody who mistyped a param); roslaunch's ``respawn`` then says 
 from __future__ import annotations
 
 import functools
-from typing import Callable
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Callable, Optional
 
 import rospy
 
@@ -24,11 +28,15 @@ def run_node(name: str, build: Callable[[], object], extra_errors: tuple[type[Ba
         who, text = rospy.get_name(), str(exc)
         rospy.logfatal("%s", text if text.startswith(who) else f"{who}: {text}")
         raise SystemExit(1)
+    except KeyboardInterrupt:       # Ctrl-C while it starts: the node ends, no traceback
+        return
     try:
         getattr(node, "spin", rospy.spin)()
     except rospy.ROSException:      # a publish() to a topic closed by the shutdown under way
         if not rospy.is_shutdown():
             raise
+    except KeyboardInterrupt:       # Ctrl-C in a node's own loop: rospy is shutting down already
+        rospy.signal_shutdown("interrupted")
 
 
 def shutdown_safe(callback: Callable) -> Callable:
@@ -43,3 +51,32 @@ def shutdown_safe(callback: Callable) -> Callable:
             if not rospy.is_shutdown():
                 raise
     return guarded
+
+
+def launch_parent() -> Optional[int]:
+    """The pid of the roslaunch that started this process, None when another process did (rosrun, a
+    shell, a test)."""
+    ppid = os.getppid()
+    try:
+        words = Path(f"/proc/{ppid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return None
+    return ppid if any(os.path.basename(w) == b"roslaunch" for w in words[:2]) else None
+
+
+def end_launch(wait: float = 30.0) -> bool:
+    """Stops the roslaunch that started this node as Ctrl-C would (SIGINT: every node is shut down and
+    roslaunch exits 0), and waits up to ``wait`` wall seconds for it to shut this node down too. For a
+    ``required`` node that is done: exiting by itself makes roslaunch report a death in red. False
+    (nothing done) when no roslaunch started it."""
+    parent = launch_parent()
+    if parent is None:
+        return False
+    os.kill(parent, signal.SIGINT)
+    deadline = time.monotonic() + wait
+    try:
+        while not rospy.is_shutdown() and time.monotonic() < deadline:
+            time.sleep(0.1)
+    except KeyboardInterrupt:       # roslaunch's SIGINT to its nodes: the end asked for
+        pass
+    return True

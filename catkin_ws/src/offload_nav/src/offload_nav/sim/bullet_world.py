@@ -13,11 +13,14 @@ import math
 import os
 
 import numpy as np
-import pybullet
-from pybullet_utils import bullet_client
 
 from offload_nav.sim.clearance import Clearance, body_reach
+from offload_nav.sim.quiet_c import bullet_chatter_dropped
 from offload_nav.world.model import Box, Cylinder, Sphere, World
+
+with bullet_chatter_dropped():     # its build-time line
+    import pybullet
+    from pybullet_utils import bullet_client
 
 MAX_SURFACE_ERROR = 0.002  # m: chord sagitta allowed when tessellating round obstacles
 CONTACT_MARGIN = 0.1       # m beyond the chassis' boxes where a contact query is still asked
@@ -110,7 +113,8 @@ class BulletWorld:
     """The physics client, static world mesh and robot body of one simulator instance."""
 
     def __init__(self, world: World, urdf_path: str | os.PathLike):
-        self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        with bullet_chatter_dropped():     # its argv[0]= line
+            self.client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self.world_body = -1
         vertices, indices = self.mesh = world_mesh(world)   # also what the planar lidar slices
         if len(indices):
