@@ -33,6 +33,7 @@ catkin_install_python(PROGRAMS
   scripts/offload_agent
   scripts/operator
   scripts/operator_marker
+  scripts/rviz_view
   scripts/scan_clipper
   scripts/sweep
   scripts/train

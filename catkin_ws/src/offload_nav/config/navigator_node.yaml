@@ -13,5 +13,7 @@ map_timeout: 0.0
 publish_markers: true
 # Trajectories drawn in ~trajectories at most (evenly chosen) [>= 1; <= 10000]
 marker_trajectories: 60
+# Height of the goal's text label in ~goal_marker, m (legible in a view of the whole world) [>= 0.01; <= 100.0]
+goal_text_size: 0.5
 # Seconds between repeated warnings (malformed goals and maps, tf) [>= 0.1; <= 3600.0]
 warn_period: 5.0

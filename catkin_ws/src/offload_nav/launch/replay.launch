@@ -11,6 +11,7 @@
   <arg name="rviz" default="true"/>
   <arg name="delay" default="3.0" doc="wall seconds before playing, so rviz is up and subscribed when the first (latched) messages come"/>
   <arg name="rviz_config" default="$(find offload_nav)/rviz/offload_nav.rviz" doc="rviz display config"/>
+  <arg name="world" default="" doc="the recorded mission's world: rviz's view is fitted to it ('' keeps the config's view)"/>
 
   <arg name="loop_flag" value="$(eval '--loop' if str(arg('loop')).lower() in ('true', '1') else '')"/>
 
@@ -21,5 +22,6 @@
   <node pkg="rosbag" type="play" name="player" output="screen"
         launch-prefix="bash -c 'sleep &quot;$0&quot; &amp;&amp; exec &quot;$@&quot;' $(arg delay)"
         args="--clock -r $(arg rate) -s $(arg start) $(arg loop_flag) $(arg bag)"/>
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config) -f map"/>
+  <node if="$(arg rviz)" pkg="offload_nav" type="rviz_view" name="rviz"
+        args="--config $(arg rviz_config) --world '$(arg world)' -- -f map"/>
 </launch>

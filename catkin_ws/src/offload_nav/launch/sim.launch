@@ -35,5 +35,7 @@
     <remap from="scan_out" to="scan_cloud"/>
   </node>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config) -f $(arg rviz_frame)"/>
+  <!-- rviz on a copy of rviz_config whose view frames the whole world (rviz_view writes it) -->
+  <node if="$(arg rviz)" pkg="offload_nav" type="rviz_view" name="rviz"
+        args="--config $(arg rviz_config) --world $(arg world) --start '$(arg start)' -- -f $(arg rviz_frame)"/>
 </launch>

@@ -65,6 +65,7 @@
     <rosparam param="clients">[robot1, robot2]</rosparam>
   </node>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
-        args="-d $(arg rviz_config) -f world"/>
+  <!-- rviz on a copy of rviz_config whose view frames the whole world (rviz_view writes it) -->
+  <node if="$(arg rviz)" pkg="offload_nav" type="rviz_view" name="rviz"
+        args="--config $(arg rviz_config) --world $(arg world) -- -f world"/>
 </launch>

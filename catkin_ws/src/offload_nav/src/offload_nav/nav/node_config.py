@@ -21,6 +21,8 @@ class NavigatorNodeConfig:
                                         "DWA's scored trajectories")
     marker_trajectories: int = param(60, "Trajectories drawn in ~trajectories at most (evenly chosen)",
                                      lo=1, hi=10000)
+    goal_text_size: float = param(0.5, "Height of the goal's text label in ~goal_marker, m (legible in a view "
+                                       "of the whole world)", lo=0.01, hi=100.0)
     warn_period: float = param(5.0, "Seconds between repeated warnings (malformed goals and maps, tf)",
                                lo=0.1, hi=3600.0)
 

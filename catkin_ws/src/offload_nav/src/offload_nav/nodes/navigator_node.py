@@ -1,12 +1,15 @@
 """ROS wrapper of :class:`offload_nav.nav.navigator.Navigator`: a move_base drop-in.
 
 Goals come from the ``move_base`` action server (move_base_msgs/MoveBaseAction: feedback, preemption,
-cancel) and from ``move_base_simple/goal`` (geometry_msgs/PoseStamped, rviz's 2D Nav Goal). The map is
+cancel) and from ``move_base_simple/goal`` (geometry_msgs/PoseStamped, rviz's 2D Nav Goal). As move_base
+does, a simple goal becomes a goal of the action server: published on ``move_base/goal`` with a goal id
+of its own, it shows on ``move_base/status``, ``feedback`` and ``result`` like a client's. The map is
 ``map`` (nav_msgs/OccupancyGrid, the fused map in the global frame), the pose comes from tf
 (``global_frame`` -> ``robot_base_frame``), the velocity from ``odom``. Every ``1 / controller_frequency``
-(sim) seconds the navigator publishes ``cmd_vel``, ``~local_plan``, ``~status`` (std_msgs/String) and, on
-each replan, ``~global_plan``; optionally ``~trajectories`` (the DWA's scored trajectories as markers:
-the cycles whose markers a subscriber gets cost every sample, the others only those that can win).
+(sim) seconds the navigator publishes ``cmd_vel``, ``~local_plan`` and, on each replan, ``~global_plan``;
+``~status`` (std_msgs/String, latched) when it changes; optionally ``~trajectories`` (the DWA's scored
+trajectories as markers: the cycles whose markers a subscriber gets cost every sample, the others only
+those that can win). ``~goal_marker`` (latched) marks the goal being followed in rviz.
 """
 from __future__ import annotations
 
@@ -16,11 +19,12 @@ import threading
 from typing import Optional
 
 import actionlib
+from actionlib.goal_id_generator import GoalIDGenerator
 import numpy as np
 import rospy
 import tf2_ros
 from geometry_msgs.msg import Point, PoseStamped, Twist
-from move_base_msgs.msg import MoveBaseAction, MoveBaseFeedback, MoveBaseResult
+from move_base_msgs.msg import MoveBaseAction, MoveBaseActionGoal, MoveBaseFeedback, MoveBaseResult
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from rospy.numpy_msg import numpy_msg
 from std_msgs.msg import ColorRGBA, String
@@ -37,6 +41,7 @@ from offload_nav.nav.node_config import NavigatorNodeConfig
 from offload_nav.nav.recovery import RecoveryConfig
 from offload_nav.ros import convert
 from offload_nav.ros.grid_convert import grid_from_msg
+from offload_nav.ros.markers import goal_cleared, goal_markers
 from offload_nav.ros.startup import run_node
 
 CONFIGS = (NavigatorNodeConfig, NavigatorConfig, CostmapConfig, PlannerConfig, DWAConfig, RecoveryConfig)
@@ -85,7 +90,9 @@ class NavigatorNode:
         self.map_received: Optional[rospy.Time] = None
         self.velocity = (0.0, 0.0)
         self.goal: Optional[tuple] = None         # (x, y, yaw) in the global frame
-        self.goal_source = ""                     # "action" or "topic"
+        self.goal_id = ""                         # the action goal's id (simple goals get one too)
+        self.last_status = None
+        self.status_lock = threading.Lock()
         self.goal_time = rospy.Time(0)            # poses older than the goal are not used (a reset may precede it)
         self.was_moving = False
         self.last_markers = rospy.Time(0)
@@ -98,15 +105,18 @@ class NavigatorNode:
         self.local_pub = rospy.Publisher("~local_plan", Path, queue_size=1)
         self.status_pub = rospy.Publisher("~status", String, queue_size=5, latch=True)
         self.goal_pub = rospy.Publisher("~current_goal", PoseStamped, queue_size=1, latch=True)
+        self.goal_marker_pub = rospy.Publisher("~goal_marker", MarkerArray, queue_size=2, latch=True)
         self.marker_pub = rospy.Publisher("~trajectories", MarkerArray, queue_size=1) \
             if self.cfg.publish_markers else None
         rospy.Subscriber("map", numpy_msg(OccupancyGrid), self.on_map, queue_size=1, buff_size=2 ** 24)
         rospy.Subscriber("odom", Odometry, self.on_odom, queue_size=1)
-        rospy.Subscriber("move_base_simple/goal", PoseStamped, self.on_simple_goal, queue_size=1)
         self.server = actionlib.SimpleActionServer("move_base", MoveBaseAction, auto_start=False)
+        self.action_goal_pub = rospy.Publisher("move_base/goal", MoveBaseActionGoal, queue_size=1)
+        self.goal_ids = GoalIDGenerator(name + "/move_base_simple")
         self.server.register_goal_callback(self.on_action_goal)
         self.server.register_preempt_callback(self.on_action_preempt)
         self.server.start()
+        rospy.Subscriber("move_base_simple/goal", PoseStamped, self.on_simple_goal, queue_size=1)
         rospy.on_shutdown(self.stop_robot)
         self.publish_status("IDLE", "waiting for a goal")
         rospy.loginfo("%s: move_base drop-in in frame '%s' (robot '%s'), %g Hz, max_vel_x %.2f, sim_time %.2f",
@@ -160,7 +170,7 @@ class NavigatorNode:
         c, s = math.cos(tyaw), math.sin(tyaw)
         return tr.x + c * p.x - s * p.y, tr.y + s * p.x + c * p.y, tyaw + yaw
 
-    def start_goal(self, msg: PoseStamped, source: str) -> Optional[str]:
+    def start_goal(self, msg: PoseStamped, goal_id: str, source: str) -> Optional[str]:
         """Starts a goal; returns the rejection reason or None."""
         try:
             gx, gy, gyaw = self.goal_in_global(msg)
@@ -174,51 +184,62 @@ class NavigatorNode:
                 self.nav.set_goal(gx, gy, gyaw, rospy.Time.now().to_sec(), self.grid)
             except GoalError as exc:
                 return f"goal rejected: {exc}"
-            self.goal, self.goal_source = (gx, gy, gyaw), source
-            self.goal_time = rospy.Time.now()
+            self.goal, self.goal_id = (gx, gy, gyaw), goal_id
+            self.goal_time = now = rospy.Time.now()
         out = PoseStamped()
-        out.header.stamp, out.header.frame_id = rospy.Time.now(), self.cfg.global_frame
+        out.header.stamp, out.header.frame_id = now, self.cfg.global_frame
         out.pose.position.x, out.pose.position.y = gx, gy
         out.pose.orientation = convert.yaw_to_quaternion(gyaw)
         self.goal_pub.publish(out)
+        self.goal_marker_pub.publish(goal_markers(gx, gy, gyaw, self.cfg.global_frame, now, self.cfg.goal_text_size))
         rospy.loginfo("%s: new goal (%.2f, %.2f, %.2f) in '%s' from %s", self.name, gx, gy, gyaw,
                       self.cfg.global_frame, source)
         return None
 
     def on_simple_goal(self, msg: PoseStamped) -> None:
-        # (actionlib's lock is never taken while holding self.lock: its callbacks take them the other way)
-        if self.server.is_active():
-            self.server.set_preempted(MoveBaseResult(), "preempted by a goal on move_base_simple/goal")
-        reason = self.start_goal(msg, "topic")
-        if reason:
-            self.warn(f"{reason} (move_base_simple/goal)")
-            self.publish_status("REJECTED", reason)
+        """As move_base: the goal becomes an action goal with an id of its own, published on move_base/goal
+        for the action's watchers and handed to the server at once (not after the loopback through the
+        topic; the server ignores the copy the topic brings back: same id)."""
+        goal = MoveBaseActionGoal()
+        goal.header.stamp = rospy.Time.now()
+        goal.goal_id = self.goal_ids.generate_ID()
+        goal.goal.target_pose = msg
+        # (actionlib's locks are never taken while holding self.lock: its callbacks take them the other way)
+        self.server.action_server.internal_goal_callback(goal)
+        self.action_goal_pub.publish(goal)
 
     def on_action_goal(self) -> None:
+        """A new goal (a client's or a simple goal): actionlib preempts the current one as it is accepted."""
         goal = self.server.accept_new_goal()
         if goal is None:
             return
-        reason = self.start_goal(goal.target_pose, "action")
+        goal_id = self.server.current_goal.get_goal_id().id
+        source = "move_base_simple/goal" if goal_id.startswith(self.goal_ids.name) else "action client"
+        reason = self.start_goal(goal.target_pose, goal_id, source)
         if reason:
-            self.warn(reason)
+            self.warn(f"{reason} ({source})")
+            with self.lock:
+                self.clear_goal()            # the goal it replaced was preempted: nothing to follow
+            self.stop_robot()
             self.publish_status("REJECTED", reason)
             self.server.set_aborted(MoveBaseResult(), reason)
-            with self.lock:
-                if self.goal_source == "action":
-                    self.clear_goal()
 
     def on_action_preempt(self) -> None:
+        if self.server.is_new_goal_available():
+            return          # a newer goal: on_action_goal takes over (actionlib preempts this one)
         with self.lock:
-            if self.goal_source == "action":
-                self.clear_goal()
-                self.stop_robot()
-                self.publish_status("IDLE", "goal cancelled")
+            self.clear_goal()
+            self.stop_robot()
+        self.publish_status("IDLE", "goal cancelled")
         if self.server.is_active():
             self.server.set_preempted(MoveBaseResult(), "cancelled")
 
     def clear_goal(self) -> None:
+        """Forgets the goal (the caller holds self.lock); its marker goes."""
         self.nav.cancel()
-        self.goal, self.goal_source = None, ""
+        if self.goal is not None:
+            self.goal_marker_pub.publish(goal_cleared(self.cfg.global_frame, rospy.Time.now()))
+        self.goal, self.goal_id = None, ""
 
     # --- control loop ------------------------------------------------------------------------------
     def robot_pose(self, not_before: Optional[rospy.Time] = None) -> Optional[tuple[float, float, float]]:
@@ -255,24 +276,26 @@ class NavigatorNode:
             # every trajectory's cost only for a cycle whose markers someone will see (the choice is the same)
             self.nav.dwa.score_all = self.markers_due(now) and self.marker_pub.get_num_connections() > 0
             out = self.nav.step(self.grid, pose, self.velocity, None, now.to_sec())
-            source = self.goal_source
+            goal_id = self.goal_id
             if out.status.terminal or out.status == NavStatus.IDLE:
-                self.goal, self.goal_source = None, ""
-        self.publish(out, pose, now)
+                self.clear_goal()
+        self.publish(out, pose, now, goal_id)
         if out.status.terminal or out.status == NavStatus.IDLE:
             self.stop_robot()
-            self.finish(out, source)
+            self.finish(out, goal_id)
 
-    def finish(self, out: NavOutput, source: str) -> None:
+    def finish(self, out: NavOutput, goal_id: str) -> None:
         text = f"{out.status.value}: {out.reason}"
         rospy.loginfo("%s: goal %s", self.name, text)
-        if source == "action" and self.server.is_active():
-            if out.status == NavStatus.SUCCEEDED:
-                self.server.set_succeeded(MoveBaseResult(), out.reason)
-            else:
-                self.server.set_aborted(MoveBaseResult(), text)
+        # actionlib's locks, in its order: a goal accepted meanwhile is not the one that ended
+        with self.server.action_server.lock, self.server.lock:
+            if self.server.is_active() and self.server.current_goal.get_goal_id().id == goal_id:
+                if out.status == NavStatus.SUCCEEDED:
+                    self.server.set_succeeded(MoveBaseResult(), out.reason)
+                else:
+                    self.server.set_aborted(MoveBaseResult(), text)
 
-    def publish(self, out: NavOutput, pose, now: rospy.Time) -> None:
+    def publish(self, out: NavOutput, pose, now: rospy.Time, goal_id: str) -> None:
         cmd = Twist()
         cmd.linear.x, cmd.angular.z = out.vx, out.wz
         self.cmd_pub.publish(cmd)
@@ -283,7 +306,7 @@ class NavigatorNode:
         if out.local_plan is not None:
             self.local_pub.publish(self.path_msg(out.local_plan, now, frame))
         self.publish_status(out.status.value, f"{out.mode}" + (f": {out.reason}" if out.reason else ""))
-        if self.server.is_active() and self.goal_source == "action":
+        if self.server.is_active() and self.server.current_goal.get_goal_id().id == goal_id:
             fb = MoveBaseFeedback()
             fb.base_position.header.stamp, fb.base_position.header.frame_id = now, frame
             fb.base_position.pose.position.x, fb.base_position.pose.position.y = pose[0], pose[1]
@@ -338,7 +361,13 @@ class NavigatorNode:
         return arr
 
     def publish_status(self, status: str, text: str) -> None:
-        self.status_pub.publish(String(f"{status} {text}".strip()))
+        """On change only: the topic is latched, a late subscriber still gets the current status."""
+        line = f"{status} {text}".strip()
+        with self.status_lock:
+            if line == self.last_status:
+                return
+            self.last_status = line
+            self.status_pub.publish(String(line))
 
     def stop_robot(self) -> None:
         if self.was_moving:

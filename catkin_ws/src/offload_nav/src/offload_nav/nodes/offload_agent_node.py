@@ -95,6 +95,8 @@ class OffloadAgentNode:
         self.decisions = {mdp.ROBOT: 0, mdp.CLOUD: 0}
         self.adopted = False        # the last action taken over from link_state.offloading (a restart)
         self.blocked = ""           # why the cloud cannot be queried, at the last decision
+        self.waiting = ""           # the inputs missing at the last decision (logged when they change)
+        self.logged_override = None  # the override whose corrections were announced (later ones: DEBUG)
         if hasattr(self.policy, "state_config"):
             self.policy.state_config = self.state.config     # the explanations' units
         self.override = OperatorOverride(c.max_override)
@@ -179,10 +181,14 @@ class OffloadAgentNode:
 
     def decide(self, _event) -> None:
         self.adopt_link_state()
-        missing = self.state.missing()
+        missing = ", ".join(self.state.missing())
+        if missing != self.waiting:
+            if missing:
+                rospy.loginfo("%s: waiting for %s", rospy.get_name(), missing)
+            else:
+                rospy.logdebug("%s: all inputs received: deciding", rospy.get_name())
+            self.waiting = missing
         if missing:
-            rospy.loginfo_throttle(self.config.warn_period, "%s: waiting for %s" % (rospy.get_name(),
-                                                                                   ", ".join(missing)))
             return
         now = rospy.Time.now()
         t = now.to_sec()
@@ -300,8 +306,14 @@ class OffloadAgentNode:
                                       f"{self.log_path}: {exc}")
                 return
         if cid is not None:
-            rospy.loginfo_throttle(self.config.warn_period, "%s: correction %s recorded (%d so far)",
-                                   rospy.get_name(), cid, self.recorder.corrections)
+            held = self.override.held
+            if held is not self.logged_override:     # once per override; each one at DEBUG
+                self.logged_override = held
+                rospy.loginfo("%s: the override corrects the policy: corrections recorded to %s (%d so far)",
+                              rospy.get_name(), self.log_path, self.recorder.corrections)
+            else:
+                rospy.logdebug("%s: correction %s recorded (%d so far)", rospy.get_name(), cid,
+                               self.recorder.corrections)
 
     def markers(self, stamp, pose, state, scores, reason, action, name, explanation=None) -> MarkerArray:
         frame = self.config.map_frame

@@ -1,4 +1,4 @@
-"""rviz markers for the world: obstacles, start, goal and the access point's range."""
+"""rviz markers: the world (obstacles, start, goal, the access point's range) and the navigator's current goal."""
 from __future__ import annotations
 
 import math
@@ -13,6 +13,7 @@ OBSTACLE = ColorRGBA(0.55, 0.55, 0.6, 0.9)
 GOAL = ColorRGBA(0.1, 0.8, 0.2, 0.9)
 START = ColorRGBA(0.2, 0.4, 1.0, 0.9)
 ACCESS_POINT = ColorRGBA(0.9, 0.3, 0.9, 0.8)
+USER_GOAL = ColorRGBA(1.0, 0.85, 0.1, 1.0)     # yellow: not the world's green goal
 
 
 def _marker(frame: str, ns: str, mid: int, kind: int, color: ColorRGBA) -> Marker:
@@ -63,4 +64,31 @@ def world_markers(world: World, frame: str) -> MarkerArray:
         dot.pose.position.x, dot.pose.position.y, dot.pose.position.z = ap[0], ap[1], 0.5
         dot.scale.x = dot.scale.y = dot.scale.z = 0.3
         out.markers += [circle, dot]
+    return out
+
+
+def goal_markers(x: float, y: float, yaw: float, frame: str, stamp, text_size: float) -> MarkerArray:
+    """The navigator's current goal: an arrow at (x, y) pointing along ``yaw`` and a label
+    "goal (x, y)" above it, in ``frame``; the arrow is scaled with the label."""
+    arrow = _marker(frame, "goal", 0, Marker.ARROW, USER_GOAL)
+    arrow.pose.position.x, arrow.pose.position.y, arrow.pose.position.z = x, y, 0.1
+    arrow.pose.orientation = Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    arrow.scale.x, arrow.scale.y, arrow.scale.z = 2.0 * text_size, 0.3 * text_size, 0.3 * text_size
+    label = _marker(frame, "goal", 1, Marker.TEXT_VIEW_FACING, USER_GOAL)
+    label.pose.position.x, label.pose.position.y, label.pose.position.z = x, y + 1.2 * text_size, 0.5
+    label.scale.z = text_size
+    label.text = f"goal ({x:.2f}, {y:.2f})"
+    out = MarkerArray(markers=[arrow, label])
+    for m in out.markers:
+        m.header.stamp = stamp
+    return out
+
+
+def goal_cleared(frame: str, stamp) -> MarkerArray:
+    """Deletes the goal's markers (the goal ended)."""
+    out = MarkerArray()
+    for mid in (0, 1):
+        m = _marker(frame, "goal", mid, Marker.ARROW, USER_GOAL)
+        m.action, m.header.stamp = Marker.DELETE, stamp
+        out.markers.append(m)
     return out
