@@ -21,6 +21,8 @@ map_frame: map
 base_frame: base_link
 # Most trajectory points kept in the markers [>= 10; <= 1000000]
 trajectory_points: 5000
+# Text height of the decision panel in ~markers, m; 0: the world's longer side / 60 (legible in rviz's view of the whole world) [>= 0.0; <= 100.0]
+panel_text_size: 0.0
 # Seconds between repeated warnings [>= 0.1; <= 3600.0]
 warn_period: 5.0
 # link_state older than this, s (sim time), counts as the link down: the robot action is taken, as when the link is down or the cloud unavailable [>= 0.1; <= 3600.0]

@@ -23,9 +23,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from support.rviz_window import decode, write_into  # noqa: E402
 from support.xvfb_screen import Xvfb, rviz_view, write_png  # noqa: E402
 
+from offload_nav.cli.rviz_view import write_fitted  # noqa: E402
+
 PKG = Path(__file__).resolve().parents[1]
 REPO = PKG.parents[2]
 OUT = Path(os.environ.get("OFFLOAD_NAV_RESULTS", REPO / "results")) / "rviz"
+WORLD = "dead_end.yaml"      # both launch files' default world
 CASES = [("offload_nav.rviz", ["offload_nav.launch", "policy:=all-cloud"], (1920, 1080)),
          ("two_robots.rviz", ["two_robots.launch", "link:=on"], (1280, 800))]
 MIN_RENDER_FRACTION = 0.5     # of the window
@@ -106,12 +109,13 @@ def test_rviz_opens_usable_beside_the_graph(config, launch, screen_size, tmp_pat
         cfg = tmp_path / config
         shutil.copy(PKG / "rviz" / config, cfg)
         write_into(str(cfg), *screen_size)
+    frame = "world" if config == "two_robots.rviz" else "map"
+    cfg = write_fitted(str(cfg), WORLD, ["-f", frame], out_dir=tmp_path / "fitted")    # as rviz_view does
     name = f"{screen_size[0]}x{screen_size[1]}"
     graph_log = open(tmp_path / "graph.log", "w")
     graph = start(["roslaunch", "-p", str(port), "offload_nav", *launch, "real_time_factor:=2.0"], env, graph_log)
     try:
         with Xvfb(*screen_size) as screen, open(tmp_path / f"rviz_{name}.log", "w") as rviz_log:
-            frame = "world" if config == "two_robots.rviz" else "map"
             size = window_size(cfg, screen)
             for attempt in (1, 2):
                 rviz = start(["rviz", "-d", str(cfg), "-f", frame], dict(env, **{"DISPLAY": screen.env["DISPLAY"]}),

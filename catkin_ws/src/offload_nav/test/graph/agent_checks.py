@@ -60,6 +60,14 @@ class AgentGraph(unittest.TestCase):
         panel = [m for m in self.markers.markers if m.ns == "panel"][0]
         self.assertIn("s1_front_range", panel.text)
         self.assertIn("why: ", panel.text)
+        # legible over the map: white text on a plate under it
+        self.assertEqual((panel.color.r, panel.color.g, panel.color.b), (1.0, 1.0, 1.0))
+        plates = [m for m in self.markers.markers if m.ns == "panel" and m.type == m.CUBE]
+        self.assertEqual(len(plates), 1)
+        plate = plates[0]
+        self.assertLess(abs(plate.pose.position.x - panel.pose.position.x), 1e-6)
+        self.assertLess(plate.pose.position.z, panel.pose.position.z)
+        self.assertGreater(plate.scale.y, panel.scale.z * len(panel.text.splitlines()))
 
     def test_bad_policy_file_stops_the_node_at_start(self):
         nodes = subprocess.run(["rosnode", "list"], capture_output=True, text=True).stdout.split()

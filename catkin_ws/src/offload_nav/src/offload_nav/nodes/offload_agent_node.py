@@ -5,7 +5,8 @@ At ``~decision_rate`` (sim time) it builds the state with :class:`LiveState` (th
 latched: the robot's range and whether and at which range the scan is offloaded, one message that the
 robot's clipper and cloud_link follow), ``~decision`` (offload_nav/OffloadDecision: action, state, scores, reason) and
 ``~markers`` (visualization_msgs/MarkerArray: the trajectory coloured by action, the access point and
-its range, a text panel with the state and scores). A policy file that is missing, corrupt or made for
+its range, a text panel with the state and scores: white on a plate tinted by the action, beside the
+robot (up and right), sized to the world unless ``~panel_text_size`` says). A policy file that is missing, corrupt or made for
 another state size or another number of actions than ``~ranges`` stops the node at start with a
 message saying which. The actions are the thesis' two, or one per range of ``~ranges`` (or of the
 policy file); ``oracle-range`` picks a range of its own each step.
@@ -68,6 +69,7 @@ from offload_nav.offload.operator import (CorrectionRecorder, OperatorCommand, O
                                           OperatorOverride, action_index)
 from offload_nav.ros import convert
 from offload_nav.ros.live_state import LiveState
+from offload_nav.ros.markers import text_panel
 from offload_nav.ros.scan_plan import ScanPlanPublisher
 from offload_nav.ros.startup import run_node, shutdown_safe
 from offload_nav.ros.step_meter import StepMeter
@@ -338,11 +340,6 @@ class OffloadAgentNode:
                 ring.points.append(Point(net.access_point[0] + net.range * math.cos(a),
                                          net.access_point[1] + net.range * math.sin(a), 0.03))
             out.markers.append(ring)
-        text = Marker(type=Marker.TEXT_VIEW_FACING, action=Marker.ADD, ns="panel", id=0)
-        text.header.frame_id, text.header.stamp = frame, stamp
-        text.pose.position.x, text.pose.position.y, text.pose.position.z = pose[0], pose[1], 1.5
-        text.pose.orientation.w, text.scale.z = 1.0, 0.25
-        text.color = COLORS[action]
         held = self.override.held
         if held is not None:
             left = self.override.remaining(stamp.to_sec())
@@ -359,9 +356,16 @@ class OffloadAgentNode:
                                              else f.name for f in explanation.features))
         lines += [f"{n} = {v:+.2f}" for n, v in zip(mdp.STATE_NAMES, state)]
         lines.append(f"decisions: robot {self.decisions[mdp.ROBOT]}, cloud {self.decisions[mdp.CLOUD]}")
-        text.text = "\n".join(lines)
-        out.markers.append(text)
+        size = self.panel_size()
+        # beside the robot, not over it nor on its left-right line: up and right of it
+        out.markers += text_panel(lines, (pose[0] + 2 * size, pose[1] + 2 * size), frame, stamp, size, COLORS[action])
         return out
+
+    def panel_size(self) -> float:
+        if self.config.panel_text_size > 0:
+            return self.config.panel_text_size
+        xmin, ymin, xmax, ymax = self.world.bounds
+        return max(xmax - xmin, ymax - ymin) / 60.0
 
 
 def main() -> None:

@@ -27,6 +27,8 @@ class OffloadAgentConfig:
     map_frame: str = param("map", "Frame of the robot pose, the goal and the markers")
     base_frame: str = param("base_link", "Robot base frame")
     trajectory_points: int = param(5000, "Most trajectory points kept in the markers", lo=10, hi=1000000)
+    panel_text_size: float = param(0.0, "Text height of the decision panel in ~markers, m; 0: the world's longer "
+                                        "side / 60 (legible in rviz's view of the whole world)", lo=0.0, hi=100.0)
     warn_period: float = param(5.0, "Seconds between repeated warnings", lo=0.1, hi=3600.0)
     link_timeout: float = param(3.0, "link_state older than this, s (sim time), counts as the link down: "
                                 "the robot action is taken, as when the link is down or the cloud unavailable",

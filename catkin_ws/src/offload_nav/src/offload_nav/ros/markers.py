@@ -92,3 +92,27 @@ def goal_cleared(frame: str, stamp) -> MarkerArray:
         m.action, m.header.stamp = Marker.DELETE, stamp
         out.markers.append(m)
     return out
+
+
+# rviz's text: a line is about this many text heights apart, a character about this wide (DejaVu Sans)
+LINE_PITCH = 1.05
+CHAR_WIDTH = 0.45
+
+
+def text_panel(lines: list[str], corner: tuple[float, float], frame: str, stamp, size: float,
+               tint: ColorRGBA, ns: str = "panel", z: float = 1.5) -> list[Marker]:
+    """White text of ``size`` m on a dark plate tinted with ``tint``, its bottom-left corner at ``corner``
+    (x, y in ``frame``): legible over any map (rviz draws marker text without a background)."""
+    width = CHAR_WIDTH * size * max((len(line) for line in lines), default=1) + size
+    height = LINE_PITCH * size * max(1, len(lines)) + size
+    cx, cy = corner[0] + width / 2, corner[1] + height / 2
+    plate = _marker(frame, ns, 1, Marker.CUBE, ColorRGBA(0.15 * tint.r, 0.15 * tint.g, 0.15 * tint.b, 0.85))
+    plate.pose.position.x, plate.pose.position.y, plate.pose.position.z = cx, cy, z - 0.05
+    plate.scale.x, plate.scale.y, plate.scale.z = width, height, 0.01
+    text = _marker(frame, ns, 0, Marker.TEXT_VIEW_FACING, ColorRGBA(1.0, 1.0, 1.0, 1.0))
+    text.pose.position.x, text.pose.position.y, text.pose.position.z = cx, cy, z
+    text.scale.z = size
+    text.text = "\n".join(lines)
+    for m in (plate, text):
+        m.header.stamp = stamp
+    return [text, plate]
