@@ -6,8 +6,9 @@ Both shipped configs, each beside its graph:
     user who maximises rviz sees); as shipped on a 1280x800 screen it is test_install_space's replay check
     (the recorded mission played into rviz from the install space);
   * two_robots.rviz with two_robots.launch, as shipped on a 1280x800 screen (the window must fit it).
-Each time the 3D view must take most of the window and show the map, not a blank view. The screenshots
-go to results/rviz/ (the README shows one)."""
+Each time the 3D view must take most of the window and show the map, not a blank view, and, on the copy
+rviz_view makes of the config (as the launch files run rviz), the whole world framed: its walls inside
+the 3D view, filling most of it. The screenshots go to results/rviz/ (the README shows one)."""
 import os
 import shutil
 import signal
@@ -17,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -67,6 +69,20 @@ def scene_colours(config: Path) -> dict:
     grid = next(d for d in manager["Displays"] if d["Class"] == "rviz/Grid")
     return dict(background=rgb(manager["Global Options"]["Background Color"]), grid=rgb(grid["Color"]),
                 grid_alpha=float(grid["Alpha"]))
+
+
+def world_box(img, render) -> tuple:
+    """Where the world's obstacles and walls are drawn in the 3D view (x0, y0, x1, y1 on the screen):
+    the pixels of their markers' bluish grey (ros/markers.py's OBSTACLE, lit), which neither the map's
+    greys nor the background share; None when none shows."""
+    x0, y0, x1, y1 = render
+    view = img[y0:y1, x0:x1].astype(int)
+    r, g, b = view[..., 0], view[..., 1], view[..., 2]
+    walls = (b - r >= 8) & (b - r <= 25) & (r >= 115) & (r <= 160) & (abs(r - g) <= 6)
+    ys, xs = np.nonzero(walls)
+    if len(xs) < 100:
+        return None
+    return x0 + int(xs.min()), y0 + int(ys.min()), x0 + int(xs.max()) + 1, y0 + int(ys.max()) + 1
 
 
 def window_size(config: Path, screen) -> tuple:
@@ -140,6 +156,13 @@ def test_rviz_opens_usable_beside_the_graph(config, launch, screen_size, tmp_pat
                 f"{config} at {name}: the 3D view is not most of the window: {view} (see {shot})"
             assert view.content_fraction >= MIN_CONTENT_FRACTION, \
                 f"{config} at {name}: the 3D view shows no map: {view} (see {shot})"
+            # framed on the whole world (rviz_view's view): its walls inside the 3D view, and filling it
+            box, (rx0, ry0, rx1, ry1) = world_box(img, view.render), view.render
+            assert box is not None, f"{config} at {name}: no walls in the 3D view (see {shot})"
+            assert rx0 < box[0] and ry0 < box[1] and box[2] < rx1 and box[3] < ry1, \
+                f"{config} at {name}: the world {box} is cut off by the 3D view {view.render} (see {shot})"
+            assert max((box[2] - box[0]) / (rx1 - rx0), (box[3] - box[1]) / (ry1 - ry0)) >= 0.6, \
+                f"{config} at {name}: the world {box} is small in the 3D view {view.render} (see {shot})"
     finally:
         stop(graph)
         graph_log.close()
