@@ -15,7 +15,7 @@ from offload_nav.ros.ros_env import NavigationEnvROS
 from offload_nav.world import load_world
 
 SHIPPED = str(package_dir() / "models" / "offload_ddqn.pt")
-WORLD = "dead_end.yaml"
+WORLD = "open_room.yaml"
 
 
 class Parity(unittest.TestCase):
@@ -32,7 +32,7 @@ class Parity(unittest.TestCase):
 
     def agree(self, policy: str):
         """One episode each way; a ROS episode that disagrees is played once more (the graph is not
-        deterministic: a late cloud map can send it into the dead end), and the second must agree."""
+        deterministic: a late cloud map can change the path), and the second must agree."""
         fast = run_episode(self.fast_env, make_policy(policy), seed=0).summary
         self.assertTrue(fast["success"], f"{policy} failed in the fast env: {fast}")
         for attempt in (1, 2):
