@@ -34,6 +34,7 @@ catkin_install_python(PROGRAMS
   scripts/operator
   scripts/operator_marker
   scripts/scan_clipper
+  scripts/slam_log
   scripts/sweep
   scripts/train
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
