@@ -12,7 +12,8 @@ Cartographer) and the targets: every method beats odometry and scan matching, be
 Cartographer, best <= 10 ms per scan.
 
 The best run's map of each dataset is written as a PNG (known free white, occupied black, unknown grey,
-trajectory red, y up, cropped to the known area).
+trajectory red, y up, cropped to the known area). The logs go through offload_nav.slam.offline, as the
+``slam_log`` command runs them.
 
 Datasets: the package's data/slam, or $OFFLOAD_NAV_DATASETS (as the tests find them).
 Usage: python bench/slam_accuracy.py [--datasets aces fr079] [--methods icp rbpf graph] [--max-scans N]
@@ -33,10 +34,11 @@ import numpy as np
 from _common import RESULTS, ROOT, pin_to_one_core, report
 
 from offload_nav.core.paths import slam_datasets
-from offload_nav.core.file_io import write_bytes_atomic, write_text_atomic
-from offload_nav.slam.carmen import read_log
-from offload_nav.slam.grid_slam import METHODS, GridSlam, SlamConfig
+from offload_nav.core.file_io import write_text_atomic
+from offload_nav.core.png import write_png
+from offload_nav.slam.grid_slam import METHODS, SlamConfig
 from offload_nav.slam.metric import read_relations, score
+from offload_nav.slam.offline import LogSource, map_image, run_slam, trajectory_mapping
 
 DATASETS = ("aces", "fr079")
 PROGRESS_EVERY = 1000          # scans between progress lines (stderr)
@@ -76,59 +78,15 @@ def relations_inside(relations: list, stamps: np.ndarray) -> list:
     return [r for r in relations if has(r.t1) and has(r.t2)]
 
 
-def run_method(method: str, log, label: str) -> dict:
-    lx, ly, lyaw = log.laser_in_base
-    slam = GridSlam(SlamConfig(method=method, laser_x=lx, laser_y=ly, laser_yaw=lyaw))
-    n = len(log.scans)
-    process_s = 0.0
-    t_start = time.perf_counter()
-    for i, s in enumerate(log.scans, 1):
-        t0 = time.perf_counter()
-        slam.process(s.ranges, s.angle_min, s.angle_increment, s.range_min, s.range_max, s.odom, s.stamp)
-        process_s += time.perf_counter() - t0
+def run_method(method: str, source: LogSource, label: str) -> dict:
+    def progress(i: int, n: int, elapsed: float) -> None:
         if i % PROGRESS_EVERY == 0 and i < n:
-            say(f"  {label} {method}: {i}/{n} scans, {time.perf_counter() - t_start:.1f} s")
-    traj = slam.trajectory()
-    return dict(traj=traj, process_s=process_s, wall_s=time.perf_counter() - t_start,
-                ms_per_scan=process_s * 1e3 / n, loop_edges=slam.n_loop_edges, keyframes=slam.n_keyframes,
-                grid=slam.grid())
+            say(f"  {label} {method}: {i}/{n} scans, {elapsed:.1f} s")
 
-
-def as_mapping(traj: np.ndarray) -> dict:
-    return {float(row[0]): (float(row[1]), float(row[2]), float(row[3])) for row in traj}
-
-
-# --- map picture ---------------------------------------------------------------------------------------
-def map_image(grid, traj: np.ndarray, caption: str, margin: int = 10):
-    """BGR image of ``grid``: free white, occupied black, unknown grey, the trajectory red; y up."""
-    import cv2
-    p, known = np.asarray(grid.probability, dtype=np.float32), np.asarray(grid.known, dtype=bool)
-    img = np.full(p.shape, 128, dtype=np.uint8)
-    img[known] = np.clip(np.rint(255.0 * (1.0 - p[known])), 0, 255).astype(np.uint8)
-    img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-    cols = (traj[:, 1] - grid.origin_x) / grid.resolution
-    rows = (traj[:, 2] - grid.origin_y) / grid.resolution
-    # crop to the known area (and the trajectory), a few cells of margin
-    kr, kc = np.nonzero(known)
-    r_all = np.concatenate([kr, rows.astype(int)]) if len(kr) else rows.astype(int)
-    c_all = np.concatenate([kc, cols.astype(int)]) if len(kc) else cols.astype(int)
-    r0, r1 = max(int(r_all.min()) - margin, 0), min(int(r_all.max()) + margin + 1, p.shape[0])
-    c0, c1 = max(int(c_all.min()) - margin, 0), min(int(c_all.max()) + margin + 1, p.shape[1])
-    img = np.ascontiguousarray(img[r0:r1, c0:c1])
-    pts = np.stack([cols - c0, rows - r0], axis=1)
-    pts = np.rint(pts).astype(np.int32).reshape(-1, 1, 2)
-    cv2.polylines(img, [pts], isClosed=False, color=(0, 0, 255), thickness=1, lineType=cv2.LINE_AA)
-    img = np.ascontiguousarray(img[::-1])     # row 0 = lowest y: flip so y points up
-    cv2.putText(img, caption, (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 200), 1, cv2.LINE_AA)
-    return img
-
-
-def write_png(path: Path, img) -> None:
-    import cv2
-    ok, buf = cv2.imencode(".png", img)
-    if not ok:
-        raise RuntimeError(f"cv2 could not encode {path}")
-    write_bytes_atomic(path, buf.tobytes())
+    run = run_slam(source, SlamConfig(method=method), progress)
+    # the grid snapshot, not the SLAM itself, is kept for the picture (an rbpf's particles are large)
+    return dict(traj=run.trajectory, process_s=run.process_s, wall_s=run.wall_s, ms_per_scan=run.ms_per_scan,
+                loop_edges=run.slam.n_loop_edges, keyframes=run.slam.n_keyframes, grid=run.grid())
 
 
 # --- the table and the targets -------------------------------------------------------------------------
@@ -206,7 +164,8 @@ def main() -> int:
     for d in args.datasets:
         log_path, rel_path = root / d / f"{d}.clf.bz2", root / d / f"{d}.relations"
         say(f"{d}: reading {log_path}{f' (first {args.max_scans} scans)' if args.max_scans else ''}")
-        log = read_log(log_path, max_scans=args.max_scans)
+        source = LogSource.read(log_path, max_scans=args.max_scans)
+        log = source.log
         relations = read_relations(rel_path)
         stamps = np.array(sorted(s.stamp for s in log.scans))
         inside = relations_inside(relations, stamps)
@@ -233,8 +192,8 @@ def main() -> int:
         for m in args.methods:
             say(f"{d} {m}: running over {n_scans} scans")
             try:
-                run = run_method(m, log, d)
-                sc = score(as_mapping(run["traj"]), inside)
+                run = run_method(m, source, d)
+                sc = score(trajectory_mapping(run["traj"]), inside)
             except Exception as exc:  # report it and go on with the other methods
                 traceback.print_exc(file=sys.stderr)
                 say(f"{d} {m}: FAILED: {type(exc).__name__}: {exc}")
@@ -264,9 +223,7 @@ def main() -> int:
             figures[f"{d}_best_method"] = best
             if args.png:
                 png = args.png / f"slam_accuracy_{d}.png"
-                r = runs[best]
-                cap = f"{d} {best}: {res[d][best]['trans']:.4f} m over {len(inside)} relations"
-                write_png(png, map_image(r["grid"], r["traj"], cap))
+                write_png(png, map_image(runs[best]["grid"], runs[best]["traj"]))
                 say(f"{d}: map of {best} written to {png}")
                 notes.append(f"{d}: map of the best run ({best}) in {png}")
         else:

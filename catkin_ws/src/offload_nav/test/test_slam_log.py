@@ -22,8 +22,8 @@ from offload_nav.core.png import decode_png, encode_png
 from offload_nav.slam.carmen import read_log
 from offload_nav.slam.grid_slam import GridSlam, SlamConfig
 from offload_nav.slam.metric import read_relations, score
-from offload_nav.slam.offline import (BagSource, LogSource, OdometryTrack, SourceError, map_image, open_source,
-                                      run_slam)
+from offload_nav.cli.slam_log import open_source
+from offload_nav.slam.offline import BagSource, LogSource, OdometryTrack, SourceError, map_image, run_slam
 from support.carmen_logs import HEADER, POSE, flaser, write_log
 from support.datasets import slam_datasets
 

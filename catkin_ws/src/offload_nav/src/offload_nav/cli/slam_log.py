@@ -26,6 +26,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -35,8 +36,8 @@ from offload_nav.core.params import ConfigError
 from offload_nav.core.png import write_png
 from offload_nav.slam.grid_slam import METHODS, SlamConfig
 from offload_nav.slam.metric import read_relations
-from offload_nav.slam.offline import (DEFAULT_BASE_FRAME, DEFAULT_ODOM_FRAME, SourceError, map_image, open_source,
-                                      run_slam, score_run)
+from offload_nav.slam.offline import (DEFAULT_BASE_FRAME, DEFAULT_ODOM_FRAME, BagSource, LogSource, SourceError,
+                                      is_bag, map_image, run_slam, score_run)
 
 PROG = "slam_log"
 PROGRESS_PERCENT = 5
@@ -84,6 +85,39 @@ def parse_args(argv=None):
     if args.range_max is not None and not (math.isfinite(args.range_max) and args.range_max > 0):
         p.error(f"--range-max: a positive number of metres, got {args.range_max}")
     return args
+
+
+def open_source(path: str | Path, *, laser: str = "front", range_max: Optional[float] = None,
+                scan_topic: Optional[str] = None, odom_frame: str = DEFAULT_ODOM_FRAME,
+                base_frame: str = DEFAULT_BASE_FRAME, max_scans: Optional[int] = None):
+    """A :class:`BagSource` if ``path`` starts as a rosbag, else a :class:`LogSource`; SourceError naming the
+    file if it is missing or unreadable. rosbag is imported only for a bag: a log needs no ROS."""
+    p = Path(path)
+    if not p.exists():
+        raise SourceError(f"{p}: no such file")
+    if p.is_dir():
+        raise SourceError(f"{p}: is a folder, not a log or a bag")
+    try:
+        bag = is_bag(p)
+    except OSError as exc:
+        raise SourceError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    if not bag:
+        return LogSource.read(p, laser=laser, range_max=range_max, max_scans=max_scans)
+    try:
+        import rosbag
+    except ImportError as exc:
+        raise SourceError(f"{p}: reading a bag needs the rosbag Python API (Debian's python3-rosbag; source "
+                          f"env.sh): {exc}") from None
+    try:
+        opened = rosbag.Bag(str(p), "r")
+    except (rosbag.ROSBagException, OSError, ValueError) as exc:
+        raise SourceError(f"{p}: not a readable bag: {exc}") from None
+    try:
+        return BagSource(opened, p, scan_topic=scan_topic, odom_frame=odom_frame, base_frame=base_frame,
+                         max_scans=max_scans)
+    except BaseException:
+        opened.close()
+        raise
 
 
 def say(msg: str) -> None:

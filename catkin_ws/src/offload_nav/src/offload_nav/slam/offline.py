@@ -10,8 +10,8 @@ base:
   ``log2bag`` writes, or a robot's recording). The odometry at a scan's stamp is interpolated between
   the two nearest transforms, as tf2 does; a scan outside the odometry's time span is skipped and
   counted, as ``grid_slam`` drops it. The mount is the static transform chain from the base frame to
-  the scan's frame (``/tf_static``, or ``/tf`` transforms that never change). rosbag is imported only
-  here, so reading a log needs no ROS.
+  the scan's frame (``/tf_static``, or ``/tf`` transforms that never change). It reads a bag the
+  caller opened (``rosbag.Bag``: ROS stays in ``cli/``), its messages by their fields alone.
 
 :func:`run_slam` feeds a source to one :class:`GridSlam` and returns the trajectory and the grid;
 ``bench/slam_accuracy.py`` and the ``slam_log`` command both run logs through it. :func:`map_image`
@@ -132,24 +132,17 @@ class OdometryTrack:
 
 
 class BagSource:
-    """The LaserScans of a rosbag with their odometry from tf (see the module docstring)."""
+    """The LaserScans of an open rosbag (``rosbag.Bag``, read mode) with their odometry from tf (see the
+    module docstring); ``path`` names it in errors."""
 
-    def __init__(self, path: str | Path, *, scan_topic: Optional[str] = None, odom_frame: str = DEFAULT_ODOM_FRAME,
-                 base_frame: str = DEFAULT_BASE_FRAME, max_scans: Optional[int] = None):
-        try:
-            import rosbag
-        except ImportError as exc:
-            raise SourceError(f"{path}: reading a bag needs the rosbag Python API (Debian's python3-rosbag; "
-                              f"source env.sh): {exc}") from None
-        self.path = str(path)
+    def __init__(self, bag, path: str | Path, *, scan_topic: Optional[str] = None,
+                 odom_frame: str = DEFAULT_ODOM_FRAME, base_frame: str = DEFAULT_BASE_FRAME,
+                 max_scans: Optional[int] = None):
+        self._bag, self.path = bag, str(path)
         self.odom_frame, self.base_frame = _strip(odom_frame), _strip(base_frame)
         self.warnings: list[str] = []
         self.skipped, self.skip_notes = 0, []
         self.max_scans = max_scans
-        try:
-            self._bag = rosbag.Bag(self.path, "r")
-        except (rosbag.ROSBagException, OSError, ValueError) as exc:
-            raise SourceError(f"{self.path}: not a readable bag: {exc}") from None
         self.scan_topic = self._pick_topic(scan_topic)
         self.n_messages = self._bag.get_message_count(self.scan_topic)
         first = next(self._bag.read_messages(topics=[self.scan_topic]), None)
@@ -253,26 +246,6 @@ class BagSource:
 
     def close(self) -> None:
         self._bag.close()
-
-
-def open_source(path: str | Path, *, laser: str = "front", range_max: Optional[float] = None,
-                scan_topic: Optional[str] = None, odom_frame: str = DEFAULT_ODOM_FRAME,
-                base_frame: str = DEFAULT_BASE_FRAME, max_scans: Optional[int] = None):
-    """A :class:`BagSource` if ``path`` is a rosbag, else a :class:`LogSource`. SourceError naming the file
-    if it is missing or unreadable."""
-    p = Path(path)
-    if not p.exists():
-        raise SourceError(f"{p}: no such file")
-    if p.is_dir():
-        raise SourceError(f"{p}: is a folder, not a log or a bag")
-    try:
-        bag = is_bag(p)
-    except OSError as exc:
-        raise SourceError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    if bag:
-        return BagSource(p, scan_topic=scan_topic, odom_frame=odom_frame, base_frame=base_frame,
-                         max_scans=max_scans)
-    return LogSource.read(p, laser=laser, range_max=range_max, max_scans=max_scans)
 
 
 # --- the run -------------------------------------------------------------------------------------------
