@@ -45,7 +45,7 @@ PROGRESS_PERCENT = 5
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0].strip("`: "),
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0].split("``: ", 1)[1],
                                 epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input", metavar="LOG_OR_BAG",
                    help="a CARMEN log (.clf / .log, plain, .bz2 or .gz) or a rosbag with a LaserScan topic")
@@ -172,6 +172,8 @@ def main(argv=None) -> int:
         if not config.ini_path().is_file():
             raise SourceError(f"{config.ini_path()}: no such ini file (--ini)")
         check_out_dir(args.out)
+        if not args.quiet:
+            say(f"reading {args.input}")
         source = open_source(args.input, laser=args.laser, range_max=args.range_max, scan_topic=args.scan_topic,
                              odom_frame=args.odom_frame, base_frame=args.base_frame, max_scans=args.max_scans)
     except (SourceError, ConfigError, ValueError) as exc:   # read_relations' errors are ValueErrors naming the file
@@ -190,6 +192,9 @@ def main(argv=None) -> int:
     except SourceError as exc:
         say(f"error: {exc}")
         return 1
+    except KeyboardInterrupt:
+        say(f"interrupted: nothing written to {args.out}")
+        return 130
     for note in run.skip_notes:
         say(f"warning: {note}")
     if run.skipped:
