@@ -276,6 +276,19 @@ def test_bad_bag_topics_and_frames_are_named(tmp_path):
         open_source(garbage)
 
 
+def test_malformed_lines_are_reported_and_the_rest_mapped(tmp_path):
+    scans = [flaser([1.0 + 0.01 * (i % 7)] * 180, POSE, POSE, 1.0 + 0.1 * i) for i in range(20)]
+    bad = [line.rsplit(" ", 30)[0] for line in scans[:7]]             # truncated
+    path = write_log(tmp_path, HEADER + bad + scans[7:])
+    proc = slam_log(path, "--out", tmp_path / "out", "--method", "icp")
+    assert proc.returncode == 0, proc.stderr
+    warned = re.findall(r"^slam_log: warning: (.*)$", proc.stderr, re.M)
+    assert warned[:5] == [f"{path}:{n}: skipped malformed FLASER line (truncated: 180 beams announced, 161 fields)"
+                          for n in range(3, 8)]
+    assert warned[5] == "... and 2 more" and len(warned) == 6
+    assert len(np.loadtxt(tmp_path / "out" / "trajectory.txt")) == 13
+
+
 def test_a_log_source_is_read_in_log_order(tmp_path):
     path = write_log(tmp_path, HEADER + [flaser([1.0] * 180, POSE, POSE, t) for t in (1.0, 1.2, 1.1)])
     src = open_source(path)

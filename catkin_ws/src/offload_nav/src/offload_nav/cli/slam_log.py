@@ -42,6 +42,8 @@ from offload_nav.slam.offline import (DEFAULT_BASE_FRAME, DEFAULT_ODOM_FRAME, Ba
 PROG = "slam_log"
 PROGRESS_PERCENT = 5
 """A progress line every this many percent of the scans."""
+WARNINGS_SHOWN = 5
+"""The reader's warnings (malformed lines) printed one by one; the rest are counted."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -179,8 +181,10 @@ def main(argv=None) -> int:
     except (SourceError, ConfigError, ValueError) as exc:   # read_relations' errors are ValueErrors naming the file
         say(f"error: {exc}")
         return 1
-    for w in source.warnings:
+    for w in source.warnings[:WARNINGS_SHOWN]:
         say(f"warning: {w}")
+    if len(source.warnings) > WARNINGS_SHOWN:
+        say(f"warning: ... and {len(source.warnings) - WARNINGS_SHOWN} more")
     lx, ly, lyaw = source.laser_in_base
     what = f"topic {source.scan_topic}" if hasattr(source, "scan_topic") else "log"
     if not args.quiet:

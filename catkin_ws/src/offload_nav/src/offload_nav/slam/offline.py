@@ -81,6 +81,7 @@ class LogSource:
         self.path = log.path
         self.laser_in_base = log.laser_in_base
         self.warnings = list(log.warnings)
+        self.skipped, self.skip_notes = 0, []      # every parsed scan is given (the reader skipped the bad lines)
 
     @classmethod
     def read(cls, path: str | Path, *, laser: str = "front", range_max: Optional[float] = None,
@@ -96,9 +97,6 @@ class LogSource:
     def __iter__(self) -> Iterator[ScanRecord]:
         for s in self.log.scans:
             yield ScanRecord(s.ranges, s.angle_min, s.angle_increment, s.range_min, s.range_max, s.odom, s.stamp)
-
-    skipped = 0
-    skip_notes: list[str] = []
 
 
 # --- rosbags -------------------------------------------------------------------------------------------
