@@ -199,6 +199,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         say(f"interrupted: nothing written to {args.out}")
         return 130
+    finally:
+        if isinstance(source, BagSource):
+            source.close()
     for note in run.skip_notes:
         say(f"warning: {note}")
     if run.skipped:
