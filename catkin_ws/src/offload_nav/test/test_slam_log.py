@@ -252,6 +252,14 @@ def test_bad_inputs_name_the_file(tmp_path, aces, relations):
     assert not out.exists() or not any(out.iterdir())
 
 
+def test_relations_of_another_log_are_an_error_after_the_map_is_written(aces, tmp_path):
+    other = slam_datasets() / "fr079" / "fr079.relations"
+    proc = slam_log(aces, "--out", tmp_path, "--max-scans", 50, "--method", "icp", "--relations", other)
+    assert proc.returncode == 1
+    assert f"slam_log: error: {other}: no relation could be scored" in proc.stderr
+    assert (tmp_path / "map.yaml").is_file() and "trans_error_m" not in proc.stdout
+
+
 def test_bad_bag_topics_and_frames_are_named(tmp_path):
     pytest.importorskip("rosbag")
     ranges = [2.0] * 181
@@ -270,6 +278,14 @@ def test_bad_bag_topics_and_frames_are_named(tmp_path):
     assert open_source(bag).scan_topic == "/front/scan"                 # the only LaserScan topic
     proc = slam_log(bag, "--out", tmp_path / "o", "--scan-topic", "/scan")
     assert proc.returncode == 1 and f"slam_log: error: {bag}: no topic /scan" in proc.stderr
+    import rosbag
+    with rosbag.Bag(str(bag), "a") as b:                                   # a second LaserScan topic
+        _, msg, t = next(b.read_messages(topics=["/front/scan"]))
+        b.write("/rear/scan", msg, t)
+    with pytest.raises(SourceError, match=r"2 sensor_msgs/LaserScan topics \(/front/scan, /rear/scan\): name the "
+                                          r"one to map with --scan-topic"):
+        open_source(bag)
+    assert open_source(bag, scan_topic="rear/scan").scan_topic == "/rear/scan"
     garbage = tmp_path / "g.bag"
     garbage.write_bytes(b"#ROSBAG V2.0\nnot really")
     with pytest.raises(SourceError, match=r"g.bag: not a readable bag"):
@@ -287,6 +303,16 @@ def test_malformed_lines_are_reported_and_the_rest_mapped(tmp_path):
                           for n in range(3, 8)]
     assert warned[5] == "... and 2 more" and len(warned) == 6
     assert len(np.loadtxt(tmp_path / "out" / "trajectory.txt")) == 13
+
+
+def test_a_gzipped_log(tmp_path):
+    import gzip
+    lines = HEADER + [flaser([1.0 + 0.01 * (i % 7)] * 180, POSE, POSE, 1.0 + 0.1 * i) for i in range(10)]
+    path = tmp_path / "log.clf.gz"
+    path.write_bytes(gzip.compress(("\n".join(lines) + "\n").encode()))
+    proc = slam_log(path, "--out", tmp_path / "out", "--method", "icp", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert len(np.loadtxt(tmp_path / "out" / "trajectory.txt")) == 10
 
 
 def test_a_log_source_is_read_in_log_order(tmp_path):

@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     if len(source.warnings) > WARNINGS_SHOWN:
         say(f"warning: ... and {len(source.warnings) - WARNINGS_SHOWN} more")
     lx, ly, lyaw = source.laser_in_base
-    what = f"topic {source.scan_topic}" if hasattr(source, "scan_topic") else "log"
+    what = f"topic {source.scan_topic}" if isinstance(source, BagSource) else "log"
     if not args.quiet:
         say(f"{args.input}: {len(source)} scans ({what}), laser mount x {lx:.3f} y {ly:.3f} yaw {lyaw:.3f}; "
             f"method {args.method}")
@@ -210,13 +210,13 @@ def main(argv=None) -> int:
                "wall_s": round(time.perf_counter() - t0, 2), "ms_per_scan": round(run.ms_per_scan, 3),
                "keyframes": run.slam.n_keyframes, "loop_edges": run.slam.n_loop_edges,
                "laser_mount": f"{lx:.4f} {ly:.4f} {lyaw:.4f}"}
-    score = None
+    score, score_error = None, None
     if relations is not None:
         try:
             score = score_run(run, relations)
-        except ValueError as exc:
-            say(f"error: {args.relations}: {exc}")
-            return 1
+        except ValueError as exc:     # relations of another log: the map is still worth writing
+            score_error = f"{args.relations}: {exc}"
+    if score is not None:
         summary.update(relations=str(args.relations), relations_scored=score.n, relations_missing=score.missing,
                        trans_error_m=f"{score.trans_mean:.4f}", trans_std_m=f"{score.trans_std:.4f}",
                        rot_error_deg=f"{score.rot_mean_deg:.3f}", rot_std_deg=f"{score.rot_std_deg:.3f}")
@@ -233,6 +233,9 @@ def main(argv=None) -> int:
           f"scan, {run.slam.n_keyframes} keyframes, {run.slam.n_loop_edges} loop edges"
           + (f", {run.skipped} skipped" if run.skipped else ""))
     print(f"{PROG}: wrote {yaml_path}, {pgm.name}, map.png, trajectory.txt, summary.txt in {out}")
+    if score_error is not None:
+        say(f"error: {score_error}")
+        return 1
     if score is not None:
         print(f"relations_scored: {score.n}" + (f" ({score.missing} without a pose)" if score.missing else ""))
         print(f"trans_error_m: {score.trans_mean:.4f}")
