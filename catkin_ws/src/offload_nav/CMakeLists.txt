@@ -35,6 +35,7 @@ catkin_install_python(PROGRAMS
   scripts/operator_marker
   scripts/rviz_view
   scripts/scan_clipper
+  scripts/slam_log
   scripts/sweep
   scripts/train
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
