@@ -10,7 +10,7 @@ import time
 import unittest
 from pathlib import Path
 
-import actionlib
+from offload_nav.ros.action_client import SimpleActionClient
 import rosgraph
 import rospy
 import rostest
@@ -133,7 +133,7 @@ class BadInputGraph(unittest.TestCase):
 
     def test_malformed_messages_everywhere_mid_mission(self):
         world = load_world(resolve("open_room.yaml", "worlds"))
-        client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+        client = SimpleActionClient("move_base", MoveBaseAction)
         self.assertTrue(client.wait_for_server(rospy.Duration(60)), "no move_base action server")
         rospy.sleep(3.0)                       # every node up and subscribed
         before = self.pids()

@@ -9,7 +9,7 @@ goal being followed."""
 import math
 import unittest
 
-import actionlib
+from offload_nav.ros.action_client import SimpleActionClient
 import numpy as np
 import rospy
 import rostest
@@ -37,7 +37,7 @@ class NavigationGraph(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node("navigation_checks")
-        cls.client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+        cls.client = SimpleActionClient("move_base", MoveBaseAction)
         assert cls.client.wait_for_server(rospy.Duration(60)), "no move_base action server"
         cls.simple = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1)
         cls.collisions, cls.truth, cls.status, cls.cmd, cls.plans, cls.markers = [], None, "", None, [], []

@@ -50,7 +50,7 @@ def cloud_in_map(msg, far: float = 3.0) -> bool:
 
 def measure(out_path: str, link: str) -> None:
     """Client: one goal through move_base, the track and the result as JSON."""
-    import actionlib
+    from offload_nav.ros.action_client import SimpleActionClient
     import rospy
     from geometry_msgs.msg import PoseStamped
     from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
@@ -68,7 +68,7 @@ def measure(out_path: str, link: str) -> None:
             pass
         time.sleep(0.2)
     rospy.init_node("dead_end_measure")
-    client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+    client = SimpleActionClient("move_base", MoveBaseAction)
     if not client.wait_for_server(rospy.Duration(60)):
         raise SystemExit("no move_base server")
     track, collisions = [], []

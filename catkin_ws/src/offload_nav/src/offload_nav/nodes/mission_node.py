@@ -16,7 +16,6 @@ import os
 import threading
 from pathlib import Path
 
-import actionlib
 import rospy
 from actionlib_msgs.msg import GoalStatus, GoalStatusArray
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
@@ -28,6 +27,7 @@ from offload_nav.core.paths import resolve
 from offload_nav.msg import LinkState, OffloadDecision
 from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy
 from offload_nav.offload.mission_report import MissionReport, save_report
+from offload_nav.ros.action_client import SimpleActionClient
 from offload_nav.ros.graph_counters import GraphCounters
 from offload_nav.ros.startup import end_launch
 from offload_nav.ros.grid_convert import grid_from_msg
@@ -97,7 +97,7 @@ class Mission:
             self.counts["queries"] += int(msg.action == 1)
 
     def run(self) -> int:
-        client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+        client = SimpleActionClient("move_base", MoveBaseAction)
         rospy.loginfo("mission: waiting for move_base")
         if not client.wait_for_server(rospy.Duration(60.0)):
             rospy.logfatal("mission: no move_base action server after 60 s")

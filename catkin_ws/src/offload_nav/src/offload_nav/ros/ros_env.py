@@ -17,7 +17,6 @@ import math
 from dataclasses import replace
 from typing import Optional
 
-import actionlib
 import gymnasium as gym
 import numpy as np
 import rospy
@@ -32,6 +31,7 @@ from offload_nav.offload import mdp
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
 from offload_nav.offload.env import EnvConfig, own_task_episode_seed
+from offload_nav.ros.action_client import SimpleActionClient
 from offload_nav.ros.graph_counters import TOPICS, GraphCounters
 from offload_nav.ros.live_state import LiveState
 from offload_nav.ros.scan_plan import ScanPlanPublisher
@@ -73,7 +73,7 @@ class NavigationEnvROS(gym.Env):
         self.link_reset = rospy.ServiceProxy("cloud_link/reset", ResetLink)
         rospy.wait_for_service("jackal_sim/reset", timeout=service_timeout)
         self.sim_reset = rospy.ServiceProxy("jackal_sim/reset", ResetSim)
-        self.move_base = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+        self.move_base = SimpleActionClient("move_base", MoveBaseAction)
         if not self.move_base.wait_for_server(rospy.Duration(service_timeout)):
             raise RuntimeError("NavigationEnvROS: no move_base action server (is the navigator running?)")
 
