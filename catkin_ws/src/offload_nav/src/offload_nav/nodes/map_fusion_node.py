@@ -40,6 +40,8 @@ class MapFusionNode:
         self.dropped = {"robot_map": 0, "cloud_map": 0}
 
         self.tf_buffer = tf2_ros.Buffer()
+        self.had_tf = False     # a tf missing at start-up (robot_slam not up yet) is warned of only
+        self.tf_wait_start = None   # when it stays missing for warn_period
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.map_pub = rospy.Publisher("map", NumpyOccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True)
@@ -135,10 +137,14 @@ class MapFusionNode:
         try:
             t = self.tf_buffer.lookup_transform(self.config.map_frame, self.config.base_frame, rospy.Time(0))
         except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException) as exc:
-            rospy.logwarn_throttle(self.config.warn_period, "%s: no tf %s -> %s yet (%s): map_features not "
-                                   "published" % (rospy.get_name(), self.config.map_frame,
-                                                  self.config.base_frame, exc))
+            if self.tf_wait_start is None:
+                self.tf_wait_start = now
+            late = self.had_tf or (now - self.tf_wait_start).to_sec() >= self.config.warn_period
+            log = rospy.logwarn_throttle if late else rospy.logdebug_throttle
+            log(self.config.warn_period, "%s: no tf %s -> %s (%s): map_features not published"
+                % (rospy.get_name(), self.config.map_frame, self.config.base_frame, exc))
             return
+        self.had_tf = True
         p = t.transform.translation
         f = self.tracker.update(fused, p.x, p.y, now.to_sec(),
                                 cloud_stamp.to_sec() if cloud_stamp is not None else None)
