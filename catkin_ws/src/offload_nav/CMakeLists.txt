@@ -38,6 +38,7 @@ catkin_install_python(PROGRAMS
   scripts/slam_log
   scripts/sweep
   scripts/train
+  scripts/worldgen
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 install(DIRECTORY config data launch models rviz urdf worlds

@@ -22,7 +22,7 @@ SUBSYSTEMS = ("world", "sim", "slam", "net", "nav")
 ROS_FREE = ("core", *SUBSYSTEMS, "agents", "offload")
 ALLOWED = {   # subpackage -> the subpackages it may import (besides itself)
     "core": set(),
-    "world": {"core"},
+    "world": {"core", "nav"},     # the world generator checks its paths with the global planner
     **{s: {"core", "world"} for s in SUBSYSTEMS if s != "world"},
     "agents": {"core"},
     "offload": {"core", "world", "sim", "slam", "net", "nav", "agents"},
