@@ -4,7 +4,6 @@ same world every time; bad parameters are refused naming them."""
 import dataclasses
 import math
 
-import numpy as np
 import pytest
 
 from offload_nav.cli import worldgen as cli
@@ -161,3 +160,18 @@ def test_the_cli_reports_bad_parameters_and_writes_nothing(tmp_path, capsys):
     assert "worldgen: error: worldgen clutter: parameter 'density' = 0.5: must be <= 0.35" in capsys.readouterr().err
     assert cli.main(["clutter", "--seed", "-2", "--out", str(tmp_path)]) == 2
     assert not list(tmp_path.iterdir())
+
+
+def test_the_heuristic_reaches_the_goal_on_a_generated_world_of_each_family(written):
+    from offload_nav.core.episode import run_episode
+    from offload_nav.offload.baselines import make_policy
+    from offload_nav.offload.env import EnvConfig, OffloadNavEnv
+    paths = [str(written[(f, 0)][1]) for f in sorted(FAMILIES)]
+    env = OffloadNavEnv(EnvConfig(worlds=paths))
+    try:
+        for i, path in enumerate(paths):
+            s = run_episode(env, make_policy("heuristic"), seed=1, options={"world_index": i}).summary
+            assert s["success"] and s["collisions"] == 0, (path, s)
+            assert s["path_length"] >= math.dist(env.start[:2], env.goal_world) - 1.0
+    finally:
+        env.close()
