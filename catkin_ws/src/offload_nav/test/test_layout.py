@@ -23,7 +23,8 @@ ROS_FREE = ("core", *SUBSYSTEMS, "agents", "offload")
 ALLOWED = {   # subpackage -> the subpackages it may import (besides itself)
     "core": set(),
     "world": {"core", "nav"},     # the world generator checks its paths with the global planner
-    **{s: {"core", "world"} for s in SUBSYSTEMS if s != "world"},
+    **{s: {"core", "world"} for s in SUBSYSTEMS if s not in ("world", "nav")},
+    "nav": {"core"},              # not world: world imports nav
     "agents": {"core"},
     "offload": {"core", "world", "sim", "slam", "net", "nav", "agents"},
     "ros": {*ROS_FREE, *MESSAGES},                  # the ROS adapters
