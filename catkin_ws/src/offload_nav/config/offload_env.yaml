@@ -47,3 +47,5 @@ randomize_temperature: false
 network_range: 0.0
 # Default seed of reset() without a seed [>= 0]
 seed: 0
+# The planner's map: slam (the robot's and the cloud's SLAM maps fused: the offloading MDP) or true (the world's exact grid and the true pose, no SLAM, nothing offloaded: the true-map reference) [one of slam, true]
+map_source: slam

@@ -46,7 +46,8 @@ def parse_args(argv=None):
     models = package_dir() / "models"
     default = list(DEFAULT_POLICIES) + [str(models / f) for f in LEARNED_FILES if (models / f).exists()]
     p.add_argument("--policies", nargs="+", default=default,
-                   help="baseline names and/or policy files (default: the baselines and models/*.pt)")
+                   help="baseline names and/or policy files (default: the baselines and models/*.pt); "
+                        "true-map adds the reference of the world's exact map (no SLAM, no offloading)")
     p.add_argument("--worlds", nargs="+", default=["dead_end.yaml", "office.yaml", "open_room.yaml",
                                                   "cylinders.yaml"],
                    help="world files of the train split, by name (worlds/) or path (default: %(default)s)")
@@ -68,6 +69,8 @@ def parse_args(argv=None):
         p.error(f"--workers must be >= 1, not {args.workers}")
     if args.workers > 1 and args.ros:
         p.error("--workers N > 1 runs the fast env: the --ros episodes share the one ROS graph")
+    if args.ros and "true-map" in args.policies:
+        p.error("--ros with true-map: the reference runs in the fast env only (the ROS graph has no true map)")
     if args.address and args.workers == 1:
         p.error(f"--address {args.address} needs --workers N > 1 (with 1 the episodes run in this process)")
     return args
@@ -236,9 +239,9 @@ def run_jobs(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
     for count, (split, world, net_range, label, policy, seed) in enumerate(jobs, 1):
         if (split, label, world, str(seed)) not in todo:
             continue
-        key = (world, net_range, policy.ranges)
+        key = (world, net_range, policy.ranges, policy.map_source)
         if key not in envs:
-            envs[key] = make_env(args, world, net_range, policy.ranges)
+            envs[key] = make_env(args, world, net_range, policy.ranges, policy.map_source)
         committer.commit(count, *play(envs[key], policy, (split, world, net_range, label, seed)))
     committer.close()
     for env in envs.values():
@@ -266,11 +269,11 @@ _WORKER_ENVS: dict = {}
 WORKER_ENVS_KEPT = 6
 
 
-def _worker_env(options: dict, world: str, net_range: float, ranges):
-    key = (tuple(sorted(options.items())), world, net_range, ranges)
+def _worker_env(options: dict, world: str, net_range: float, ranges, map_source: str = "slam"):
+    key = (tuple(sorted(options.items())), world, net_range, ranges, map_source)
     env = _WORKER_ENVS.pop(key, None)
     if env is None:
-        env = make_eval_env(options_world(world), net_range, ranges, **options)
+        env = make_eval_env(options_world(world), net_range, ranges, map_source=map_source, **options)
     _WORKER_ENVS[key] = env
     while len(_WORKER_ENVS) > WORKER_ENVS_KEPT:
         _WORKER_ENVS.pop(next(iter(_WORKER_ENVS))).close()
@@ -284,7 +287,7 @@ def play_remote(options: dict, job: tuple, name: str, blob: Optional[bytes]):
     pin_threads()
     policy = _policy_from(name, blob)
     split, world, net_range, _, _ = job
-    key, env = _worker_env(options, world, net_range, policy.ranges)
+    key, env = _worker_env(options, world, net_range, policy.ranges, policy.map_source)
     try:
         return play(env, policy, job)
     except BaseException:
@@ -369,15 +372,16 @@ def main(argv=None) -> int:
     return 0
 
 
-def make_env(args, world: str, net_range: float, ranges=None):
-    """The env of one (world, network range) for a policy acting on ``ranges``: with ``--ros`` the
-    running graph's, else the fast env (:func:`offload_nav.offload.evaluation.make_eval_env`)."""
+def make_env(args, world: str, net_range: float, ranges=None, map_source: str = "slam"):
+    """The env of one (world, network range) for a policy acting on ``ranges`` (and in ``map_source``:
+    the true-map reference's is ``true``): with ``--ros`` the running graph's, else the fast env
+    (:func:`offload_nav.offload.evaluation.make_eval_env`)."""
     if args.ros:
         from offload_nav.ros.ros_env import make_ros_env
         extra = {"ranges": list(ranges)} if ranges else {}
         return make_ros_env(world, "evaluate", **extra, **({"max_episode_time": args.max_episode_time}
                                                            if args.max_episode_time else {}))
-    return make_eval_env(world, net_range, ranges, max_episode_time=args.max_episode_time)
+    return make_eval_env(world, net_range, ranges, max_episode_time=args.max_episode_time, map_source=map_source)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,9 @@ class Policy:
     name = "policy"
     ranges: Optional[tuple] = None
     """The scan ranges (m) its int actions index, as trained (None: the thesis' two, robot and cloud)."""
+    map_source = "slam"
+    """The env's ``map_source`` it runs in: ``slam`` for every offloading policy; ``true`` for the
+    ``true-map`` reference, which plans on the world's exact grid (offload_nav.offload.env.EnvConfig)."""
 
     def act(self, observation: Any, info: Optional[dict] = None) -> int:
         """The action to take in ``observation`` (a 1-D float vector); ``info``: the env's."""

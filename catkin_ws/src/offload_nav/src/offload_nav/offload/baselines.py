@@ -19,6 +19,11 @@ Baselines of the thesis (section 3.4.7) and its heuristic (section 3.4.6):
   never when close to the network edge.
 
 Learned policies (DQN, Double DQN, PPO) are loaded from a policy file by :func:`make_policy`.
+
+``true-map`` is not an offloading policy but the reference the others are measured against: run in an
+env whose ``map_source`` is ``true`` (evaluate does that for it), the navigator plans on the world's
+exact grid from the true pose, with no SLAM and nothing offloaded; its time to goal is what any map
+could give.
 """
 from __future__ import annotations
 
@@ -37,6 +42,8 @@ _S6 = STATE_NAMES.index("s6_network_edge")
 _STALE = STATE_NAMES.index("cloud_staleness")
 
 BASELINES = ("all-robot", "all-cloud", "oracle", "oracle-range", "heuristic")
+REFERENCES = ("true-map",)
+"""Not offloading policies: the floor the offloading policies are measured against (listed apart)."""
 
 
 def _true_front_range(info) -> float:
@@ -53,6 +60,19 @@ class AllRobot(Policy):
 
     def explain(self, observation, info=None):
         return [], "always robot"
+
+
+class TrueMap(Policy):
+    """The true-map reference (see the module docstring): its action is ignored, the env offloads
+    nothing and runs no SLAM."""
+    name = "true-map"
+    map_source = "true"
+
+    def act(self, observation, info=None):
+        return ROBOT
+
+    def explain(self, observation, info=None):
+        return [], "the true map: no SLAM, no offloading"
 
 
 class AllCloud(Policy):
@@ -188,6 +208,9 @@ def make_policy(name: str, robot_range: float = 1.2, heuristic: Optional[Heurist
         return OracleRange(robot_range, cloud_range, oracle_margin)
     if name == "heuristic":
         return Heuristic(heuristic or HeuristicConfig())
+    if name == "true-map":
+        return TrueMap()
     if name.endswith(".pt") or os.sep in name or os.path.exists(name):
         return LearnedPolicy(str(resolve(name, "models")))
-    raise ValueError(f"unknown policy {name!r}: expected one of {', '.join(BASELINES)} or a policy file (.pt)")
+    raise ValueError(f"unknown policy {name!r}: expected one of {', '.join(BASELINES + REFERENCES)} or a policy "
+                     "file (.pt)")

@@ -73,6 +73,9 @@ class EnvConfig:
     network_range: float = param(0.0, "Override of the world's network range, m (0 keeps it): held-out "
                                  "network conditions", lo=0.0, hi=10000.0)
     seed: int = param(0, "Default seed of reset() without a seed", lo=0)
+    map_source: str = param("slam", "The planner's map: slam (the robot's and the cloud's SLAM maps fused: the "
+                            "offloading MDP) or true (the world's exact grid and the true pose, no SLAM, nothing "
+                            "offloaded: the true-map reference)", choices=("slam", "true"))
 
     def __post_init__(self):
         validate(self, "EnvConfig")

@@ -14,6 +14,9 @@ import numpy as np
 
 from offload_nav.core.episode import run_episode
 from offload_nav.offload import mdp
+from offload_nav.offload.baselines import REFERENCES
+
+TRUE_MAP = "true-map"
 
 METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
            "scan_computation", "energy_j")
@@ -29,12 +32,14 @@ HELD_OUT = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 
 
 
 def make_eval_env(world: str, net_range: float, ranges=None, priority: Optional[str] = None,
-                  max_episode_time: Optional[float] = None):
+                  max_episode_time: Optional[float] = None, map_source: str = "slam"):
     """The fast env of one (world, network range) for a policy acting on ``ranges`` (None: the thesis'
     two); ``priority``: the reward preset of the returns (None: RewardConfig's default; the figures of
-    episodes.csv do not depend on it); ``max_episode_time`` None or 0: the env's default."""
+    episodes.csv do not depend on it); ``max_episode_time`` None or 0: the env's default;
+    ``map_source``: the policy's (``true`` for the true-map reference)."""
     from offload_nav.offload.env import EnvConfig, OffloadNavEnv
-    kw = {"worlds": [world], "network_range": net_range, **({"ranges": list(ranges)} if ranges else {})}
+    kw = {"worlds": [world], "network_range": net_range, "map_source": map_source,
+          **({"ranges": list(ranges)} if ranges else {})}
     if max_episode_time:
         kw["max_episode_time"] = max_episode_time
     reward = {"reward": mdp.RewardConfig(priority=priority)} if priority else {}
@@ -88,10 +93,18 @@ def summarise(rows: list[dict]) -> list[dict]:
 
 def headline(summary: list[dict], split: str = "train") -> list[str]:
     """The thesis' ratios: learned policy computation / all-cloud (about 1/3) and / the oracle (about
-    1/2; the thesis' oracle is our oracle-range), and / the binary oracle."""
+    1/2; the thesis' oracle is our oracle-range), and / the binary oracle; with the true-map reference,
+    each policy's time to goal over its."""
     by = {s["policy"]: s for s in summary if s["split"] == split}
     lines = []
-    learned = [p for p in by if p not in DEFAULT_POLICIES]
+    floor = by.get(TRUE_MAP)
+    if floor is not None and floor["time_to_goal"] > 0:
+        for p, s in by.items():
+            if p != TRUE_MAP and not math.isnan(s["time_to_goal"]):
+                lines.append(f"{p}: time to goal / true-map = {s['time_to_goal'] / floor['time_to_goal']:.2f} "
+                             f"(the time any map could give; success {s['success_rate']:.2f} vs "
+                             f"{floor['success_rate']:.2f})")
+    learned = [p for p in by if p not in DEFAULT_POLICIES and p not in REFERENCES]
     for p in learned:
         for ref, thesis in THESIS_RATIOS:
             if ref in by and by[ref]["scan_computation"] > 0:
@@ -129,9 +142,17 @@ SUMMARY_FIELDS = ("split", "policy", "episodes") + tuple(x for m in METRICS for 
 
 
 def summary_tables(summary: list[dict], lines: Sequence[str]) -> tuple[str, str]:
-    """evaluate's summary.csv and summary.md (the table, then ``lines``: the headline ratios)."""
-    md = table_markdown(summary, ("split", "policy", "episodes"),
-                        lambda s: (s["split"], s["policy"], s["episodes"]), METRICS)
+    """evaluate's summary.csv and summary.md (the offloading policies' table, the references' apart,
+    then ``lines``: the headline ratios)."""
+    policies = [s for s in summary if s["policy"] not in REFERENCES]
+    references = [s for s in summary if s["policy"] in REFERENCES]
+    md = table_markdown(policies, ("split", "policy", "episodes"),
+                        lambda s: (s["split"], s["policy"], s["episodes"]), METRICS) if policies else []
+    if references:
+        md += ["", "Reference, not an offloading policy (true-map: the world's exact map, no SLAM, no offloading):",
+               ""]
+        md += table_markdown(references, ("split", "reference", "episodes"),
+                             lambda s: (s["split"], s["policy"], s["episodes"]), METRICS)
     md += ["", "mean ± standard error per episode; time to goal over successful episodes only.", ""]
     md += [f"- {line}" for line in lines]
     return table_csv(summary, SUMMARY_FIELDS), "\n".join(md) + "\n"

@@ -9,6 +9,11 @@ at its ``controller_frequency``). :class:`offload_nav.offload.env.OffloadNavEnv`
 Frames follow the ROS graph: the map frame is the odom frame at the episode's start (the SLAM
 instances' origin); the robot's map pose is the robot SLAM's map -> odom correction composed with
 odometry.
+
+With the env's ``map_source: true`` the graph is the ``true-map`` reference instead: the navigator
+plans and drives on the world's exact occupancy grid (:func:`offload_nav.world.raster.true_grid`, in
+the map frame, at the SLAM's resolution) from the true pose; no SLAM runs and nothing is offloaded, so
+its scan computation is 0. It is the time to goal that any map could give, not an offloading policy.
 """
 from __future__ import annotations
 
@@ -30,7 +35,8 @@ from offload_nav.offload.actions import ScanPlan
 from offload_nav.offload.costs import CostConfig, scan_computation, throttle_factor
 from offload_nav.sim.jackal_sim import JackalSim
 from offload_nav.slam.grid_slam import GridSlam, MapSchedule
-from offload_nav.world.model import NetworkSpec, TemperatureSpec
+from offload_nav.world.model import NetworkSpec, TemperatureSpec, World
+from offload_nav.world.raster import grid_in_frame, true_grid
 
 OCCUPANCY_GRID_OVERHEAD = 100  # bytes of a serialized OccupancyGrid besides its data
 
@@ -48,11 +54,13 @@ class InProcessGraph:
         self.config, self.robot_slam, self.cloud_slam = config, robot_slam, cloud_slam
         self.link_config, self.navigator_config, self.cost_config = link_config, navigator_config, cost_config
         self.front_half_angle = front_half_angle
+        self._true_maps: dict = {}
 
     def start(self, sim: JackalSim, start: tuple, goal_world: tuple, network: NetworkSpec,
               temperature: TemperatureSpec, episode_seed: int) -> None:
         """A new episode: the robot at ``start`` (world frame), every node reset."""
         self.sim, self.temperature = sim, temperature
+        self.start_pose = tuple(start)
         sim.reset(start, seed=episode_seed)
         self.robot_slam.reset()
         self.cloud_slam.reset()
@@ -79,6 +87,18 @@ class InProcessGraph:
         self.plan = ScanPlan(robot_range=self.config.robot_range)
         self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
         self.trajectory = [(start[0], start[1], mdp.ROBOT)]
+        self.true_map = self._true_map(sim.world, start) if self.config.map_source == "true" else None
+        if self.true_map is not None:
+            self.fused = self.true_map
+            self._known = int(np.count_nonzero(self.fused.data >= 0))
+
+    def _true_map(self, world: World, start: tuple) -> Grid:
+        """The world's true grid in this episode's map frame (kept per world and start)."""
+        key = (world.source, world.name, tuple(start))
+        if key not in self._true_maps:
+            grid = true_grid(world, resolution=self.robot_slam.config.resolution)
+            self._true_maps[key] = grid_in_frame(grid, start)
+        return self._true_maps[key]
 
     @staticmethod
     def _zero_measures() -> dict:
@@ -88,6 +108,8 @@ class InProcessGraph:
     def set_plan(self, plan: ScanPlan) -> None:
         """The offload agent's decision: offload_request to cloud_link, scan_range to the robot's clipper
         and cloud_link."""
+        if self.true_map is not None:
+            plan = ScanPlan(robot_range=self.config.robot_range)    # the reference offloads nothing
         self.plan = plan
         self.link.set_offloading(plan.offloading, self.t, *self.true_xy())
 
@@ -147,6 +169,9 @@ class InProcessGraph:
                                                                      self.cost_config))
         local = clip_ranges(ranges, plan.robot_range)    # the robot's clipper follows scan_range
         self.last_scan = (local, plan.robot_range)
+        if self.true_map is not None:    # no SLAM: the true pose, on the true map
+            self.map_to_odom = compose(compose(inverse(self.start_pose), sim.pose), inverse(odom))
+            return
         if self.slam_credit >= 1.0 - 1e-9:     # temperature throttling skips robot SLAM updates
             self.slam_credit -= 1.0
             self.robot_slam.process(local, angle_min, inc, sim.lidar.range_min, plan.robot_range, odom, self.t)

@@ -149,3 +149,38 @@ def _radial(p, d, radius: float, lo: np.ndarray, hi: np.ndarray):
     t0, t1 = (-b - s) / (2 * a), (-b + s) / (2 * a)
     lo = np.where(disc >= 0, np.maximum(lo, t0), np.inf)
     return lo, np.minimum(hi, t1)
+
+
+def grid_in_frame(grid: Grid, frame: tuple[float, float, float], samples: int = 3) -> Grid:
+    """``grid`` (world frame) seen from ``frame``, the pose (x, y, yaw) in the world of the frame's
+    origin: the robot's ``map`` frame is the start pose. A frame without yaw only moves the origin
+    (the cells are the same). A turned one is resampled: each new cell takes the world cells under its
+    ``samples`` x ``samples`` points, occupied if any is (so thin walls stay closed), unknown if all
+    are, free otherwise."""
+    fx, fy, fyaw = (float(v) for v in frame)
+    if fyaw == 0.0:
+        return Grid(grid.data.copy(), grid.resolution, grid.origin_x - fx, grid.origin_y - fy)
+    res = grid.resolution
+    c, s = math.cos(fyaw), math.sin(fyaw)
+    x0, y0, x1, y1 = grid.origin_x, grid.origin_y, grid.origin_x + grid.width * res, grid.origin_y + grid.height * res
+    corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]]) - (fx, fy)
+    local = corners @ np.array([[c, -s], [s, c]])          # world offsets into the frame: R(-yaw) p
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    out = Grid.empty(res, math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res, hi[0], hi[1])
+    offsets = (np.arange(samples) + 0.5) / samples * res
+    mx = out.origin_x + np.arange(out.width)[:, None] * res + offsets[None, :]       # (cols, samples)
+    my = out.origin_y + np.arange(out.height)[:, None] * res + offsets[None, :]      # (rows, samples)
+    X, Y = mx.reshape(-1)[None, :], my.reshape(-1)[:, None]
+    wx, wy = fx + c * X - s * Y, fy + s * X + c * Y
+    col = np.floor((wx - grid.origin_x) / res).astype(np.int64)
+    row = np.floor((wy - grid.origin_y) / res).astype(np.int64)
+    inside = (col >= 0) & (col < grid.width) & (row >= 0) & (row < grid.height)
+    value = np.where(inside, grid.data[np.clip(row, 0, grid.height - 1), np.clip(col, 0, grid.width - 1)],
+                     UNKNOWN).astype(np.int16)
+    value = value.reshape(out.height, samples, out.width, samples)
+    occupied = (value > 0).any(axis=(1, 3))
+    unknown = (value < 0).all(axis=(1, 3))
+    data = np.full((out.height, out.width), FREE, dtype=np.int8)
+    data[unknown] = UNKNOWN
+    data[occupied] = OCCUPIED
+    return Grid(data, res, out.origin_x, out.origin_y)
