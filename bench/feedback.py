@@ -54,7 +54,7 @@ class Envs:
     def get(self, world: str, net_range: float):
         key = (world, net_range)
         if key not in self.envs:
-            self.envs[key] = make_eval_env(world, net_range)
+            self.envs[key] = make_eval_env(world, net_range, diagnostics=False)
         return self.envs[key]
 
     def close(self):

@@ -137,7 +137,7 @@ def test_a_worker_keeps_its_envs_between_tasks_and_drops_one_that_raised(monkeyp
         ev._worker_env({}, f"w{k}.yaml", 18.0, None)
     assert a.closed and other.closed and len(ev._WORKER_ENVS) == ev.WORKER_ENVS_KEPT
 
-    def failing_play(env, policy, job):
+    def failing_play(env, policy, job, *diagnosis):
         raise RuntimeError("episode failed")
     monkeypatch.setattr(ev, "play", failing_play)
     monkeypatch.setattr(ev, "_policy_from", lambda name, blob: type("P", (), {"ranges": None})())

@@ -14,6 +14,7 @@ from offload_nav.net.link_model import LinkConfig
 from offload_nav.offload.agent_config import OffloadAgentConfig
 from offload_nav.offload.baselines import HeuristicConfig
 from offload_nav.offload.costs import CostConfig
+from offload_nav.offload.diagnosis import DiagnosisConfig
 from offload_nav.offload.env import EnvConfig
 from offload_nav.offload.mdp import RewardConfig, StateConfig
 from offload_nav.sim.jackal_sim import SimConfig
@@ -46,4 +47,6 @@ CONFIG_FILES = {
     "heuristic.yaml": (HeuristicConfig, "The thesis' heuristic offloading policy (also the DQN warm start)"),
     "offload_agent.yaml": (OffloadAgentConfig, "offload_agent node ~params"),
     "recovery.yaml": (RecoveryConfig, "navigator ~params: stuck detection and recovery behaviours"),
+    "diagnosis.yaml": (DiagnosisConfig, "evaluate --diagnosis: thresholds of each episode's reason "
+                                        "(offload_nav.offload.diagnosis)"),
 }

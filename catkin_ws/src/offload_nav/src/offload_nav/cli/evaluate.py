@@ -15,6 +15,12 @@ oracles: ``oracle-range``, the thesis' (it scans just beyond the obstacle ahead)
 ``comparison.png`` (the bars of the thesis' figure 3.6) and ``trajectories_<world>.png`` (figure 3.7).
 ``--held-out`` adds the held-out split: worlds and network conditions not used in training.
 
+Each row has a ``reason`` (``ok``, or why the episode failed or was slow: collision, lost_localisation,
+known_dead_end, stuck, no_path, timeout, failed, slow; :mod:`offload_nav.offload.diagnosis`, thresholds
+``--diagnosis``) and ``reason_detail``; an episode that is not ``ok`` gets a picture,
+``episodes/<policy>_<world>_<seed>.png``: the fused map and the global plan at its longest detour
+(``--no-pictures``: none). A folder of an older run, without those columns, resumes (its rows keep them empty).
+
 ``--workers N`` (N > 1) plays the episodes as Ray tasks, N at a time, each in a fresh env (an episode's
 figures depend only on its seed, so the rows are those of the serial run); the parent appends them as
 they finish, so resuming works as above. Ray starts embedded with N CPUs, or ``--address HOST:PORT``
@@ -34,8 +40,9 @@ import numpy as np
 from offload_nav.core.file_io import (CsvLog, append_jsonl, drop_torn_tail, save_figure_atomic,
                                       write_bytes_atomic, write_text_atomic)
 from offload_nav.offload import mdp
+from offload_nav.core.params import to_dict
 from offload_nav.offload.evaluation import (DEFAULT_POLICIES, EPISODE_FIELDS, HELD_OUT, headline, make_eval_env,
-                                            play, summarise, summary_tables)
+                                            picture_path, play, summarise, summary_tables)
 
 LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt", "offload_ddqn_3range.pt")
 
@@ -62,6 +69,10 @@ def parse_args(argv=None):
                    "in this process, without Ray)")
     p.add_argument("--address", default=None, help="HOST:PORT of a running Ray cluster for --workers "
                    "(default: $RAY_ADDRESS, else Ray starts locally)")
+    p.add_argument("--diagnosis", default=None, metavar="YAML",
+                   help="thresholds of the episode reasons (default: config/diagnosis.yaml's values)")
+    p.add_argument("--no-pictures", action="store_true",
+                   help="no episodes/<policy>_<world>_<seed>.png of the episodes that are not ok")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     args = p.parse_args(argv)
     if args.workers < 1:
@@ -70,6 +81,12 @@ def parse_args(argv=None):
         p.error("--workers N > 1 runs the fast env: the --ros episodes share the one ROS graph")
     if args.address and args.workers == 1:
         p.error(f"--address {args.address} needs --workers N > 1 (with 1 the episodes run in this process)")
+    from offload_nav.core.params import ConfigError, load_yaml
+    from offload_nav.offload.diagnosis import DiagnosisConfig
+    try:
+        args.diagnosis_config = load_yaml(DiagnosisConfig, args.diagnosis) if args.diagnosis else DiagnosisConfig()
+    except (ConfigError, OSError) as exc:
+        p.error(f"--diagnosis: {exc}")
     return args
 
 
@@ -182,6 +199,9 @@ def open_logs(out: Path) -> tuple[CsvLog, Path]:
     log = CsvLog(episodes_csv, EPISODE_FIELDS)
     if log.dropped:
         print(f"evaluate: {episodes_csv}: dropped a line left half-written by an interruption", file=sys.stderr)
+    if log.migrated:
+        print(f"evaluate: {episodes_csv}: written by an older version: added its missing columns (empty)",
+              file=sys.stderr)
     return log, traj_file
 
 
@@ -202,6 +222,9 @@ class Committer:
         self.t_start, self.played = time.monotonic(), 0
 
     def commit(self, count: int, row: dict, traj: dict, ep: dict) -> None:
+        picture = row.pop("picture", None)
+        if picture is not None:       # before the row: a resumed run plays an episode without its row again
+            write_bytes_atomic(picture_path(self.traj_file.parent, row), picture)
         append_jsonl(self.traj_file, traj)
         self.log.append(row)
         self.played += 1
@@ -239,7 +262,8 @@ def run_jobs(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> None:
         key = (world, net_range, policy.ranges)
         if key not in envs:
             envs[key] = make_env(args, world, net_range, policy.ranges)
-        committer.commit(count, *play(envs[key], policy, (split, world, net_range, label, seed)))
+        committer.commit(count, *play(envs[key], policy, (split, world, net_range, label, seed),
+                                      args.diagnosis_config, not args.no_pictures))
     committer.close()
     for env in envs.values():
         env.close()
@@ -277,16 +301,20 @@ def _worker_env(options: dict, world: str, net_range: float, ranges):
     return key, env
 
 
-def play_remote(options: dict, job: tuple, name: str, blob: Optional[bytes]):
+def play_remote(options: dict, job: tuple, name: str, blob: Optional[bytes], diagnosis: Optional[dict] = None,
+                pictures: bool = False):
     """A Ray task: one job's episode in the fast env of make_eval_env (the worker's own, kept
-    for its next tasks; one that raised is closed and dropped)."""
+    for its next tasks; one that raised is closed and dropped); ``diagnosis`` the DiagnosisConfig's
+    fields."""
+    from offload_nav.core.params import from_mapping
+    from offload_nav.offload.diagnosis import DiagnosisConfig
     from offload_nav.cli.ray_cluster import pin_threads
     pin_threads()
     policy = _policy_from(name, blob)
     split, world, net_range, _, _ = job
     key, env = _worker_env(options, world, net_range, policy.ranges)
     try:
-        return play(env, policy, job)
+        return play(env, policy, job, from_mapping(DiagnosisConfig, diagnosis, "evaluate --diagnosis"), pictures)
     except BaseException:
         _WORKER_ENVS.pop(key, None)
         env.close()
@@ -322,7 +350,8 @@ def run_jobs_parallel(args, jobs: list[tuple], log: CsvLog, traj_file: Path) -> 
         while waiting or pending:
             while waiting and len(pending) < 2 * args.workers:
                 split, world, net_range, label, policy, seed = waiting.pop(0)
-                ref = task.remote(options, (split, world, net_range, label, seed), label, blobs.get(label))
+                ref = task.remote(options, (split, world, net_range, label, seed), label, blobs.get(label),
+                                  to_dict(args.diagnosis_config), not args.no_pictures)
                 pending[ref] = label
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:

@@ -221,7 +221,7 @@ def run_trial(spec: dict, folder: str) -> dict:
     episodes = []
     for world in spec["worlds"]:
         env = evaluation.make_eval_env(world, 0.0, policy.ranges, spec["priority"],
-                                       max_episode_time=spec["max_episode_time"])
+                                       max_episode_time=spec["max_episode_time"], diagnostics=False)
         try:
             for seed in range(spec["eval_seeds"]):
                 row, _, _ = evaluation.play(env, policy, ("train", world, 0.0, spec["trial"], seed))

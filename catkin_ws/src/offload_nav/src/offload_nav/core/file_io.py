@@ -112,23 +112,35 @@ class CsvLog:
 
     Opening it cuts a torn last line; with ``keep`` (a predicate on rows as dicts), rows it rejects are
     dropped by rewriting the file atomically (a resumed run that will play them again); with
-    ``fresh`` the file starts over. :attr:`dropped` counts what was removed (a torn line counts one).
+    ``fresh`` the file starts over. :attr:`dropped` counts what was removed (a torn line counts one). A
+    file whose header lacks some of ``fields`` (an older version's) gets them, empty (:attr:`migrated`).
     """
 
     def __init__(self, path: str | os.PathLike, fields: Sequence[str], keep: Optional[Callable[[dict], bool]] = None,
                  fresh: bool = False):
         self.path, self.fields = Path(path), list(fields)
-        self.dropped = 0
+        self.dropped, self.migrated = 0, False
         if fresh or not self.path.exists() or self.path.stat().st_size == 0:
             write_text_atomic(self.path, self._lines([]))
             return
         self.dropped = int(drop_torn_tail(self.path))
+        self.migrated = self._migrate()
         if keep is not None:
             rows = self.rows()
             kept = [r for r in rows if None not in r.values() and keep(r)]
             if len(kept) != len(rows):
                 self.dropped += len(rows) - len(kept)
                 write_text_atomic(self.path, self._lines(kept))
+
+    def _migrate(self) -> bool:
+        """A file of an older version, whose header lacks some of ``fields`` (and has no other), is
+        rewritten atomically with the new header, its rows' new fields empty; True when it was."""
+        with open(self.path, newline="") as fh:
+            header = next(csv.reader(fh), [])
+        if header == self.fields or not set(header) < set(self.fields):
+            return False
+        write_text_atomic(self.path, self._lines(self.rows()))
+        return True
 
     def _lines(self, rows: Iterable[dict]) -> str:
         buf = io.StringIO()

@@ -29,6 +29,7 @@ from offload_nav.offload import mdp
 from offload_nav.offload.actions import ActionSet
 from offload_nav.offload.accounting import EpisodeAccounting, StepMeasures
 from offload_nav.offload.costs import CostConfig, EpisodeCosts
+from offload_nav.offload.diagnosis import EpisodeRecorder
 from offload_nav.offload.graph import InProcessGraph
 from offload_nav.offload.map_features import known_fraction_near
 from offload_nav.offload.task import sample_task
@@ -106,7 +107,7 @@ class OffloadNavEnv(gym.Env):
     def __init__(self, config: Optional[EnvConfig] = None, reward: Optional[mdp.RewardConfig] = None,
                  state: Optional[mdp.StateConfig] = None, costs: Optional[CostConfig] = None,
                  link: Optional[LinkConfig] = None, navigator: Optional[NavigatorConfig] = None,
-                 slam: Optional[SlamConfig] = None, **overrides):
+                 slam: Optional[SlamConfig] = None, diagnostics: bool = False, **overrides):
         self.config = replace(config or EnvConfig(), **overrides) if overrides else (config or EnvConfig())
         validate(self.config, "EnvConfig")
         self.reward_config = (reward or mdp.RewardConfig()).resolved()
@@ -134,6 +135,8 @@ class OffloadNavEnv(gym.Env):
         self.accounting = EpisodeAccounting(self.reward_config, self.state_config, self.cost_config, c.beams,
                                             c.max_episode_time, c.goal_tolerance, c.success_radius,
                                             self.worlds[0].name)
+        # per-step records for evaluate's episode reasons and pictures: a plan per step, so off in training
+        self.recorder = EpisodeRecorder() if diagnostics else None
 
     # --- episode set-up ------------------------------------------------------------------------
     def _sim_for(self, index: int) -> JackalSim:
@@ -167,6 +170,8 @@ class OffloadNavEnv(gym.Env):
         episode_seed = self.episode_seed = draw_episode_seed(rng)
         g = self.graph
         g.start(sim, self.start, self.goal_world, self.network, self.temperature, episode_seed)
+        if self.recorder is not None:
+            self.recorder.start(self.start, g.goal_map, g.navigator.dwa.config.max_vel_x, g.navigator.planner.config)
         self.capacity_at_ap = max(g.link.model.channel.capacity(0.0), 1e-9)
         self.accounting.start(sim.world.name)
         # the first snapshot: the robot's first scan, so the planner starts with a map
@@ -214,6 +219,12 @@ class OffloadNavEnv(gym.Env):
         info.update(arrived=r.arrived, success=r.success, true_goal_distance=m.true_goal_distance,
                     nav_failed=m.nav_failed, nav_reason=g.nav_reason, link_up=link_state.up,
                     scan_range=plan.scan_range, offloading=plan.offloading)
+        if self.recorder is not None:
+            info["diagnostics"] = self.recorder.record(
+                g.t, g.sim.pose, g.map_pose(), info["nav_status"], g.nav_reason, self.costs.collisions,
+                g.sim.distance_travelled, g.fused, g.navigator.costmap, g.nav_plan)
+            if r.episode is not None:
+                self.recorder.finish(g.navigator.costmap)
         if r.episode is not None:
             info["episode"] = r.episode
         return obs, r.reward, r.terminated, r.truncated, info

@@ -8,18 +8,21 @@ import csv
 import io
 import math
 import time
+from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from offload_nav.core.episode import run_episode
+from offload_nav.core.png import encode_png
 from offload_nav.offload import mdp
+from offload_nav.offload.diagnosis import DiagnosisConfig, diagnose, render_episode
 
 METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
            "scan_computation", "energy_j")
 EPISODE_FIELDS = ("split", "policy", "world", "seed", "success", "time_to_goal", "path_length", "collisions",
                   "cloud_queries", "bytes_offloaded", "scan_computation", "energy_j", "robot_slam_cpu_s",
-                  "steps", "sim_time", "final_goal_distance", "nav_reason", "wall_s")
+                  "steps", "sim_time", "final_goal_distance", "nav_reason", "wall_s", "reason", "reason_detail")
 DEFAULT_POLICIES = ("all-robot", "all-cloud", "oracle", "oracle-range", "heuristic")
 # the thesis' figures: learned computation / all-cloud about 1/3, / its oracle (ours: oracle-range) about 1/2
 THESIS_RATIOS = (("all-cloud", "about 1/3"), ("oracle-range", "about 1/2, the thesis' comparison"),
@@ -29,32 +32,50 @@ HELD_OUT = (("out_of_range.yaml", 0.0), ("dead_end.yaml", 9.0), ("office.yaml", 
 
 
 def make_eval_env(world: str, net_range: float, ranges=None, priority: Optional[str] = None,
-                  max_episode_time: Optional[float] = None):
+                  max_episode_time: Optional[float] = None, diagnostics: bool = True):
     """The fast env of one (world, network range) for a policy acting on ``ranges`` (None: the thesis'
     two); ``priority``: the reward preset of the returns (None: RewardConfig's default; the figures of
-    episodes.csv do not depend on it); ``max_episode_time`` None or 0: the env's default."""
+    episodes.csv do not depend on it); ``max_episode_time`` None or 0: the env's default;
+    ``diagnostics``: keep the per-step records of the episode reasons (a plan per step)."""
     from offload_nav.offload.env import EnvConfig, OffloadNavEnv
     kw = {"worlds": [world], "network_range": net_range, **({"ranges": list(ranges)} if ranges else {})}
     if max_episode_time:
         kw["max_episode_time"] = max_episode_time
     reward = {"reward": mdp.RewardConfig(priority=priority)} if priority else {}
-    return OffloadNavEnv(EnvConfig(**kw), **reward)
+    return OffloadNavEnv(EnvConfig(**kw), diagnostics=diagnostics, **reward)
 
 
-def play(env, policy, job: tuple):
+def play(env, policy, job: tuple, diagnosis: Optional[DiagnosisConfig] = None, pictures: bool = False):
     """One job's episode (``job``: split, world, network range, policy label, seed): its episodes.csv
-    row, its trajectories.jsonl record and the env's summary. The row also has the episode's return
-    (``episode_return``, for sweep; episodes.csv leaves it out)."""
+    row (with its ``reason``: :func:`offload_nav.offload.diagnosis.diagnose` on the env's per-step
+    records when it keeps them), its trajectories.jsonl record (with those records) and the env's
+    summary. The row also has the episode's return (``episode_return``, for sweep; episodes.csv leaves
+    it out) and, with ``pictures``, the PNG bytes of an episode whose reason is not ``ok``
+    (``picture``, else None)."""
     split, world, _, label, seed = job
     t0 = time.monotonic()
     result = run_episode(env, policy, seed)
     ep = result.summary
+    recorder = getattr(env, "recorder", None)
+    records = recorder.records if recorder is not None else []
+    diag = diagnose(ep, records, diagnosis, recorder.reference_time if recorder is not None else math.nan)
     row = {k: ep.get(k) for k in EPISODE_FIELDS}
     row.update(split=split, policy=label, world=world, seed=seed, wall_s=round(time.monotonic() - t0, 2),
-               episode_return=result.episode_return)
+               episode_return=result.episode_return, reason=diag.reason, reason_detail=diag.detail, picture=None)
     traj = {"split": split, "policy": label, "world_file": world, "seed": seed,
-            "success": bool(ep["success"]), "trajectory": result.trajectory}
+            "success": bool(ep["success"]), "trajectory": result.trajectory, "diagnosis": diag.as_dict(),
+            "steps": records}
+    if pictures and diag.reason != "ok" and recorder is not None and recorder.snapshot is not None:
+        title = f"{label} {Path(world).stem} seed {seed}: {diag.reason}"
+        row["picture"] = encode_png(render_episode(recorder.snapshot, records, recorder.goal_map, title))
     return row, traj, ep
+
+
+def picture_path(out: Path, row: dict) -> Path:
+    """Where evaluate writes an episode's picture: ``episodes/<policy>_<world>_<seed>.png`` (a split
+    other than train is a prefix: the held-out split replays training worlds)."""
+    prefix = "" if row["split"] == "train" else f"{row['split']}_"
+    return Path(out) / "episodes" / f"{prefix}{row['policy']}_{Path(str(row['world'])).stem}_{row['seed']}.png"
 
 
 # --- statistics ----------------------------------------------------------------------------------

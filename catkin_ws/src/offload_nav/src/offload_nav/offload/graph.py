@@ -78,6 +78,7 @@ class InProcessGraph:
         self.last_full_front = math.inf
         self.plan = ScanPlan(robot_range=self.config.robot_range)
         self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
+        self.nav_plan: Optional[np.ndarray] = None     # the navigator's remaining global plan (map frame)
         self.trajectory = [(start[0], start[1], mdp.ROBOT)]
 
     @staticmethod
@@ -209,4 +210,5 @@ class InProcessGraph:
         v, w = self.sim.velocity
         out = self.navigator.step(self.fused, self.map_pose(), (v, w), goal=self.goal_map, t=self.t)
         self.nav_status, self.nav_reason = out.status, out.reason
+        self.nav_plan = out.plan
         self.sim.command(out.vx, out.wz)
