@@ -106,3 +106,23 @@ def test_rviz_view_runs_rviz_on_the_fitted_copy(tmp_path, monkeypatch):
     assert yaml.safe_load(fitted.read_text())["Visualization Manager"]["Views"]["Current"]["X"] == 5.5   # 7 - 1.5
     rviz_view.main(["--config", str(RVIZ), "--world", "no_such_world.yaml", "--", "-f", "map"])
     assert calls[-1] == ["rviz", "-d", str(RVIZ), "-f", "map"]
+
+
+def test_the_global_plan_shows_over_the_fused_map():
+    """A Path display of the navigator's ~global_plan, after (over) the /map display, which draws behind,
+    in a colour that is not the map's grey, wide enough to see."""
+    node = (PKG / "src" / "offload_nav" / "nodes" / "navigator_node.py").read_text()
+    topic = re.search(r'Publisher\("~(global_plan)", Path', node).group(1)
+    launch = (PKG / "launch" / "navigation.launch").read_text()
+    name = re.search(r'type="navigator" name="([^"]+)"', launch).group(1)
+    displays = yaml.safe_load(RVIZ.read_text())["Visualization Manager"]["Displays"]
+    plans = [i for i, d in enumerate(displays) if d.get("Topic") == f"/{name}/{topic}"]
+    maps = [i for i, d in enumerate(displays) if d.get("Topic") == "/map"]
+    assert len(plans) == 1 and len(maps) == 1, (plans, maps)
+    plan, fused = displays[plans[0]], displays[maps[0]]
+    assert plan["Class"] == "rviz/Path" and plan["Enabled"] and fused["Class"] == "rviz/Map" and fused["Enabled"]
+    assert plans[0] > maps[0] and fused["Draw Behind"]
+    rgb = [int(v) for v in str(plan["Color"]).split(";")]
+    assert max(rgb) - min(rgb) >= 100, rgb                    # saturated: not grey like the map
+    assert plan.get("Alpha", 1) >= 0.9
+    assert plan["Line Style"] == "Billboards" and plan["Line Width"] >= 0.03
