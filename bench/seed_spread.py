@@ -6,7 +6,8 @@ evaluation's) hides a bimodal world; this shows it. Found with it: in dead_end, 
 60-88 s in 7 of 30 seeds (a wall hidden behind the enclosure's corner is unknown, so the global path
 hugs it, and the local planner finds no valid trajectory once it shows; or the path threads a gap in
 an edge-on wall into the dead end), while the heuristic and the shipped policy take 43-44 s every time.
-Figures: ``<world>_<policy>_{median,min,max}_s``, ``_slow``, ``_failures``, ``_collisions``.
+Figures: ``<world>_<policy>_{median,min,max}_s``, ``_slow``, ``_failures``, ``_collisions``; the
+``true_map`` rows are the reference that plans on the world's exact map (no SLAM, no offloading).
 Usage: python bench/seed_spread.py [--seeds 30] [--worlds dead_end office] [--policies all-cloud heuristic]
 """
 import argparse
@@ -25,7 +26,8 @@ WORLD_ENVS = {spec["worlds"][0].removesuffix(".yaml"): env_id for env_id, spec i
 
 
 def spread(env_id: str, policy_name: str, seeds: int) -> dict:
-    env, policy = make_env(env_id), make_policy(policy_name)
+    policy = make_policy(policy_name)
+    env = make_env(env_id, map_source=policy.map_source)     # true-map: the world's exact grid
     times, failures, collisions = [], 0, 0
     for seed in range(seeds):
         episode = run_episode(env, policy, seed=seed).summary
@@ -44,8 +46,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=30)
     ap.add_argument("--worlds", nargs="+", default=["dead_end", "office", "cylinders", "open_room"],
                     choices=sorted(WORLD_ENVS))
-    ap.add_argument("--policies", nargs="+", default=["all-cloud", "oracle", "heuristic", "offload_ddqn.pt"],
-                    help="baseline names or policy files (make_policy's)")
+    ap.add_argument("--policies", nargs="+", default=["true-map", "all-cloud", "oracle", "heuristic", "offload_ddqn.pt"],
+                    help="baseline names or policy files (make_policy's); true-map: the reference on the "
+                         "world's exact map")
     args = ap.parse_args()
     core = pin_to_one_core()
     print(f"seed spread on core {core}: {args.seeds} seeds per world and policy", flush=True)

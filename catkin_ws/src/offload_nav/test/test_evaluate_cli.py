@@ -140,7 +140,7 @@ def test_a_worker_keeps_its_envs_between_tasks_and_drops_one_that_raised(monkeyp
     def failing_play(env, policy, job, *diagnosis):
         raise RuntimeError("episode failed")
     monkeypatch.setattr(ev, "play", failing_play)
-    monkeypatch.setattr(ev, "_policy_from", lambda name, blob: type("P", (), {"ranges": None})())
+    monkeypatch.setattr(ev, "_policy_from", lambda name, blob: type("P", (), {"ranges": None, "map_source": "slam"})())
     with pytest.raises(RuntimeError, match="episode failed"):
         ev.play_remote({}, ("train", "w0.yaml", 18.0, "x", 0), "x", None)
     assert made[2].world == "w0.yaml" and made[2].closed
