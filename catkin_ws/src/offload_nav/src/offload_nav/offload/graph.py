@@ -88,6 +88,7 @@ class InProcessGraph:
         self.nav_status, self.nav_reason = NavStatus.ACTIVE, ""
         self.nav_plan: Optional[np.ndarray] = None     # the navigator's remaining global plan (map frame)
         self.trajectory = [(start[0], start[1], mdp.ROBOT)]
+        self.stall_since, self.longest_stall = None, 0.0   # sim s of the DWA's "no valid trajectory" spells
         self.true_map = self._true_map(sim.world, start) if self.config.map_source == "true" else None
         if self.true_map is not None:
             self.fused = self.true_map
@@ -236,4 +237,9 @@ class InProcessGraph:
         out = self.navigator.step(self.fused, self.map_pose(), (v, w), goal=self.goal_map, t=self.t)
         self.nav_status, self.nav_reason = out.status, out.reason
         self.nav_plan = out.plan
+        if out.reason == "no valid trajectory":      # a DWA stall: how long the longest one lasts
+            self.stall_since = self.t if self.stall_since is None else self.stall_since
+            self.longest_stall = max(self.longest_stall, self.t - self.stall_since)
+        else:
+            self.stall_since = None
         self.sim.command(out.vx, out.wz)
