@@ -13,6 +13,10 @@ resolution: 0.05
 map_size: 0.0
 # rbpf: number of particles; 0 keeps the ini's [>= 0; <= 10000]
 particles: 0
+# Travel between two scans inserted into the map (keyframes), m, in place of the ini's keyframe_distance (0 = derived from the scan's ranges); < 0 keeps the ini's [>= -1.0; <= 100.0]
+keyframe_distance: -1.0
+# Rotation between two keyframes, deg, in place of the ini's keyframe_angle_deg; < 0 keeps the ini's [>= -1.0; <= 360.0]
+keyframe_angle_deg: -1.0
 # Laser position in the base frame, x, m [>= -10.0; <= 10.0]
 laser_x: 0.0
 # Laser position in the base frame, y, m [>= -10.0; <= 10.0]

@@ -171,7 +171,8 @@ False. The grid grows as the robot explores; exports give its current extent.
 			py::init([](const std::string& method, const std::string& ini_path, const std::string& section,
 						double resolution,
 						double map_size, int particles, double laser_x, double laser_y, double laser_z,
-						double laser_yaw, long seed, bool origin_at_odom) {
+						double laser_yaw, long seed, bool origin_at_odom, double keyframe_distance,
+						double keyframe_angle_deg) {
 				SlamCoreOptions o;
 				o.method = method;
 				o.ini_path = ini_path;
@@ -183,16 +184,20 @@ False. The grid grows as the robot explores; exports give its current extent.
 				o.laser_z = laser_z;
 				o.seed = seed;
 				o.origin_at_odom = origin_at_odom;
+				o.keyframe_distance = keyframe_distance;
+				o.keyframe_angle_deg = keyframe_angle_deg;
 				return std::make_unique<GridSlam>(std::move(o));
 			}),
 			py::arg("method"), py::arg("ini_path"), py::arg("section") = "MappingApplication",
 			py::arg("resolution") = 0.0, py::arg("map_size") = 0.0, py::arg("particles") = 0,
 			py::arg("laser_x") = 0.0, py::arg("laser_y") = 0.0, py::arg("laser_z") = 0.0,
 			py::arg("laser_yaw") = 0.0, py::arg("seed") = 0, py::arg("origin_at_odom") = true,
+			py::arg("keyframe_distance") = -1.0, py::arg("keyframe_angle_deg") = -1.0,
 			R"doc(method: "icp", "rbpf" or "graph". ini_path: MRPT .ini (read once). section: builder/maps section;
 resolution, map_size (m, initial square extent), particles (rbpf): overrides when > 0. laser_*: laser
 pose in the base frame. seed: of the rbpf's proposal noise, reapplied on every reset().
-origin_at_odom: see the class doc (frames).)doc")
+origin_at_odom: see the class doc (frames). keyframe_distance (m), keyframe_angle_deg: in place of the
+ini's when >= 0.)doc")
 		.def(
 			"process",
 			[](GridSlam& s, py::array_t<float, py::array::c_style | py::array::forcecast> ranges,

@@ -96,7 +96,7 @@ void ini_keys(offload_nav::ParticleSlamOptions& o, F&& f)
 GridSlam::GridSlam(SlamCoreOptions o) : opts_(std::move(o))
 {
 	check_method(opts_.method);
-	for (double v : {opts_.resolution, opts_.map_size, opts_.laser.x, opts_.laser.y, opts_.laser_z, opts_.laser.yaw})
+	for (double v : {opts_.resolution, opts_.map_size, opts_.keyframe_distance, opts_.keyframe_angle_deg, opts_.laser.x, opts_.laser.y, opts_.laser_z, opts_.laser.yaw})
 		if (!std::isfinite(v)) throw std::invalid_argument("non-finite construction parameter");
 	// The ini is read once: reset() rebuilds from this exact text, whatever happens to the file.
 	cfg_.setContent(read_text_file(opts_.ini_path));
@@ -167,6 +167,8 @@ Options GridSlam::read_options(Options o) const
 	});
 	if (opts_.resolution > 0) o.resolution = opts_.resolution;
 	if (opts_.map_size > 0) o.initial_extent = opts_.map_size;
+	if (opts_.keyframe_distance >= 0) o.keyframe_distance = opts_.keyframe_distance;
+	if (opts_.keyframe_angle_deg >= 0) o.keyframe_angle_deg = opts_.keyframe_angle_deg;
 	o.laser = opts_.laser;
 	return o;
 }

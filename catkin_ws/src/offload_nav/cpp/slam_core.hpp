@@ -91,6 +91,8 @@ struct SlamCoreOptions
 	double resolution = 0;	// <= 0: keep the ini value
 	double map_size = 0;  // <= 0: 20 m; else initial square extent (m), grows anyway
 	int particles = 0;	// <= 0: keep the ini's particles (rbpf only)
+	double keyframe_distance = -1;	 // < 0: keep the ini's; else in place of it (0 = derived)
+	double keyframe_angle_deg = -1;	 // < 0: keep the ini's
 	offload_nav::LaserMount laser;	// the laser's pose on the base
 	double laser_z = 0;				// its height: checked, not used (the back-ends are planar)
 	long seed = 0;	// seed of the rbpf's proposal noise, reapplied on every reset (< 0: 0)

@@ -24,6 +24,9 @@
   <node pkg="offload_nav" type="grid_slam" name="robot_slam" output="screen">
     <rosparam file="$(find offload_nav)/config/slam.yaml" command="load"/>
     <rosparam file="$(find offload_nav)/config/grid_slam.yaml" command="load"/>
+    <!-- the offloading graph's: maps in ~ (robot_slam/map), probabilities for map_fusion -->
+    <param name="private_topics" value="true"/>
+    <param name="map_encoding" value="probabilistic"/>
     <param name="method" value="$(arg slam_method)"/>
     <param name="publish_tf" value="true"/>
     <remap from="scan" to="scan_local"/>
@@ -35,6 +38,9 @@
         respawn="true" respawn_delay="2">
     <rosparam file="$(find offload_nav)/config/slam.yaml" command="load"/>
     <rosparam file="$(find offload_nav)/config/grid_slam.yaml" command="load"/>
+    <!-- the offloading graph's: maps in ~ (robot_slam/map), probabilities for map_fusion -->
+    <param name="private_topics" value="true"/>
+    <param name="map_encoding" value="probabilistic"/>
     <param name="method" value="$(arg cloud_slam_method)"/>
     <param name="publish_tf" value="false"/>
     <remap from="scan" to="cloud/scan"/>

@@ -61,6 +61,8 @@
     <rosparam file="$(find offload_nav)/config/slam.yaml" command="load"/>
     <rosparam file="$(find offload_nav)/config/grid_slam.yaml" command="load"/>
     <param name="method" value="$(arg cloud_slam_method)"/>
+    <!-- each client's map in <client>/cloud_slam/, probabilities for map_fusion; robot_slam owns map -> odom -->
+    <param name="map_encoding" value="probabilistic"/>
     <param name="publish_tf" value="false"/>
     <rosparam param="clients">[robot1, robot2]</rosparam>
   </node>

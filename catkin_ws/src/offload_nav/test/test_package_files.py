@@ -33,7 +33,7 @@ def test_launch_file_passes_roslaunchs_checker(launch):
     assert error is None, f"{launch.name}: {error}"
 
 
-REQUIRED_ARGS = {"slam_log.launch": ["bag"]}   # a real log converted by log2bag: nothing to default to
+REQUIRED_ARGS = {"slam_log.launch": ["bag"], "slam_log_play.launch": ["bag"]}   # a real log converted by log2bag: nothing to default to
 
 
 def test_every_launch_arg_is_documented():

@@ -57,7 +57,8 @@ def test_cloud_slam_on_another_host(tmp_path):
                            tmp_path / "robot.log"))
         time.sleep(5.0)
         procs.append(start(cloud_ns, cloud_ip, ["rosrun", "offload_nav", "grid_slam", "__name:=cloud_slam",
-                                                "scan:=cloud/scan", "_publish_tf:=false"], tmp_path / "cloud.log"))
+                                                "scan:=cloud/scan", "_publish_tf:=false",
+                                                "_private_topics:=true", "_map_encoding:=probabilistic"], tmp_path / "cloud.log"))
         check = start(robot_ns, robot_ip, [sys.executable, str(HERE / "two_hosts" / "cloud_map_check.py")],
                       tmp_path / "check.log")
         code = check.wait(timeout=120)

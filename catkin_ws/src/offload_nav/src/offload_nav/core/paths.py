@@ -45,3 +45,16 @@ def slam_datasets() -> Path:
         raise FileNotFoundError(f"no SLAM datasets at {how}: expected aces/aces.clf.bz2 there; set "
                                 f"{DATASETS_ENV} to the folder holding aces/ and fr079/")
     return path
+
+
+def ros_home() -> Path:
+    """ROS's folder for node output: ``$ROS_HOME`` when set (and not empty), else ``~/.ros``."""
+    env = os.environ.get("ROS_HOME")
+    return Path(env).expanduser() if env else Path.home() / ".ros"
+
+
+def under_ros_home(path: str | os.PathLike) -> Path:
+    """``path`` with ``~`` expanded; a relative one under :func:`ros_home` (where roslaunch starts nodes,
+    so a node started by rosrun from elsewhere writes to the same place)."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else ros_home() / p

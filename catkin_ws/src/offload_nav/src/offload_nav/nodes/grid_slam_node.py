@@ -46,19 +46,22 @@ import tf2_ros
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
 from nav_msgs.srv import GetMap, GetMapResponse
-from sensor_msgs.msg import LaserScan
+from sensor_msgs.msg import LaserScan, TimeReference
 from std_msgs.msg import Float64, UInt64
 from std_srvs.srv import Trigger, TriggerResponse
 
 from offload_nav.core.geometry import compose, inverse
 from offload_nav.core.grid import Grid
 from offload_nav.core.map_io import save_map
+from offload_nav.core.paths import ros_home, under_ros_home
+from offload_nav.msg import SlamStatus
 from offload_nav.core.params import from_mapping
 from offload_nav.core.scan import ScanError, check_scan
 from offload_nav.ros import convert
 from offload_nav.ros.grid_convert import NumpyOccupancyGrid, grid_to_msg, metadata
 from offload_nav.ros.startup import run_node, shutdown_safe
-from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, to_ros_occupancy
+from offload_nav.slam import gmapping_params
+from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, threshold_occupancy, to_ros_occupancy
 from offload_nav.slam.node_config import GridSlamNodeConfig
 
 
@@ -124,10 +127,12 @@ class SlamClient:
         self.node, self.client = node, client
         if client is None:
             self.name, prefix, scan_topic, ns = node.name, "", "scan", "~"
+            public = "~" if c.private_topics else ""   # map, map_metadata, dynamic_map: gmapping's names
         else:
             self.name = f"{node.name}[{client}]"
             prefix = c.client_frame_prefix.format(client=client)
             scan_topic, ns = f"{client}/{c.client_scan_topic}", f"{client}/{c.client_namespace.strip('/')}/"
+            public = ns
         self.map_frame, self.odom_frame, self.base_frame = (prefix + c.map_frame, prefix + c.odom_frame,
                                                             prefix + c.base_frame)
         self.ns = ns
@@ -138,9 +143,13 @@ class SlamClient:
         self.reset_stamp = None     # scans stamped before the last ~reset belong to the old map: dropped
         self.last_map_msg = None
         self.processed = self.dropped = self.skipped = 0
+        self.reason = ""
+        self.last_stamp = rospy.Time()
+        self.status_sent = None     # (processed, skipped, dropped) of the last ~status
+        self.status_wall = 0.0
         self.seq = SeqTracker()
-        self.map_pub = rospy.Publisher(ns + "map", NumpyOccupancyGrid, queue_size=1, latch=True)
-        self.meta_pub = rospy.Publisher(ns + "map_metadata", MapMetaData, queue_size=1, latch=True)
+        self.map_pub = rospy.Publisher(public + "map", NumpyOccupancyGrid, queue_size=1, latch=True)
+        self.meta_pub = rospy.Publisher(public + "map_metadata", MapMetaData, queue_size=1, latch=True)
         self.pose_pub = rospy.Publisher(ns + "pose", PoseStamped, queue_size=5)
         self.trajectory_pub = rospy.Publisher(ns + "trajectory", Path, queue_size=1, latch=True)
         self.entropy_pub = rospy.Publisher(ns + "entropy", Float64, queue_size=5)
@@ -148,11 +157,19 @@ class SlamClient:
         self.core_time_pub = rospy.Publisher(ns + "core_time_ms", Float64, queue_size=5)
         self.skipped_pub = rospy.Publisher(ns + "scans_skipped", UInt64, queue_size=1, latch=True)
         self.dropped_pub = rospy.Publisher(ns + "scans_dropped", UInt64, queue_size=1, latch=True)
-        rospy.Service(ns + "dynamic_map", GetMap, self.on_get_map)
+        self.status_pub = rospy.Publisher(ns + "status", SlamStatus, queue_size=1, latch=True)
+        # process_all: the stamp of every scan handled, for rosbag play --rate-control-topic (it pauses
+        # the log while the node is behind); a dropped scan counts too, so the log never stalls on one
+        self.progress_pub = (rospy.Publisher(ns + "progress", TimeReference, queue_size=100)
+                             if c.process_all else None)
+        rospy.Service(public + "dynamic_map", GetMap, self.on_get_map)
         rospy.Service(ns + "save_map", Trigger, self.on_save_map)
         rospy.Service(ns + "reset", Trigger, self.on_reset)
         self.scan_topic = rospy.resolve_name(scan_topic)
-        rospy.Subscriber(scan_topic, numpy_msg(LaserScan), self.on_scan, queue_size=1, buff_size=2 ** 22)
+        self.map_topic = rospy.resolve_name(public + "map")
+        # process_all: rospy's queue unbounded, every scan in order; else the newest only (a live robot)
+        rospy.Subscriber(scan_topic, numpy_msg(LaserScan), self.on_scan,
+                         queue_size=None if c.process_all else 1, buff_size=2 ** 22)
 
     # --- helpers ---------------------------------------------------------------------------
     def build_slam(self, laser_frame: str) -> None:
@@ -162,19 +179,48 @@ class SlamClient:
         rospy.loginfo("%s: laser '%s' at (%.3f, %.3f, %.3f) yaw %.3f in '%s'", self.name, laser_frame,
                       x, y, z, yaw, self.base_frame)
 
-    def warn_drop(self, why: str) -> None:
+    def warn_drop(self, why: str, stamp=None) -> None:
         self.dropped += 1
-        rospy.logwarn_throttle(5.0, "%s: dropped scan on %s: %s (%d dropped)"
-                               % (self.name, self.scan_topic, why, self.dropped))
+        self.reason = f"dropped: {why}"
+        rospy.logwarn_throttle(5.0, "%s: dropped scan on %s: %s (%d dropped, %d processed)"
+                               % (self.name, self.scan_topic, why, self.dropped, self.processed))
+        self.status_on_change()
+        if stamp is not None:
+            self.report_progress(stamp)
 
     def count_skipped(self, msg) -> None:
         header = getattr(msg, "_connection_header", None) or {}
         gap = self.seq.update(header.get("callerid", ""), msg.header.seq)
         if gap:
             self.skipped += gap
-            rospy.loginfo_throttle(10.0, "%s: busy: %d scan(s) on %s skipped so far (the newest is taken, "
-                                   "none queued); %d processed" % (self.name, self.skipped, self.scan_topic,
-                                                                   self.processed))
+            why = ("not received: gaps in header.seq although every scan is queued (the publisher or the "
+                   "transport lost them)" if self.node.config.process_all else
+                   "busy: the node is slower than its scans and keeps the newest (a log: ~process_all, and "
+                   "pace the playback)")
+            self.reason = f"skipped: {why}"
+            rospy.logwarn_throttle(10.0, "%s: %d scan(s) on %s skipped so far, %d processed: %s"
+                                   % (self.name, self.skipped, self.scan_topic, self.processed, why))
+            self.status_on_change()
+
+    def report_progress(self, stamp) -> None:
+        if self.progress_pub is not None:
+            m = TimeReference()
+            m.header.stamp = m.time_ref = stamp
+            m.source = self.scan_topic
+            self.progress_pub.publish(m)
+
+    def publish_status(self) -> None:
+        self.status_sent = (self.processed, self.skipped, self.dropped)
+        self.status_wall = time.monotonic()
+        m = SlamStatus(processed=self.processed, skipped=self.skipped, dropped=self.dropped,
+                       process_all=self.node.config.process_all, reason=self.reason)
+        m.header.stamp, m.header.frame_id = self.last_stamp, self.map_frame
+        self.status_pub.publish(m)
+
+    def status_on_change(self) -> None:
+        """~status at most once a wall second between maps, when a scan was skipped or dropped."""
+        if time.monotonic() - self.status_wall >= 1.0:
+            self.publish_status()
 
     # --- scans -----------------------------------------------------------------------------
     def on_scan(self, msg: LaserScan) -> None:
@@ -183,13 +229,14 @@ class SlamClient:
         self.count_skipped(msg)
         if self.reset_stamp is not None:
             if msg.header.stamp < self.reset_stamp and rospy.Time.now() >= self.reset_stamp:
+                self.report_progress(msg.header.stamp)
                 return  # taken before the last reset (queued or in flight): not this map's
             self.reset_stamp = None     # the first newer scan (or time went back): all new from here
         try:
             check_scan(len(msg.ranges), len(msg.intensities), msg.angle_min, msg.angle_max,
                        msg.angle_increment, msg.range_min, msg.range_max)
         except ScanError as exc:
-            return self.warn_drop(str(exc))
+            return self.warn_drop(str(exc), msg.header.stamp)
         try:
             if self.slam is None:
                 self.build_slam(msg.header.frame_id)
@@ -197,20 +244,25 @@ class SlamClient:
             ox, oy, oyaw, _ = self.node.lookup_pose(self.odom_frame, self.base_frame, msg.header.stamp,
                                                     c.tf_timeout)
         except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException) as exc:
-            return self.warn_drop(f"no odometry tf at the scan's stamp ({exc})")
+            return self.warn_drop(f"no odometry tf at the scan's stamp ({exc})", msg.header.stamp)
         odom = (ox, oy, oyaw)
+        range_max = msg.range_max
+        if c.max_usable_range > 0.0:
+            range_max = min(range_max, c.max_usable_range)
         with self.lock:
             try:
                 self.slam.process(np.asarray(msg.ranges, dtype=np.float32), msg.angle_min, msg.angle_increment,
-                                  msg.range_min, msg.range_max, odom, msg.header.stamp.to_sec(),
+                                  msg.range_min, range_max, odom, msg.header.stamp.to_sec(),
                                   angle_max=msg.angle_max)
             except ValueError as exc:
-                return self.warn_drop(str(exc))
+                return self.warn_drop(str(exc), msg.header.stamp)
             core_ms = self.slam.last_update_ms
             pose = self.slam.pose
             self.map_to_odom = compose(pose, inverse(odom))
             self.processed += 1
+            self.last_stamp = msg.header.stamp
         self.publish_pose(pose, msg.header.stamp)
+        self.report_progress(msg.header.stamp)
         ms = (time.perf_counter() - t0) * 1e3
         self.time_pub.publish(Float64(ms))
         self.core_time_pub.publish(Float64(core_ms))
@@ -229,7 +281,9 @@ class SlamClient:
         with self.lock:
             g = self.slam.grid()
             entropy = self.slam.entropy
-        data = to_ros_occupancy(g, self.node.config.map_encoding).reshape(g.height, g.width)
+        c = self.node.config
+        data = (threshold_occupancy(g, c.occ_thresh) if c.map_encoding == "trinary"
+                else to_ros_occupancy(g, "probabilistic")).reshape(g.height, g.width)
         return Grid(data=data, resolution=g.resolution, origin_x=g.origin_x, origin_y=g.origin_y), entropy
 
     def publish_map(self, stamp: rospy.Time) -> None:
@@ -245,6 +299,8 @@ class SlamClient:
         self.entropy_pub.publish(Float64(entropy))
         self.skipped_pub.publish(UInt64(self.skipped))
         self.dropped_pub.publish(UInt64(self.dropped))
+        if self.status_sent != (self.processed, self.skipped, self.dropped):
+            self.publish_status()
 
     def map_to_odom_tf(self, stamp: rospy.Time):
         x, y, yaw = self.map_to_odom
@@ -260,9 +316,8 @@ class SlamClient:
     def map_stem(self) -> str:
         suffix = "" if self.client is None else "_" + self.client.replace("/", "_")
         if self.node.config.map_file:
-            return self.node.config.map_file + suffix
-        return os.path.join(os.path.expanduser("~/.ros"),
-                            self.node.name.strip("/").replace("/", "_") + suffix + "_map")
+            return str(under_ros_home(self.node.config.map_file)) + suffix
+        return os.path.join(ros_home(), self.node.name.strip("/").replace("/", "_") + suffix + "_map")
 
     def on_save_map(self, _req) -> TriggerResponse:
         if self.slam is None:
@@ -294,9 +349,16 @@ class GridSlamNode:
     def __init__(self):
         name = rospy.get_name()
         source = f"{name} ~params"
-        self.config, self.slam_config = split_params(convert.private_params(), source)
+        given = gmapping_params.translate(convert.private_params(), source)
+        for line in given.mapped:
+            rospy.loginfo("%s: gmapping parameter %s", name, line)
+        for line in given.ignored:
+            rospy.logwarn("%s: gmapping parameter %s", name, line)
+        self.config, self.slam_config = split_params(given.params, source)
         self.name = name
-        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(60.0))
+        # process_all: a scan may wait behind others (a log paced by the node), its odometry tf with it
+        cache = 600.0 if self.config.process_all else 60.0
+        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(cache))
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.tf_pub = tf2_ros.TransformBroadcaster()
         names = self.config.client_names()
@@ -315,8 +377,10 @@ class GridSlamNode:
                           ", ".join(rospy.resolve_name(cl.ns + "map") for cl in self.clients),
                           self.config.map_update_interval, tf_note)
         else:
-            rospy.loginfo("%s: %s SLAM on %s, map every %.1f s%s", name, self.slam_config.method,
-                          rospy.resolve_name("scan"), self.config.map_update_interval, tf_note)
+            rospy.loginfo("%s: %s SLAM on %s, map (%s) on %s every %.1f s%s%s", name, self.slam_config.method,
+                          rospy.resolve_name("scan"), self.config.map_encoding, self.clients[0].map_topic,
+                          self.config.map_update_interval, tf_note,
+                          ", every scan processed in order" if self.config.process_all else "")
 
     def lookup_pose(self, target: str, source: str, stamp: rospy.Time, timeout: float):
         t = self.tf_buffer.lookup_transform(target, source, stamp, rospy.Duration(timeout))

@@ -12,9 +12,7 @@ as failed ("move_base lost"). The report's notes say what happened.
 from __future__ import annotations
 
 import math
-import os
 import threading
-from pathlib import Path
 
 import actionlib
 import rospy
@@ -24,7 +22,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from rospy.numpy_msg import numpy_msg
 
 from offload_nav.core.geometry import compose, inverse
-from offload_nav.core.paths import resolve
+from offload_nav.core.paths import resolve, under_ros_home
 from offload_nav.msg import LinkState, OffloadDecision
 from offload_nav.offload.costs import CostConfig, compute_energy, radio_energy
 from offload_nav.offload.mission_report import MissionReport, save_report
@@ -46,7 +44,8 @@ class Mission:
             overrides["goal"] = (float(goal[0]), float(goal[1]))
         self.world = load_world(resolve(self.world_file, "worlds"), **overrides)
         self.timeout = float(rospy.get_param("~timeout", 240.0))
-        self.out_dir = Path(os.path.expanduser(rospy.get_param("~out_dir", "results/demo")))
+        # relative: under ROS_HOME, where roslaunch starts the node, also when started by rosrun
+        self.out_dir = under_ros_home(rospy.get_param("~out_dir", "results/demo"))
         self.success_radius = float(rospy.get_param("~success_radius", 1.0))
         self.policy = rospy.get_param("~policy", "?")
         self.max_resends = int(rospy.get_param("~max_resends", 3))

@@ -46,7 +46,6 @@ import math
 import os
 import threading
 import time
-from pathlib import Path
 from typing import Optional
 
 import rospy
@@ -56,7 +55,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from offload_nav.agents.errors import PolicyFileError
 from offload_nav.core.params import ConfigError, from_mapping
-from offload_nav.core.paths import resolve
+from offload_nav.core.paths import resolve, under_ros_home
 from offload_nav.msg import OffloadDecision, OperatorCommand as OperatorCommandMsg
 from offload_nav.offload import mdp
 from offload_nav.offload.actions import ActionSet, ScanRange
@@ -121,10 +120,7 @@ class OffloadAgentNode:
         """~corrections_log as an absolute path: a relative one under ROS_HOME (~/.ros); '' stays ''."""
         if not value.strip():
             return ""
-        p = Path(value).expanduser()
-        if not p.is_absolute():
-            p = Path(os.environ.get("ROS_HOME") or Path.home() / ".ros") / p
-        return str(p)
+        return str(under_ros_home(value))
 
     # --- the operator ------------------------------------------------------------------------
     def take_command(self, action: str, duration: float, reason: str) -> str:

@@ -52,6 +52,11 @@ class SlamConfig:
     map_size: float = param(0.0, "Initial square grid extent, m (the grid grows anyway); 0 = 20 m",
                             lo=0.0, hi=10000.0)
     particles: int = param(0, "rbpf: number of particles; 0 keeps the ini's", lo=0, hi=10000)
+    keyframe_distance: float = param(-1.0, "Travel between two scans inserted into the map (keyframes), m, in "
+                                           "place of the ini's keyframe_distance (0 = derived from the scan's "
+                                           "ranges); < 0 keeps the ini's", lo=-1.0, hi=100.0)
+    keyframe_angle_deg: float = param(-1.0, "Rotation between two keyframes, deg, in place of the ini's "
+                                            "keyframe_angle_deg; < 0 keeps the ini's", lo=-1.0, hi=360.0)
     laser_x: float = param(0.0, "Laser position in the base frame, x, m", lo=-10.0, hi=10.0)
     laser_y: float = param(0.0, "Laser position in the base frame, y, m", lo=-10.0, hi=10.0)
     laser_z: float = param(0.0, "Laser height in the base frame, m (not used by 2D mapping)", lo=-10.0, hi=10.0)
@@ -118,6 +123,17 @@ def to_ros_occupancy(grid: OccupancyGridData, mode: str = "probabilistic",
     return out.reshape(-1)
 
 
+def threshold_occupancy(grid: OccupancyGridData, occ_thresh: float = 0.25) -> np.ndarray:
+    """nav_msgs/OccupancyGrid ``data`` as gmapping makes it: -1 unknown, 100 for a known cell whose
+    occupancy probability is above ``occ_thresh``, else 0. int8, row-major from the origin."""
+    if not 0.0 <= occ_thresh <= 1.0:
+        raise ValueError(f"occ_thresh must be in [0, 1], got {occ_thresh}")
+    p = np.asarray(grid.probability, dtype=np.float32)
+    out = np.where(p > np.float32(occ_thresh), np.int8(100), np.int8(0)).astype(np.int8)
+    out[~grid.known] = -1
+    return out.reshape(-1)
+
+
 class GridSlam:
     """MRPT grid SLAM (see the module docstring for frames and range conventions)."""
 
@@ -137,7 +153,8 @@ class GridSlam:
             config.method, str(ini), section=config.section, resolution=config.resolution, map_size=config.map_size,
             particles=config.particles, laser_x=config.laser_x, laser_y=config.laser_y,
             laser_z=config.laser_z, laser_yaw=config.laser_yaw, seed=config.seed,
-            origin_at_odom=config.origin_at_odom)
+            origin_at_odom=config.origin_at_odom, keyframe_distance=config.keyframe_distance,
+            keyframe_angle_deg=config.keyframe_angle_deg)
 
     def process(self, ranges: Sequence[float] | np.ndarray, angle_min: float, angle_increment: float,
                 range_min: float, range_max: float, odom_pose: Sequence[float], stamp: float,

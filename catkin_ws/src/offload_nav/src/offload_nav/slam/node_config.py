@@ -14,16 +14,32 @@ class GridSlamNodeConfig:
     """Node-level ``~params`` of grid_slam (the SLAM core's own are those of SlamConfig)."""
     map_update_interval: float = param(1.0, "Minimum sim seconds between two published maps",
                                        lo=0.0, hi=3600.0)
-    publish_tf: bool = param(False, "Publish map -> odom (robot_slam: true; cloud_slam: false)")
+    private_topics: bool = param(False, "true: map, map_metadata and dynamic_map in the node's private "
+                                        "namespace (~map, ...: the offloading graph's robot_slam and "
+                                        "cloud_slam); false: map, map_metadata, dynamic_map as gmapping has them")
+    publish_tf: bool = param(True, "Publish map -> odom (as gmapping does; the offloading graph's cloud_slam: "
+                                   "false)")
     tf_rate: float = param(20.0, "Rate of the map -> odom tf, Hz, so tf never goes stale", lo=1.0, hi=1000.0)
     map_frame: str = param("map", "Frame of the published map and pose")
     odom_frame: str = param("odom", "Odometry frame (tf odom -> base_link gives the odometry)")
     base_frame: str = param("base_link", "Robot base frame")
     tf_timeout: float = param(0.5, "Seconds to wait for odometry tf at a scan's stamp before dropping it",
                               lo=0.0, hi=60.0)
-    map_encoding: str = param("probabilistic", "OccupancyGrid data: probabilistic (-1, 0..100) or "
-                              "trinary (-1, 0, 100 like gmapping)", choices=("probabilistic", "trinary"))
-    map_file: str = param("", "Stem of the PGM + YAML written by ~save_map (default ~/.ros/<node name>_map)")
+    map_encoding: str = param("trinary", "OccupancyGrid data: trinary (-1 unknown, 100 where p > occ_thresh, "
+                                         "else 0: gmapping's) or probabilistic (-1, 0..100: the offloading "
+                                         "graph's)", choices=("trinary", "probabilistic"))
+    occ_thresh: float = param(0.25, "trinary map: a known cell is occupied (100) when its occupancy "
+                                    "probability is above this, else free (0); gmapping's default",
+                              lo=0.0, hi=1.0)
+    max_usable_range: float = param(0.0, "Beams are cropped to this range, m (gmapping's maxUrange): farther "
+                                         "ones clear free space up to it and mark nothing; 0 = each scan's "
+                                         "range_max", lo=0.0, hi=1000.0)
+    process_all: bool = param(False, "Queue every scan and process them all in order, never skipping one "
+                                     "(a log); false: a node slower than its scans keeps the newest (a live "
+                                     "robot)")
+    map_file: str = param("", "Stem of the PGM + YAML written by ~save_map; empty = "
+                              "$ROS_HOME/<node name>_map (ROS_HOME defaults to ~/.ros); a relative stem is "
+                              "under ROS_HOME")
     save_map_on_shutdown: bool = param(False, "Write the map to map_file when the node shuts down")
     clients: list = param([], "Multi-client server: namespaces of the robots served (e.g. [robot1, robot2]), one "
                               "SLAM instance each; [] = one robot on the 'scan' topic, outputs in ~")
