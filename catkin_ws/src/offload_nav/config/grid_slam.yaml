@@ -15,7 +15,7 @@ map_frame: map
 odom_frame: odom
 # Robot base frame
 base_frame: base_link
-# Seconds to wait for odometry tf at a scan's stamp before dropping it [>= 0.0; <= 60.0]
+# Wall seconds to wait for odometry tf at a scan's stamp before dropping it [>= 0.0; <= 60.0]
 tf_timeout: 0.5
 # OccupancyGrid data: trinary (-1 unknown, 100 where p > occ_thresh, else 0: gmapping's) or probabilistic (-1, 0..100: the offloading graph's) [one of trinary, probabilistic]
 map_encoding: trinary

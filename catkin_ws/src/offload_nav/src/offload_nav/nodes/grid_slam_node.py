@@ -383,7 +383,18 @@ class GridSlamNode:
                           ", every scan processed in order" if self.config.process_all else "")
 
     def lookup_pose(self, target: str, source: str, stamp: rospy.Time, timeout: float):
-        t = self.tf_buffer.lookup_transform(target, source, stamp, rospy.Duration(timeout))
+        """(x, y, yaw, z) of source in target at stamp, waiting up to ``timeout`` wall seconds for the tf.
+        Polled on the wall clock: tf2_ros' own wait sleeps on a rospy.Rate, 50 ms at a time and forever
+        while the sim clock stands still (a log paused until this node catches up)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                t = self.tf_buffer.lookup_transform(target, source, stamp)
+                break
+            except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException):
+                if time.monotonic() >= deadline or rospy.is_shutdown():
+                    raise
+                time.sleep(0.0005)
         tr = t.transform.translation
         return tr.x, tr.y, convert.quaternion_to_yaw(t.transform.rotation), tr.z
 

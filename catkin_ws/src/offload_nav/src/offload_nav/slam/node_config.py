@@ -23,7 +23,7 @@ class GridSlamNodeConfig:
     map_frame: str = param("map", "Frame of the published map and pose")
     odom_frame: str = param("odom", "Odometry frame (tf odom -> base_link gives the odometry)")
     base_frame: str = param("base_link", "Robot base frame")
-    tf_timeout: float = param(0.5, "Seconds to wait for odometry tf at a scan's stamp before dropping it",
+    tf_timeout: float = param(0.5, "Wall seconds to wait for odometry tf at a scan's stamp before dropping it",
                               lo=0.0, hi=60.0)
     map_encoding: str = param("trinary", "OccupancyGrid data: trinary (-1 unknown, 100 where p > occ_thresh, "
                                          "else 0: gmapping's) or probabilistic (-1, 0..100: the offloading "
