@@ -6,6 +6,7 @@ and played once, as slam_log.launch plays it; the tests then judge what was rece
 scored with the benchmark's relations (Kuemmerle et al. 2009) that lie inside the slice, against the raw
 odometry of the same scans; the figures go to bench/results/slam_log_fr079.txt."""
 import collections
+import shlex
 import shutil
 import subprocess
 import sys
@@ -38,9 +39,18 @@ PKG = Path(__file__).resolve().parents[2]
 RESULTS = PKG.parents[2] / "bench" / "results"
 # fr079: its wheel odometry drifts (4.5 cm and 1.1 deg per relation over these scans), so the SLAM's
 # gain shows on a short slice; ACES' odometry is at the relations' own noise over its first minutes.
-DATASET, SCANS, RATE = "fr079", 600, 4.0
+DATASET, SCANS = "fr079", 600
 NODE = "/robot_slam"
-PLAY_LIMIT = 150.0          # wall seconds for the playback (~25 s at 4x)
+PLAY_LIMIT = 150.0          # wall seconds for the playback (paced by the node: its speed)
+
+
+def launch_play_command(bag: Path) -> list:
+    """The rosbag play command of slam_log_play.launch at its defaults (the pacing slam_log.launch uses)."""
+    import roslaunch.config
+    launch = PKG / "launch" / "slam_log_play.launch"
+    config = roslaunch.config.load_config_default([(str(launch), [f"bag:={bag}"])], None)
+    (node,) = config.nodes
+    return ["rosrun", node.package, node.type] + shlex.split(node.args)
 
 
 class SlamLog(unittest.TestCase):
@@ -66,8 +76,8 @@ class SlamLog(unittest.TestCase):
         rospy.Subscriber("/clock", Clock, cls.on_clock, queue_size=5000)
         cls.wait_for_subscriber("/scan", NODE)
         cls.play_log = open(cls.tmp / "play.log", "w")
-        cls.play = subprocess.Popen(["rosbag", "play", "--clock", "--wait-for-subscribers", "-q", "-r", str(RATE),
-                                     str(bag)], stdout=cls.play_log, stderr=subprocess.STDOUT)
+        cls.play_cmd = launch_play_command(bag)
+        cls.play = subprocess.Popen(cls.play_cmd, stdout=cls.play_log, stderr=subprocess.STDOUT)
         try:
             cls.play.wait(timeout=PLAY_LIMIT)
         except subprocess.TimeoutExpired:
@@ -128,11 +138,11 @@ class SlamLog(unittest.TestCase):
     def test_2_no_scan_dropped_and_every_scan_accounted_for(self):
         self.assertIn("scans_dropped", self.counters, "no scans_dropped count received")
         self.assertEqual(self.counters["scans_dropped"], 0)
+        self.assertEqual(self.counters["scans_skipped"], 0, "the paced playback lost scans")
         scan_stamps = {s.stamp for s in self.plan.scans}
         unknown = [t for t in self.poses if min(abs(t - s) for s in scan_stamps) > 1e-6]
         self.assertFalse(unknown, f"poses at stamps of no scan: {unknown[:5]}")
-        # the counters come with each map: up to the last map's scan, every scan has a pose or was
-        # skipped (the node busy: it keeps the newest scan, a timing matter, so counted, not asserted 0)
+        # the counters come with each map: up to the last map's scan, every scan has a pose
         upto = self.maps[-1].header.stamp.to_sec() + 1e-6
         played = sum(1 for s in scan_stamps if s <= upto)
         posed = sum(1 for t in self.poses if t <= upto)
@@ -160,8 +170,8 @@ class SlamLog(unittest.TestCase):
         odom = score({s.stamp: s.odom for s in self.plan.scans}, scored)
         slam = score(self.poses, scored, tol=1e-6)
         method = rospy.get_param(NODE + "/method", "?")
-        lines = [f"# grid_slam ({method}) on {DATASET} scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played at "
-                 f"{RATE:g}x; the {len(rels)} relations inside the slice",
+        lines = [f"# grid_slam ({method}) on {DATASET} scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played "
+                 f"by slam_log_play.launch (paced by the node); the {len(rels)} relations inside the slice",
                  f"slam_log_{DATASET}_relations: {len(rels)}",
                  f"slam_log_{DATASET}_scored: {slam.n} of {len(rels)} (one ending at a skipped scan has no SLAM pose)",
                  f"slam_log_{DATASET}_scans_skipped: {self.counters.get('scans_skipped')}",
@@ -201,6 +211,44 @@ class SlamLog(unittest.TestCase):
         optimised, at_the_time = score(traj, rels, tol=1e-6), score(live, rels, tol=1e-6)
         self.assertLessEqual(optimised.trans_mean, at_the_time.trans_mean + 0.005,
                              f"trajectory {optimised.trans_mean:.4f} m vs live poses {at_the_time.trans_mean:.4f} m")
+
+    def test_6_the_paced_launch_maps_as_the_core_offline(self):
+        """Every scan of the bag, in order, into GridSlam in this process (odometry and the laser mount read
+        from the bag's tf as the node reads them): the node's last map has the same cells."""
+        import rosbag
+        from offload_nav.core.params import load_yaml
+        from offload_nav.slam.grid_slam import GridSlam, SlamConfig, to_ros_occupancy
+        last = self.maps[-1]
+        odom, scans, mount = {}, [], None
+        with rosbag.Bag(str(self.tmp / f"{DATASET}.bag")) as bag:
+            for topic, msg, _ in bag.read_messages(topics=["/scan", "/tf", "/tf_static"]):
+                if topic == "/scan":
+                    scans.append(msg)
+                    continue
+                for t in msg.transforms:
+                    tr = t.transform
+                    pose = (tr.translation.x, tr.translation.y, convert.quaternion_to_yaw(tr.rotation))
+                    if topic == "/tf_static":
+                        mount = pose
+                    else:
+                        odom[t.header.stamp] = pose
+        cfg = load_yaml(SlamConfig, PKG / "config" / "slam.yaml")
+        cfg.method = rospy.get_param(NODE + "/method")
+        cfg.laser_x, cfg.laser_y, cfg.laser_yaw = mount
+        slam = GridSlam(cfg)
+        for msg in scans:
+            if msg.header.stamp > last.header.stamp:
+                break
+            slam.process(np.asarray(msg.ranges, dtype=np.float32), msg.angle_min, msg.angle_increment,
+                         msg.range_min, msg.range_max, odom[msg.header.stamp], msg.header.stamp.to_sec(),
+                         angle_max=msg.angle_max)
+        g = slam.grid()
+        self.assertEqual((last.info.width, last.info.height), (g.width, g.height))
+        self.assertAlmostEqual(last.info.origin.position.x, g.origin_x, places=6)
+        self.assertAlmostEqual(last.info.origin.position.y, g.origin_y, places=6)
+        node_cells = np.asarray(last.data, dtype=np.int8)
+        differ = int(np.count_nonzero(node_cells != to_ros_occupancy(g, "probabilistic")))
+        self.assertEqual(differ, 0, f"{differ} of {len(node_cells)} cells differ from the offline map")
 
 
 if __name__ == "__main__":
