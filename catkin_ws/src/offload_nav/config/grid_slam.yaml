@@ -25,6 +25,8 @@ occ_thresh: 0.25
 max_usable_range: 0.0
 # Queue every scan and process them all in order, never skipping one (a log); false: a node slower than its scans keeps the newest (a live robot)
 process_all: false
+# A log to map (a bag with scan, /tf, /tf_static as log2bag writes): the node reads it itself, every message in order at its own speed, republishes its scan, tf and clock (rviz), and keeps the map when done; single-robot mode only; empty: scans from the scan topic
+bag: ''
 # Stem of the PGM + YAML written by ~save_map; empty = $ROS_HOME/<node name>_map (ROS_HOME defaults to ~/.ros); a relative stem is under ROS_HOME
 map_file: ''
 # Write the map to map_file when the node shuts down

@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
-"""rostest checks of grid_slam on a real log (fr079) (launched by slam_log.test; see there).
+"""rostest checks of slam_log.launch on a real log (fr079) (started by slam_log.test; see there).
 
 The bag is written in setUpClass into a temp dir (the conversion is the log2bag command's own functions)
-and played once, as slam_log.launch plays it; the tests then judge what was received. The SLAM pose is
+and mapped once by slam_log.launch at its defaults (started here with roslaunch on the test's master, as a
+user starts it); the tests then judge what was received. The SLAM pose is
 scored with the benchmark's relations (Kuemmerle et al. 2009) that lie inside the slice, against the raw
 odometry of the same scans; the figures go to bench/results/slam_log_fr079.txt."""
 import collections
-import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -16,7 +17,6 @@ import unittest
 from pathlib import Path
 
 import numpy as np
-import rosgraph
 import rospy
 import rostest
 from geometry_msgs.msg import PoseStamped
@@ -24,6 +24,8 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
+
+from offload_nav.msg import SlamStatus
 from tf2_msgs.msg import TFMessage
 
 from offload_nav.cli.log2bag import write_bag
@@ -41,16 +43,7 @@ RESULTS = PKG.parents[2] / "bench" / "results"
 # gain shows on a short slice; ACES' odometry is at the relations' own noise over its first minutes.
 DATASET, SCANS = "fr079", 600
 NODE = "/robot_slam"
-PLAY_LIMIT = 150.0          # wall seconds for the playback (paced by the node: its speed)
-
-
-def launch_play_command(bag: Path) -> list:
-    """The rosbag play command of slam_log_play.launch at its defaults (the pacing slam_log.launch uses)."""
-    import roslaunch.config
-    launch = PKG / "launch" / "slam_log_play.launch"
-    config = roslaunch.config.load_config_default([(str(launch), [f"bag:={bag}"])], None)
-    (node,) = config.nodes
-    return ["rosrun", node.package, node.type] + shlex.split(node.args)
+MAP_LIMIT = 150.0           # wall seconds for the whole log (the node's speed)
 
 
 class SlamLog(unittest.TestCase):
@@ -62,7 +55,7 @@ class SlamLog(unittest.TestCase):
         cls.plan = plan_log(cls.data / DATASET / f"{DATASET}.clf.bz2", max_scans=SCANS)
         bag = cls.tmp / f"{DATASET}.bag"
         write_bag(cls.plan, str(bag))
-        cls.poses, cls.maps, cls.counters = {}, [], {}
+        cls.poses, cls.maps, cls.counters, cls.status = {}, [], {}, []
         cls.tf_stamps, cls.clock_back = collections.Counter(), []
         cls.last_clock = None
         rospy.Subscriber(NODE + "/pose", PoseStamped, cls.on_pose, queue_size=5000)
@@ -74,34 +67,33 @@ class SlamLog(unittest.TestCase):
                              queue_size=100)
         rospy.Subscriber("/tf", TFMessage, cls.on_tf, queue_size=5000)
         rospy.Subscriber("/clock", Clock, cls.on_clock, queue_size=5000)
-        cls.wait_for_subscriber("/scan", NODE)
-        cls.play_log = open(cls.tmp / "play.log", "w")
-        cls.play_cmd = launch_play_command(bag)
-        cls.play = subprocess.Popen(cls.play_cmd, stdout=cls.play_log, stderr=subprocess.STDOUT)
-        try:
-            cls.play.wait(timeout=PLAY_LIMIT)
-        except subprocess.TimeoutExpired:
-            pass
-        time.sleep(2.0)          # the last scans' outputs arrive
+        rospy.Subscriber(NODE + "/status", SlamStatus, cls.status.append, queue_size=100)
+        cls.launch_log = open(cls.tmp / "launch.log", "w")
+        cls.launch = subprocess.Popen(["roslaunch", "offload_nav", "slam_log.launch", f"bag:={bag}", "method:=graph"],
+                                      stdout=cls.launch_log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + MAP_LIMIT
+        while time.monotonic() < deadline and not cls.whole_log_counted() and cls.launch.poll() is None:
+            time.sleep(0.2)
+        time.sleep(1.0)          # the last outputs arrive
+
+    @classmethod
+    def whole_log_counted(cls) -> bool:
+        if not cls.status:
+            return False
+        s = cls.status[-1]
+        return s.processed + s.skipped + s.dropped >= len(cls.plan.scans)
 
     @classmethod
     def tearDownClass(cls):
-        if cls.play.poll() is None:
-            cls.play.terminate()
-            cls.play.wait(timeout=10)
-        cls.play_log.close()
+        if cls.launch.poll() is None:
+            cls.launch.send_signal(signal.SIGINT)     # roslaunch's own shutdown of its nodes
+            try:
+                cls.launch.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                cls.launch.kill()
+                cls.launch.wait(timeout=10)
+        cls.launch_log.close()
         shutil.rmtree(cls.tmp, ignore_errors=True)
-
-    @classmethod
-    def wait_for_subscriber(cls, topic, node, timeout=60.0):
-        master = rosgraph.Master("/slam_log_checks")
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            _, subs, _ = master.getSystemState()
-            if node in dict(subs).get(topic, []):
-                return
-            time.sleep(0.2)
-        raise AssertionError(f"{node} did not subscribe to {topic} within {timeout:.0f} s")
 
     @classmethod
     def on_pose(cls, msg):
@@ -121,8 +113,11 @@ class SlamLog(unittest.TestCase):
             cls.clock_back.append((cls.last_clock.to_sec(), msg.clock.to_sec()))
         cls.last_clock = msg.clock
 
-    def test_0_the_bag_played_to_its_end(self):
-        self.assertEqual(self.play.poll(), 0, (self.tmp / "play.log").read_text()[-2000:])
+    def test_0_the_whole_log_mapped_and_the_node_still_up(self):
+        self.assertTrue(self.whole_log_counted(), f"status {self.status[-1:]} after {MAP_LIMIT:.0f} s; launch: "
+                        + (self.tmp / "launch.log").read_text()[-2000:])
+        self.assertIsNone(self.launch.poll(), "slam_log.launch ended with the log (its map should stay up)")
+        self.assertEqual(self.status[-1].processed, len(self.plan.scans))
 
     def test_1_map_published_with_known_cells(self):
         self.assertTrue(self.maps, "no map on " + NODE + "/map")
@@ -171,7 +166,7 @@ class SlamLog(unittest.TestCase):
         slam = score(self.poses, scored, tol=1e-6)
         method = rospy.get_param(NODE + "/method", "?")
         lines = [f"# grid_slam ({method}) on {DATASET} scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played "
-                 f"by slam_log_play.launch (paced by the node); the {len(rels)} relations inside the slice",
+                 f"by slam_log.launch (grid_slam reads the bag); the {len(rels)} relations inside the slice",
                  f"slam_log_{DATASET}_relations: {len(rels)}",
                  f"slam_log_{DATASET}_scored: {slam.n} of {len(rels)} (one ending at a skipped scan has no SLAM pose)",
                  f"slam_log_{DATASET}_scans_skipped: {self.counters.get('scans_skipped')}",

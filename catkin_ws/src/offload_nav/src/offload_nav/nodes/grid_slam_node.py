@@ -55,7 +55,7 @@ from offload_nav.core.grid import Grid
 from offload_nav.core.map_io import save_map
 from offload_nav.core.paths import ros_home, under_ros_home
 from offload_nav.msg import SlamStatus
-from offload_nav.core.params import from_mapping
+from offload_nav.core.params import ConfigError, from_mapping
 from offload_nav.core.scan import ScanError, check_scan
 from offload_nav.ros import convert
 from offload_nav.ros.grid_convert import NumpyOccupancyGrid, grid_to_msg, metadata
@@ -167,9 +167,11 @@ class SlamClient:
         rospy.Service(ns + "reset", Trigger, self.on_reset)
         self.scan_topic = rospy.resolve_name(scan_topic)
         self.map_topic = rospy.resolve_name(public + "map")
-        # process_all: rospy's queue unbounded, every scan in order; else the newest only (a live robot)
-        rospy.Subscriber(scan_topic, numpy_msg(LaserScan), self.on_scan,
-                         queue_size=None if c.process_all else 1, buff_size=2 ** 22)
+        # process_all: rospy's queue unbounded, every scan in order; else the newest only (a live robot).
+        # ~bag: the node reads the scans itself (GridSlamNode.read_bag), none from the topic
+        if not c.bag:
+            rospy.Subscriber(scan_topic, numpy_msg(LaserScan), self.on_scan,
+                             queue_size=None if c.process_all else 1, buff_size=2 ** 22)
 
     # --- helpers ---------------------------------------------------------------------------
     def build_slam(self, laser_frame: str) -> None:
@@ -179,7 +181,8 @@ class SlamClient:
         rospy.loginfo("%s: laser '%s' at (%.3f, %.3f, %.3f) yaw %.3f in '%s'", self.name, laser_frame,
                       x, y, z, yaw, self.base_frame)
 
-    def warn_drop(self, why: str, stamp=None) -> None:
+    def warn_drop(self, why: str, stamp=None) -> bool:
+        """Counts, says (throttled WARN) and reports a refused scan; returns False (not mapped)."""
         self.dropped += 1
         self.reason = f"dropped: {why}"
         rospy.logwarn_throttle(5.0, "%s: dropped scan on %s: %s (%d dropped, %d processed)"
@@ -187,6 +190,7 @@ class SlamClient:
         self.status_on_change()
         if stamp is not None:
             self.report_progress(stamp)
+        return False
 
     def count_skipped(self, msg) -> None:
         header = getattr(msg, "_connection_header", None) or {}
@@ -224,13 +228,17 @@ class SlamClient:
 
     # --- scans -----------------------------------------------------------------------------
     def on_scan(self, msg: LaserScan) -> None:
+        self.count_skipped(msg)
+        self.handle_scan(msg, self.node.config.tf_timeout)
+
+    def handle_scan(self, msg: LaserScan, tf_timeout: float) -> bool:
+        """Map one scan (odometry from tf at its stamp, waiting up to tf_timeout wall s); False: dropped."""
         t0 = time.perf_counter()
         c = self.node.config
-        self.count_skipped(msg)
         if self.reset_stamp is not None:
             if msg.header.stamp < self.reset_stamp and rospy.Time.now() >= self.reset_stamp:
                 self.report_progress(msg.header.stamp)
-                return  # taken before the last reset (queued or in flight): not this map's
+                return False  # taken before the last reset (queued or in flight): not this map's
             self.reset_stamp = None     # the first newer scan (or time went back): all new from here
         try:
             check_scan(len(msg.ranges), len(msg.intensities), msg.angle_min, msg.angle_max,
@@ -242,7 +250,7 @@ class SlamClient:
                 self.build_slam(msg.header.frame_id)
                 t0 = time.perf_counter()  # the one-off construction is not per-scan work
             ox, oy, oyaw, _ = self.node.lookup_pose(self.odom_frame, self.base_frame, msg.header.stamp,
-                                                    c.tf_timeout)
+                                                    tf_timeout)
         except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException) as exc:
             return self.warn_drop(f"no odometry tf at the scan's stamp ({exc})", msg.header.stamp)
         odom = (ox, oy, oyaw)
@@ -266,8 +274,11 @@ class SlamClient:
         ms = (time.perf_counter() - t0) * 1e3
         self.time_pub.publish(Float64(ms))
         self.core_time_pub.publish(Float64(core_ms))
+        if c.bag and c.publish_tf:      # reading a bag: map -> odom at each scan's stamp, no timer
+            self.node.tf_pub.sendTransform([self.map_to_odom_tf(msg.header.stamp)])
         if self.schedule.due(msg.header.stamp.to_sec()):
             self.publish_map(msg.header.stamp)
+        return True
 
     # --- outputs ---------------------------------------------------------------------------
     def publish_pose(self, pose, stamp) -> None:
@@ -359,12 +370,18 @@ class GridSlamNode:
         # process_all: a scan may wait behind others (a log paced by the node), its odometry tf with it
         cache = 600.0 if self.config.process_all else 60.0
         self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(cache))
-        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        if self.config.bag:
+            # the bag's tf goes into the buffer as it is read (its republication must not come back)
+            if not os.path.isfile(self.config.bag):
+                raise ConfigError(f"{name}: parameter 'bag': no file {self.config.bag!r} (give an absolute "
+                                  "path: roslaunch starts nodes in ROS_HOME)")
+        else:
+            self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.tf_pub = tf2_ros.TransformBroadcaster()
         names = self.config.client_names()
         self.clients = [SlamClient(self, n) for n in names] if names else [SlamClient(self, None)]
         self.last_tf_stamp = None
-        if self.config.publish_tf:
+        if self.config.publish_tf and not self.config.bag:
             # reset: a clock that goes back (a bag played again) restarts the timer instead of ending it
             rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), shutdown_safe(self.publish_tf), reset=True)
         if self.config.save_map_on_shutdown:
@@ -378,7 +395,8 @@ class GridSlamNode:
                           self.config.map_update_interval, tf_note)
         else:
             rospy.loginfo("%s: %s SLAM on %s, map (%s) on %s every %.1f s%s%s", name, self.slam_config.method,
-                          rospy.resolve_name("scan"), self.config.map_encoding, self.clients[0].map_topic,
+                          f"the bag {self.config.bag}" if self.config.bag else rospy.resolve_name("scan"),
+                          self.config.map_encoding, self.clients[0].map_topic,
                           self.config.map_update_interval, tf_note,
                           ", every scan processed in order" if self.config.process_all else "")
 
@@ -412,12 +430,84 @@ class GridSlamNode:
         fits into each step of /clock, all at one now(), when the clock steps slower than ``tf_rate``
         (a bag's /clock at the scan rate, a fast playback); tf2 drops a repeated stamp with a
         TF_REPEATED_DATA warning in every listener, so a stamp that has not advanced is not sent again.
-        A stamp behind the last one is a clock that went back (a bag played again): sent."""
+        A stamp behind the last one by more than a period is a clock that went back (a bag played
+        again): sent; a smaller step back (two /clock publishers a hair apart) is not, as tf2 would
+        drop it as old or repeated data."""
         stamp = rospy.Time.now()
-        if stamp == self.last_tf_stamp:
+        last = self.last_tf_stamp
+        if last is not None and stamp <= last and (last - stamp).to_sec() <= 1.0 / self.config.tf_rate:
             return
         self.last_tf_stamp = stamp
         self.tf_pub.sendTransform([c.map_to_odom_tf(stamp) for c in self.clients])
+
+    def spin(self) -> None:
+        if self.config.bag:
+            self.read_bag(self.config.bag)
+        rospy.spin()
+
+    def read_bag(self, path: str) -> None:
+        """Maps the bag's scans in order (~bag), at the node's own speed: every message read in turn, the
+        tf into the buffer, each scan mapped once the odometry tf at its stamp has been read (a tf
+        written just after its scan), or dropped when the log is ``tf_timeout`` s past it without one.
+        Republishes the bag's scan, tf and tf_static (and /clock on sim time) as read, for rviz."""
+        import collections
+        import rosbag
+        from rosgraph_msgs.msg import Clock
+        from tf2_msgs.msg import TFMessage
+        client = self.clients[0]
+        scan_pub = rospy.Publisher(client.scan_topic, LaserScan, queue_size=100)
+        tf_pubs = {"/tf": rospy.Publisher("/tf", TFMessage, queue_size=100),
+                   "/tf_static": rospy.Publisher("/tf_static", TFMessage, queue_size=10, latch=True)}
+        statics = TFMessage()
+        clock_pub = rospy.Publisher("/clock", Clock, queue_size=10) if rospy.get_param("/use_sim_time", False) else None
+        last_clock = None
+        pending = collections.deque()
+        wait = rospy.Duration(self.config.tf_timeout)
+
+        def ready(scan, now) -> bool:
+            stamp = scan.header.stamp
+            if client.slam is None and not self.tf_buffer.can_transform(client.base_frame, scan.header.frame_id,
+                                                                        rospy.Time(0)):
+                return now - stamp > wait
+            return self.tf_buffer.can_transform(client.odom_frame, client.base_frame, stamp) or now - stamp > wait
+
+        def flush(now, final=False) -> None:
+            while pending and (final or ready(pending[0], now)):
+                client.handle_scan(pending.popleft(), 0.0)
+
+        rospy.loginfo("%s: reading %s", self.name, path)
+        t0, n_scans = time.monotonic(), 0
+        try:
+            with rosbag.Bag(path) as bag:
+                for topic, msg, t in bag.read_messages():
+                    if rospy.is_shutdown():
+                        return
+                    if clock_pub is not None and (last_clock is None or t > last_clock):
+                        clock_pub.publish(Clock(t))
+                        last_clock = t
+                    if topic in tf_pubs:
+                        static = topic == "/tf_static"
+                        for tr in msg.transforms:
+                            (self.tf_buffer.set_transform_static if static else self.tf_buffer.set_transform)(
+                                tr, "bag")
+                        if static:  # one latched message holds every static transform read so far
+                            statics.transforms.extend(msg.transforms)
+                            msg = statics
+                        tf_pubs[topic].publish(msg)
+                    elif topic == client.scan_topic:
+                        scan_pub.publish(msg)
+                        pending.append(msg)
+                        n_scans += 1
+                    flush(t)
+                flush(None, final=True)
+        except (rosbag.ROSBagException, OSError) as exc:
+            rospy.logerr("%s: cannot read the bag %s: %s", self.name, path, exc)
+            return
+        if client.slam is not None:
+            client.publish_map(client.last_stamp)
+        client.publish_status()
+        rospy.loginfo("%s: %s read in %.1f s: %d scans, %d mapped, %d dropped; the map stays published",
+                      self.name, path, time.monotonic() - t0, n_scans, client.processed, client.dropped)
 
     def save_on_shutdown(self) -> None:
         for c in self.clients:

@@ -37,6 +37,10 @@ class GridSlamNodeConfig:
     process_all: bool = param(False, "Queue every scan and process them all in order, never skipping one "
                                      "(a log); false: a node slower than its scans keeps the newest (a live "
                                      "robot)")
+    bag: str = param("", "A log to map (a bag with scan, /tf, /tf_static as log2bag writes): the node reads it "
+                         "itself, every message in order at its own speed, republishes its scan, tf and "
+                         "clock (rviz), and keeps the map when done; single-robot mode only; empty: scans "
+                         "from the scan topic")
     map_file: str = param("", "Stem of the PGM + YAML written by ~save_map; empty = "
                               "$ROS_HOME/<node name>_map (ROS_HOME defaults to ~/.ros); a relative stem is "
                               "under ROS_HOME")
@@ -54,6 +58,8 @@ class GridSlamNodeConfig:
     def __post_init__(self):
         validate(self, "GridSlamNodeConfig")
         self.check_clients("GridSlamNodeConfig")
+        if self.bag and self.clients:
+            raise ConfigError("GridSlamNodeConfig: parameter 'bag' maps one robot's log: not with 'clients'")
 
     def check_clients(self, source: str) -> None:
         """Client names must be distinct, non-empty ROS names; raises ConfigError naming the bad one."""
