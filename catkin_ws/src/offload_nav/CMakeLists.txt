@@ -7,8 +7,7 @@ find_package(catkin REQUIRED COMPONENTS
 catkin_python_setup()
 
 add_message_files(FILES Collision.msg LinkState.msg MapFeatures.msg OffloadDecision.msg OperatorCommand.msg
-  SlamStatus.msg
-  ScanPlan.msg)
+  ScanPlan.msg SlamStatus.msg)
 add_service_files(FILES ResetLink.srv ResetSim.srv SetOperator.srv)
 generate_messages(DEPENDENCIES geometry_msgs nav_msgs sensor_msgs std_msgs)
 

@@ -127,3 +127,9 @@ def test_ros_home_paths(monkeypatch, tmp_path):
         else:
             monkeypatch.setenv("ROS_HOME", "")
         assert paths.ros_home() == tmp_path / "home" / ".ros"
+
+
+def test_a_bag_is_read_in_single_robot_mode_only():
+    assert GridSlamNodeConfig(bag="/tmp/x.bag").bag == "/tmp/x.bag"
+    with pytest.raises(ConfigError, match="'bag'.*'clients'"):
+        GridSlamNodeConfig(bag="/tmp/x.bag", clients=["robot1"])

@@ -1,7 +1,7 @@
 """``rosrun offload_nav log2bag LOG OUT.bag``: a CARMEN log (plain, .bz2 or .gz) as a rosbag grid_slam can map.
 
     log2bag aces.clf.bz2 aces.bag [--start-scan K] [--max-scans N] [--laser front|rear] [--range-max R]
-    roslaunch offload_nav slam_log.launch bag:=$PWD/aces.bag rate:=2
+    roslaunch offload_nav slam_log.launch bag:=$PWD/aces.bag
 
 Topics (every message's bag time is its header stamp, the log's ipc timestamp):
 
