@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""grid_slam's own cost per scan on a real log, beyond the SLAM core's: slam_log.launch (the node paced by
-its ~progress, every scan processed in order) on a bag of --scans scans of --log made with log2bag's
-functions. The node publishes ~update_time_ms (its whole per-scan callback: scan check, odometry tf
+"""grid_slam's own cost per scan on a real log, beyond the SLAM core's: slam_log.launch on a bag of --scans
+scans of --log made with log2bag's functions, with --playback node (grid_slam reads the bag, the launch's
+default) or rosbag (the live path: rosbag play on the topics paced by the node's ~progress, every scan
+queued by ~process_all). The node publishes ~update_time_ms (its whole per-scan callback: scan check, odometry tf
 lookup, conversion, SLAM update, pose) and ~core_time_ms (GridSlam.last_update_ms, the C++ core's wall
 time) for every scan: overhead = update - core. Also the wall time of the whole log (scans per second)
 and the scan counts of ~status (skipped and dropped must be 0).
-Usage: python bench/slam_node_overhead.py [--log fr079] [--scans 600] [--method graph]
+Usage: python bench/slam_node_overhead.py [--log fr079] [--scans 600] [--method graph] [--playback node]
 """
 import argparse
 import os
@@ -28,6 +29,7 @@ LAUNCH = """<launch>
   <include file="$(find offload_nav)/launch/slam_log.launch">
     <arg name="bag" value="{bag}"/>
     <arg name="method" value="{method}"/>
+    <arg name="playback" value="{playback}"/>
   </include>
 </launch>
 """
@@ -58,10 +60,14 @@ def listen(master_uri: str, n_scans: int, timeout: float, out) -> None:
     for kind in ("update", "core"):
         rospy.Subscriber(f"/robot_slam/{kind}_time_ms", Float64, on_time(kind), queue_size=100000)
     rospy.Subscriber("/robot_slam/status", SlamStatus, lambda m: got.__setitem__("status", m), queue_size=10)
+    def counted():
+        st = got["status"]
+        return st is not None and st.processed + st.skipped + st.dropped >= n_scans
+
     t0 = time.time()
-    while time.time() - t0 < timeout and min(len(got["update"]), len(got["core"])) < n_scans:
+    while time.time() - t0 < timeout and not counted():
         time.sleep(0.2)
-    time.sleep(1.5)     # the last map's ~status
+    time.sleep(1.0)     # the last timing messages
     st = got["status"]
     out.put({"update": got["update"], "core": got["core"],
              "wall": (got["last"] or 0) - (got["first"] or 0),
@@ -73,6 +79,7 @@ def main() -> None:
     ap.add_argument("--log", default="fr079", choices=("fr079", "aces"))
     ap.add_argument("--scans", type=int, default=600)
     ap.add_argument("--method", default="graph", choices=("icp", "rbpf", "graph"))
+    ap.add_argument("--playback", default="node", choices=("node", "rosbag"))
     ap.add_argument("--timeout", type=float, default=400.0)
     args = ap.parse_args()
     plan = plan_log(slam_datasets() / args.log / f"{args.log}.clf.bz2", max_scans=args.scans)
@@ -80,14 +87,17 @@ def main() -> None:
         bag = Path(tmp) / f"{args.log}.bag"
         write_bag(plan, str(bag))
         say(f"{len(plan.scans)} scans of {args.log} ({plan.duration:.0f} s of log), method {args.method}")
-        got, _ = measure_under_launch(LAUNCH.format(bag=bag, method=args.method), "slam_node_overhead_", listen,
-                                      (len(plan.scans), args.timeout), timeout=args.timeout + 30, say=say)
+        # fork, not spawn: a spawned child gets this process' sys.path, where catkin's devel __init__ put
+        # the source tree first, without the generated offload_nav.msg (as bench/load.py)
+        got, _ = measure_under_launch(LAUNCH.format(bag=bag, method=args.method, playback=args.playback), "slam_node_overhead_", listen,
+                                      (len(plan.scans), args.timeout), timeout=args.timeout + 30,
+                                      start_method="fork", say=say)
     n = min(len(got["update"]), len(got["core"]))
     if n <= WARMUP:
         raise SystemExit(f"only {n} timed scans from the node")
     upd, core = np.array(got["update"][WARMUP:n]), np.array(got["core"][WARMUP:n])
     over = upd - core
-    name = f"slam_node_{args.log}_{args.method}"
+    name = f"slam_node_{args.log}_{args.method}_{args.playback}"
     figures = {
         f"{name}_scans_timed": n - WARMUP,
         f"{name}_core_ms_mean": f"{core.mean():.2f}",
@@ -96,11 +106,15 @@ def main() -> None:
         f"{name}_overhead_ms_median": f"{np.median(over):.3f}",
         f"{name}_overhead_ms_p95": f"{np.percentile(over, 95):.3f}",
         f"{name}_scans_per_wall_s": f"{(n - 1) / got['wall']:.1f}" if got["wall"] > 0 else "nan",
+        # the whole per-scan wall cost (maps, publishing, reading) beyond the core: the log's speed
+        f"{name}_wall_ms_per_scan": f"{got['wall'] * 1e3 / (n - 1):.2f}" if got["wall"] > 0 else "nan",
+        f"{name}_wall_overhead_ms_per_scan": (f"{got['wall'] * 1e3 / (n - 1) - np.mean(got['core'][:n]):.2f}"
+                                              if got["wall"] > 0 else "nan"),
         f"{name}_status_processed_skipped_dropped": got["status"],
         "host_reference_ms": f"{host_reference_ms():.1f}",
     }
-    report("slam_node_overhead", figures,
-           [f"grid_slam in slam_log.launch on {n} scans of {args.log} ({args.method}); overhead = "
+    report(f"slam_node_overhead_{args.playback}", figures,
+           [f"grid_slam in slam_log.launch (playback:={args.playback}) on {n} scans of {args.log} ({args.method}); overhead = "
             "~update_time_ms - ~core_time_ms per scan (first scans left out)"])
 
 

@@ -1,7 +1,10 @@
-<!-- Plays a log's bag to grid_slam paced by the node (slam_log.launch includes it): rosbag play pauses
-     whenever the bag's time runs more than max_delay s ahead of the last scan the node handled (its
-     ~progress, with ~process_all), so every scan is mapped in order whatever the node's speed; rate
-     only caps the speed when the node is faster.
+<!-- Plays a log's bag to grid_slam on the topics, paced by the node (slam_log.launch playback:=rosbag
+     includes it): rosbag play pauses whenever the bag's time runs more than max_delay s past the last
+     ~progress of the node (with ~process_all: each scan handled, and again while it idles or waits for
+     a scan's tf), so every scan is mapped in order whatever the node's speed; rate only caps the speed
+     when the node is faster. The bag's own /clock and rosbag's clock both go out and may step back a few
+     ms: grid_slam fills its tf buffer from /tf itself with ~process_all (a tf listener clears the
+     buffer at every step back).
        roslaunch offload_nav slam_log_play.launch bag:=/tmp/aces.bag  (grid_slam already running) -->
 <launch>
   <arg name="bag" doc="the bag to play (an absolute path: roslaunch starts nodes in ROS_HOME)"/>

@@ -69,7 +69,10 @@ class SlamLog(unittest.TestCase):
         rospy.Subscriber("/clock", Clock, cls.on_clock, queue_size=5000)
         rospy.Subscriber(NODE + "/status", SlamStatus, cls.status.append, queue_size=100)
         cls.launch_log = open(cls.tmp / "launch.log", "w")
-        cls.launch = subprocess.Popen(["roslaunch", "offload_nav", "slam_log.launch", f"bag:={bag}", "method:=graph"],
+        # ~playback (slam_log_rosbag.test): the launch's playback arg; unset: its default
+        cls.playback = rospy.get_param("~playback", "")
+        args = [f"bag:={bag}", "method:=graph"] + ([f"playback:={cls.playback}"] if cls.playback else [])
+        cls.launch = subprocess.Popen(["roslaunch", "offload_nav", "slam_log.launch"] + args,
                                       stdout=cls.launch_log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + MAP_LIMIT
         while time.monotonic() < deadline and not cls.whole_log_counted() and cls.launch.poll() is None:
@@ -166,7 +169,7 @@ class SlamLog(unittest.TestCase):
         slam = score(self.poses, scored, tol=1e-6)
         method = rospy.get_param(NODE + "/method", "?")
         lines = [f"# grid_slam ({method}) on {DATASET} scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played "
-                 f"by slam_log.launch (grid_slam reads the bag); the {len(rels)} relations inside the slice",
+                 f"by slam_log.launch (playback {self.playback or 'default: grid_slam reads the bag'}); the {len(rels)} relations inside the slice",
                  f"slam_log_{DATASET}_relations: {len(rels)}",
                  f"slam_log_{DATASET}_scored: {slam.n} of {len(rels)} (one ending at a skipped scan has no SLAM pose)",
                  f"slam_log_{DATASET}_scans_skipped: {self.counters.get('scans_skipped')}",
@@ -175,7 +178,8 @@ class SlamLog(unittest.TestCase):
                  f"slam_log_{DATASET}_slam_trans_m: {slam.trans_mean:.5f} +- {slam.trans_std:.5f}",
                  f"slam_log_{DATASET}_slam_rot_deg: {slam.rot_mean_deg:.3f} +- {slam.rot_std_deg:.3f}"]
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / f"slam_log_{DATASET}.txt").write_text("\n".join(lines) + "\n")
+        suffix = f"_{self.playback}" if self.playback else ""
+        (RESULTS / f"slam_log_{DATASET}{suffix}.txt").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         figures = "\n" + "\n".join(lines)
         # clearly better, in both parts of the pose (a SLAM that only echoed odometry would score equal)

@@ -65,6 +65,11 @@ from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, thresh
 from offload_nav.slam.node_config import GridSlamNodeConfig
 
 
+IDLE_S = 0.2
+"""process_all: wall seconds without a scan after which the node counts as caught up (~progress again)."""
+TF_WAIT_S = 0.02
+"""process_all: wall seconds of waiting for a scan's odometry tf after which it counts as caught up too."""
+
 MAX_PATH_POSES = 2000
 """``~trajectory`` carries at most this many poses (every k-th scan's on longer runs): a whole log's
 trajectory every map_update_interval stays a few hundred kB, and rviz draws it at once."""
@@ -142,6 +147,7 @@ class SlamClient:
         self.schedule = MapSchedule(node.config.map_update_interval)
         self.reset_stamp = None     # scans stamped before the last ~reset belong to the old map: dropped
         self.last_map_msg = None
+        self.last_map_wall = -float("inf")  # time.monotonic() of the last map (~bag's wall-time limit)
         self.processed = self.dropped = self.skipped = 0
         self.reason = ""
         self.last_stamp = rospy.Time()
@@ -162,6 +168,9 @@ class SlamClient:
         # the log while the node is behind); a dropped scan counts too, so the log never stalls on one
         self.progress_pub = (rospy.Publisher(ns + "progress", TimeReference, queue_size=100)
                              if c.process_all else None)
+        self.last_progress = None
+        self.in_callback, self.idle_since = False, time.monotonic()
+        self.tf_wait_since = None   # time.monotonic() while waiting for a scan's odometry tf
         rospy.Service(public + "dynamic_map", GetMap, self.on_get_map)
         rospy.Service(ns + "save_map", Trigger, self.on_save_map)
         rospy.Service(ns + "reset", Trigger, self.on_reset)
@@ -208,6 +217,7 @@ class SlamClient:
 
     def report_progress(self, stamp) -> None:
         if self.progress_pub is not None:
+            self.last_progress = stamp
             m = TimeReference()
             m.header.stamp = m.time_ref = stamp
             m.source = self.scan_topic
@@ -228,8 +238,24 @@ class SlamClient:
 
     # --- scans -----------------------------------------------------------------------------
     def on_scan(self, msg: LaserScan) -> None:
-        self.count_skipped(msg)
-        self.handle_scan(msg, self.node.config.tf_timeout)
+        self.in_callback = True
+        try:
+            self.count_skipped(msg)
+            self.handle_scan(msg, self.node.config.tf_timeout)
+        finally:
+            self.in_callback, self.idle_since = False, time.monotonic()
+
+    def progress_heartbeat(self) -> None:
+        """process_all: the last ~progress again while the node has been idle IDLE_S wall seconds (no scan
+        queued: rospy runs queued scans back to back). rosbag play's rate control pauses once the log is
+        max_delay past the last ~progress and resumes only on a new one: without this a gap between two
+        scans longer than max_delay (or the first scan's wait) would stall the log for good. So does waiting
+        for a scan's odometry tf (rosbag may have paused just before it): the node is caught up then too."""
+        now, waiting = time.monotonic(), self.tf_wait_since
+        if self.progress_pub is not None and self.last_progress is not None and (
+                (waiting is not None and now - waiting >= TF_WAIT_S)
+                or (not self.in_callback and now - self.idle_since >= IDLE_S)):
+            self.report_progress(self.last_progress)
 
     def handle_scan(self, msg: LaserScan, tf_timeout: float) -> bool:
         """Map one scan (odometry from tf at its stamp, waiting up to tf_timeout wall s); False: dropped."""
@@ -249,8 +275,12 @@ class SlamClient:
             if self.slam is None:
                 self.build_slam(msg.header.frame_id)
                 t0 = time.perf_counter()  # the one-off construction is not per-scan work
-            ox, oy, oyaw, _ = self.node.lookup_pose(self.odom_frame, self.base_frame, msg.header.stamp,
-                                                    tf_timeout)
+            self.tf_wait_since = time.monotonic()
+            try:
+                ox, oy, oyaw, _ = self.node.lookup_pose(self.odom_frame, self.base_frame, msg.header.stamp,
+                                                        tf_timeout)
+            finally:
+                self.tf_wait_since = None
         except (tf2_ros.LookupException, tf2_ros.ExtrapolationException, tf2_ros.ConnectivityException) as exc:
             return self.warn_drop(f"no odometry tf at the scan's stamp ({exc})", msg.header.stamp)
         odom = (ox, oy, oyaw)
@@ -276,8 +306,20 @@ class SlamClient:
         self.core_time_pub.publish(Float64(core_ms))
         if c.bag and c.publish_tf:      # reading a bag: map -> odom at each scan's stamp, no timer
             self.node.tf_pub.sendTransform([self.map_to_odom_tf(msg.header.stamp)])
-        if self.schedule.due(msg.header.stamp.to_sec()):
+        if self.map_due(msg.header.stamp.to_sec()):
             self.publish_map(msg.header.stamp)
+        return True
+
+    def map_due(self, stamp: float) -> bool:
+        """A map every map_update_interval of scan time; reading a bag (faster than real time, a map
+        costs ms of grid building and conversion) also at most once per that interval of wall time:
+        the last map comes when the bag ends."""
+        interval = self.node.config.map_update_interval
+        if self.node.config.bag and time.monotonic() - self.last_map_wall < interval:
+            return False
+        if not self.schedule.due(stamp):
+            return False
+        self.last_map_wall = time.monotonic()
         return True
 
     # --- outputs ---------------------------------------------------------------------------
@@ -375,6 +417,12 @@ class GridSlamNode:
             if not os.path.isfile(self.config.bag):
                 raise ConfigError(f"{name}: parameter 'bag': no file {self.config.bag!r} (give an absolute "
                                   "path: roslaunch starts nodes in ROS_HOME)")
+        elif self.config.process_all:
+            # a log on the topics: its clock may step back a hair (two /clock publishers), and a
+            # TransformListener clears its whole buffer at every step back: the tf of the queued scans
+            from tf2_msgs.msg import TFMessage
+            rospy.Subscriber("/tf", TFMessage, self.on_tf, callback_args=False, queue_size=None)
+            rospy.Subscriber("/tf_static", TFMessage, self.on_tf, callback_args=True, queue_size=None)
         else:
             self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.tf_pub = tf2_ros.TransformBroadcaster()
@@ -384,6 +432,9 @@ class GridSlamNode:
         if self.config.publish_tf and not self.config.bag:
             # reset: a clock that goes back (a bag played again) restarts the timer instead of ending it
             rospy.Timer(rospy.Duration(1.0 / self.config.tf_rate), shutdown_safe(self.publish_tf), reset=True)
+        if self.config.process_all and not self.config.bag:
+            # on the wall clock: a paused log's sim clock stands still
+            threading.Thread(target=self.heartbeat, name="progress_heartbeat", daemon=True).start()
         if self.config.save_map_on_shutdown:
             rospy.on_shutdown(self.save_on_shutdown)
         tf_note = ", publishing map -> odom" if self.config.publish_tf else ""
@@ -439,6 +490,24 @@ class GridSlamNode:
             return
         self.last_tf_stamp = stamp
         self.tf_pub.sendTransform([c.map_to_odom_tf(stamp) for c in self.clients])
+
+    def on_tf(self, msg, static: bool) -> None:
+        for t in msg.transforms:
+            try:
+                (self.tf_buffer.set_transform_static if static else self.tf_buffer.set_transform)(
+                    t, msg._connection_header.get("callerid", "tf"))
+            except tf2_ros.TransformException as exc:   # tf2 refuses it (NaN, empty frame): not ours to map
+                rospy.logwarn_throttle(10.0, "%s: transform %s -> %s refused: %s", self.name,
+                                       t.header.frame_id, t.child_frame_id, exc)
+
+    def heartbeat(self) -> None:
+        while not rospy.is_shutdown():
+            time.sleep(TF_WAIT_S)
+            for c in self.clients:
+                try:
+                    c.progress_heartbeat()
+                except rospy.ROSException:      # publish() to a topic closed by the shutdown under way
+                    return
 
     def spin(self) -> None:
         if self.config.bag:
