@@ -67,6 +67,8 @@ from offload_nav.slam.node_config import GridSlamNodeConfig
 
 IDLE_S = 0.2
 """process_all: wall seconds without a scan after which the node counts as caught up (~progress again)."""
+CLOCK_RESTART_S = 2.0
+"""map -> odom: a clock stepping back further than this is a new playback (else two clocks' jitter)."""
 TF_WAIT_S = 0.02
 """process_all: wall seconds of waiting for a scan's odometry tf after which it counts as caught up too."""
 
@@ -256,6 +258,13 @@ class SlamClient:
                 (waiting is not None and now - waiting >= TF_WAIT_S)
                 or (not self.in_callback and now - self.idle_since >= IDLE_S)):
             self.report_progress(self.last_progress)
+            if not self.in_callback and now - self.idle_since >= IDLE_S:
+                # idle: the scans since the last map (the log's end has no next map) and the counts
+                if self.slam is not None and self.last_map_msg is not None and \
+                        self.last_map_msg.header.stamp != self.last_stamp:
+                    self.publish_map(self.last_stamp)
+                elif self.status_sent != (self.processed, self.skipped, self.dropped):
+                    self.publish_status()
 
     def handle_scan(self, msg: LaserScan, tf_timeout: float) -> bool:
         """Map one scan (odometry from tf at its stamp, waiting up to tf_timeout wall s); False: dropped."""
@@ -481,12 +490,12 @@ class GridSlamNode:
         fits into each step of /clock, all at one now(), when the clock steps slower than ``tf_rate``
         (a bag's /clock at the scan rate, a fast playback); tf2 drops a repeated stamp with a
         TF_REPEATED_DATA warning in every listener, so a stamp that has not advanced is not sent again.
-        A stamp behind the last one by more than a period is a clock that went back (a bag played
-        again): sent; a smaller step back (two /clock publishers a hair apart) is not, as tf2 would
-        drop it as old or repeated data."""
+        A stamp more than CLOCK_RESTART_S behind the last one is a clock that went back (a bag played
+        again): sent; a smaller step back (a bag's /clock and rosbag's --clock, up to rate x 10 ms apart)
+        is not, as tf2 would drop it as old or repeated data."""
         stamp = rospy.Time.now()
         last = self.last_tf_stamp
-        if last is not None and stamp <= last and (last - stamp).to_sec() <= 1.0 / self.config.tf_rate:
+        if last is not None and stamp <= last and (last - stamp).to_sec() <= CLOCK_RESTART_S:
             return
         self.last_tf_stamp = stamp
         self.tf_pub.sendTransform([c.map_to_odom_tf(stamp) for c in self.clients])
