@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
-"""rostest checks of grid_slam on a real log (fr079) (launched by slam_log.test; see there).
+"""rostest checks of slam_log.launch on a real log (fr079) (started by slam_log.test; see there).
 
 The bag is written in setUpClass into a temp dir (the conversion is the log2bag command's own functions)
-and played once, as slam_log.launch plays it; the tests then judge what was received. The SLAM pose is
+and mapped once by slam_log.launch at its defaults (started here with roslaunch on the test's master, as a
+user starts it); the tests then judge what was received. The SLAM pose is
 scored with the benchmark's relations (Kuemmerle et al. 2009) that lie inside the slice, against the raw
 odometry of the same scans; the figures go to bench/results/slam_log_fr079.txt."""
 import collections
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -15,7 +17,6 @@ import unittest
 from pathlib import Path
 
 import numpy as np
-import rosgraph
 import rospy
 import rostest
 from geometry_msgs.msg import PoseStamped
@@ -23,6 +24,8 @@ from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import UInt64
+
+from offload_nav.msg import SlamStatus
 from tf2_msgs.msg import TFMessage
 
 from offload_nav.cli.log2bag import write_bag
@@ -38,9 +41,9 @@ PKG = Path(__file__).resolve().parents[2]
 RESULTS = PKG.parents[2] / "bench" / "results"
 # fr079: its wheel odometry drifts (4.5 cm and 1.1 deg per relation over these scans), so the SLAM's
 # gain shows on a short slice; ACES' odometry is at the relations' own noise over its first minutes.
-DATASET, SCANS, RATE = "fr079", 600, 4.0
+DATASET, SCANS = "fr079", 600
 NODE = "/robot_slam"
-PLAY_LIMIT = 150.0          # wall seconds for the playback (~25 s at 4x)
+MAP_LIMIT = 150.0           # wall seconds for the whole log (the node's speed)
 
 
 class SlamLog(unittest.TestCase):
@@ -52,7 +55,7 @@ class SlamLog(unittest.TestCase):
         cls.plan = plan_log(cls.data / DATASET / f"{DATASET}.clf.bz2", max_scans=SCANS)
         bag = cls.tmp / f"{DATASET}.bag"
         write_bag(cls.plan, str(bag))
-        cls.poses, cls.maps, cls.counters = {}, [], {}
+        cls.poses, cls.maps, cls.counters, cls.status = {}, [], {}, []
         cls.tf_stamps, cls.clock_back = collections.Counter(), []
         cls.last_clock = None
         rospy.Subscriber(NODE + "/pose", PoseStamped, cls.on_pose, queue_size=5000)
@@ -64,34 +67,36 @@ class SlamLog(unittest.TestCase):
                              queue_size=100)
         rospy.Subscriber("/tf", TFMessage, cls.on_tf, queue_size=5000)
         rospy.Subscriber("/clock", Clock, cls.on_clock, queue_size=5000)
-        cls.wait_for_subscriber("/scan", NODE)
-        cls.play_log = open(cls.tmp / "play.log", "w")
-        cls.play = subprocess.Popen(["rosbag", "play", "--clock", "--wait-for-subscribers", "-q", "-r", str(RATE),
-                                     str(bag)], stdout=cls.play_log, stderr=subprocess.STDOUT)
-        try:
-            cls.play.wait(timeout=PLAY_LIMIT)
-        except subprocess.TimeoutExpired:
-            pass
-        time.sleep(2.0)          # the last scans' outputs arrive
+        rospy.Subscriber(NODE + "/status", SlamStatus, cls.status.append, queue_size=100)
+        cls.launch_log = open(cls.tmp / "launch.log", "w")
+        # ~playback (slam_log_rosbag.test): the launch's playback arg; unset: its default
+        cls.playback = rospy.get_param("~playback", "")
+        args = [f"bag:={bag}", "method:=graph"] + ([f"playback:={cls.playback}"] if cls.playback else [])
+        cls.launch = subprocess.Popen(["roslaunch", "offload_nav", "slam_log.launch"] + args,
+                                      stdout=cls.launch_log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + MAP_LIMIT
+        while time.monotonic() < deadline and not cls.whole_log_counted() and cls.launch.poll() is None:
+            time.sleep(0.2)
+        time.sleep(1.0)          # the last outputs arrive
+
+    @classmethod
+    def whole_log_counted(cls) -> bool:
+        if not cls.status:
+            return False
+        s = cls.status[-1]
+        return s.processed + s.skipped + s.dropped >= len(cls.plan.scans)
 
     @classmethod
     def tearDownClass(cls):
-        if cls.play.poll() is None:
-            cls.play.terminate()
-            cls.play.wait(timeout=10)
-        cls.play_log.close()
+        if cls.launch.poll() is None:
+            cls.launch.send_signal(signal.SIGINT)     # roslaunch's own shutdown of its nodes
+            try:
+                cls.launch.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                cls.launch.kill()
+                cls.launch.wait(timeout=10)
+        cls.launch_log.close()
         shutil.rmtree(cls.tmp, ignore_errors=True)
-
-    @classmethod
-    def wait_for_subscriber(cls, topic, node, timeout=60.0):
-        master = rosgraph.Master("/slam_log_checks")
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            _, subs, _ = master.getSystemState()
-            if node in dict(subs).get(topic, []):
-                return
-            time.sleep(0.2)
-        raise AssertionError(f"{node} did not subscribe to {topic} within {timeout:.0f} s")
 
     @classmethod
     def on_pose(cls, msg):
@@ -111,8 +116,11 @@ class SlamLog(unittest.TestCase):
             cls.clock_back.append((cls.last_clock.to_sec(), msg.clock.to_sec()))
         cls.last_clock = msg.clock
 
-    def test_0_the_bag_played_to_its_end(self):
-        self.assertEqual(self.play.poll(), 0, (self.tmp / "play.log").read_text()[-2000:])
+    def test_0_the_whole_log_mapped_and_the_node_still_up(self):
+        self.assertTrue(self.whole_log_counted(), f"status {self.status[-1:]} after {MAP_LIMIT:.0f} s; launch: "
+                        + (self.tmp / "launch.log").read_text()[-2000:])
+        self.assertIsNone(self.launch.poll(), "slam_log.launch ended with the log (its map should stay up)")
+        self.assertEqual(self.status[-1].processed, len(self.plan.scans))
 
     def test_1_map_published_with_known_cells(self):
         self.assertTrue(self.maps, "no map on " + NODE + "/map")
@@ -128,11 +136,11 @@ class SlamLog(unittest.TestCase):
     def test_2_no_scan_dropped_and_every_scan_accounted_for(self):
         self.assertIn("scans_dropped", self.counters, "no scans_dropped count received")
         self.assertEqual(self.counters["scans_dropped"], 0)
+        self.assertEqual(self.counters["scans_skipped"], 0, "the paced playback lost scans")
         scan_stamps = {s.stamp for s in self.plan.scans}
         unknown = [t for t in self.poses if min(abs(t - s) for s in scan_stamps) > 1e-6]
         self.assertFalse(unknown, f"poses at stamps of no scan: {unknown[:5]}")
-        # the counters come with each map: up to the last map's scan, every scan has a pose or was
-        # skipped (the node busy: it keeps the newest scan, a timing matter, so counted, not asserted 0)
+        # the counters come with each map: up to the last map's scan, every scan has a pose
         upto = self.maps[-1].header.stamp.to_sec() + 1e-6
         played = sum(1 for s in scan_stamps if s <= upto)
         posed = sum(1 for t in self.poses if t <= upto)
@@ -160,8 +168,8 @@ class SlamLog(unittest.TestCase):
         odom = score({s.stamp: s.odom for s in self.plan.scans}, scored)
         slam = score(self.poses, scored, tol=1e-6)
         method = rospy.get_param(NODE + "/method", "?")
-        lines = [f"# grid_slam ({method}) on {DATASET} scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played at "
-                 f"{RATE:g}x; the {len(rels)} relations inside the slice",
+        lines = [f"# grid_slam ({method}) on {DATASET} scans 0..{SCANS - 1} ({self.plan.duration:.0f} s of log) played "
+                 f"by slam_log.launch (playback {self.playback or 'default: grid_slam reads the bag'}); the {len(rels)} relations inside the slice",
                  f"slam_log_{DATASET}_relations: {len(rels)}",
                  f"slam_log_{DATASET}_scored: {slam.n} of {len(rels)} (one ending at a skipped scan has no SLAM pose)",
                  f"slam_log_{DATASET}_scans_skipped: {self.counters.get('scans_skipped')}",
@@ -170,7 +178,8 @@ class SlamLog(unittest.TestCase):
                  f"slam_log_{DATASET}_slam_trans_m: {slam.trans_mean:.5f} +- {slam.trans_std:.5f}",
                  f"slam_log_{DATASET}_slam_rot_deg: {slam.rot_mean_deg:.3f} +- {slam.rot_std_deg:.3f}"]
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / f"slam_log_{DATASET}.txt").write_text("\n".join(lines) + "\n")
+        suffix = f"_{self.playback}" if self.playback else ""
+        (RESULTS / f"slam_log_{DATASET}{suffix}.txt").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
         figures = "\n" + "\n".join(lines)
         # clearly better, in both parts of the pose (a SLAM that only echoed odometry would score equal)
@@ -201,6 +210,44 @@ class SlamLog(unittest.TestCase):
         optimised, at_the_time = score(traj, rels, tol=1e-6), score(live, rels, tol=1e-6)
         self.assertLessEqual(optimised.trans_mean, at_the_time.trans_mean + 0.005,
                              f"trajectory {optimised.trans_mean:.4f} m vs live poses {at_the_time.trans_mean:.4f} m")
+
+    def test_6_the_paced_launch_maps_as_the_core_offline(self):
+        """Every scan of the bag, in order, into GridSlam in this process (odometry and the laser mount read
+        from the bag's tf as the node reads them): the node's last map has the same cells."""
+        import rosbag
+        from offload_nav.core.params import load_yaml
+        from offload_nav.slam.grid_slam import GridSlam, SlamConfig, to_ros_occupancy
+        last = self.maps[-1]
+        odom, scans, mount = {}, [], None
+        with rosbag.Bag(str(self.tmp / f"{DATASET}.bag")) as bag:
+            for topic, msg, _ in bag.read_messages(topics=["/scan", "/tf", "/tf_static"]):
+                if topic == "/scan":
+                    scans.append(msg)
+                    continue
+                for t in msg.transforms:
+                    tr = t.transform
+                    pose = (tr.translation.x, tr.translation.y, convert.quaternion_to_yaw(tr.rotation))
+                    if topic == "/tf_static":
+                        mount = pose
+                    else:
+                        odom[t.header.stamp] = pose
+        cfg = load_yaml(SlamConfig, PKG / "config" / "slam.yaml")
+        cfg.method = rospy.get_param(NODE + "/method")
+        cfg.laser_x, cfg.laser_y, cfg.laser_yaw = mount
+        slam = GridSlam(cfg)
+        for msg in scans:
+            if msg.header.stamp > last.header.stamp:
+                break
+            slam.process(np.asarray(msg.ranges, dtype=np.float32), msg.angle_min, msg.angle_increment,
+                         msg.range_min, msg.range_max, odom[msg.header.stamp], msg.header.stamp.to_sec(),
+                         angle_max=msg.angle_max)
+        g = slam.grid()
+        self.assertEqual((last.info.width, last.info.height), (g.width, g.height))
+        self.assertAlmostEqual(last.info.origin.position.x, g.origin_x, places=6)
+        self.assertAlmostEqual(last.info.origin.position.y, g.origin_y, places=6)
+        node_cells = np.asarray(last.data, dtype=np.int8)
+        differ = int(np.count_nonzero(node_cells != to_ros_occupancy(g, "probabilistic")))
+        self.assertEqual(differ, 0, f"{differ} of {len(node_cells)} cells differ from the offline map")
 
 
 if __name__ == "__main__":
