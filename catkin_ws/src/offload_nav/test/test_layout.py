@@ -206,12 +206,15 @@ def checks_run_by(test_file: Path) -> list:
 
 @pytest.mark.parametrize("folder", GRAPH_DIRS)
 def test_graph_checks_are_named_after_their_test_file(folder):
-    """test/<folder>/<name>.test runs <name>_checks.py beside it (one of two: <name>_<what>_checks.py),
-    an executable; the folder holds nothing else (the checks' helpers are in test/support/)."""
+    """test/<folder>/<name>.test runs <name>_checks.py beside it (one of two: <name>_<what>_checks.py;
+    a variant <name>_<variant>.test may run <name>_checks.py with other params), an executable; the
+    folder holds nothing else (the checks' helpers are in test/support/)."""
     d, run, bad = TEST / folder, set(), []
     for test_file in sorted(d.glob("*.test")):
         for script in checks_run_by(test_file):
-            if not re.fullmatch(rf"{re.escape(test_file.stem)}(_[a-z0-9]+)*_checks\.py", script):
+            own = re.fullmatch(rf"{re.escape(test_file.stem)}(_[a-z0-9]+)*_checks\.py", script)
+            variant = test_file.stem.startswith(script.removesuffix("_checks.py") + "_")
+            if not (own or variant):
                 bad.append(f"{test_file.name} runs {script}, not {test_file.stem}[_<what>]_checks.py")
             elif not (d / script).is_file():
                 bad.append(f"{test_file.name} runs {script}, which is not in {folder}/")
