@@ -1,19 +1,14 @@
 """Every node refuses a bad start (a param out of range, a missing world or policy file) with one fatal
 line naming the node and the param or file, and exits with 1: no traceback, no node left running."""
-import os
-import shutil
-import socket
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
 
+from support.private_master import needs_ros, private_master
 from support.reliability_log import record
 
 PKG = Path(__file__).resolve().parents[1]
-needs_ros = pytest.mark.skipif(shutil.which("rosmaster") is None or "ROS_PACKAGE_PATH" not in os.environ,
-                               reason="node start-up tests need the built workspace: run them with `make test`")
 
 # (script, private params, what the fatal line must name)
 BAD_STARTS = [
@@ -33,21 +28,8 @@ BAD_STARTS = [
 
 @pytest.fixture(scope="module")
 def master():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1")
-    proc = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    deadline = time.time() + 30
-    while time.time() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                break
-        time.sleep(0.1)
-    yield env
-    proc.terminate()
-    proc.wait(timeout=10)
+    with private_master() as env:
+        yield env
 
 
 @needs_ros

@@ -1,9 +1,7 @@
 """A quiet console: pybullet's own lines dropped (nothing else), Ctrl-C ends CLIs and nodes without a
 traceback, and a node that is done stops the roslaunch that started it as Ctrl-C would."""
 import os
-import shutil
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -12,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from support.private_master import needs_ros, private_master
+
 PKG = Path(__file__).resolve().parents[1]
-needs_ros = pytest.mark.skipif(shutil.which("rosmaster") is None or "ROS_PACKAGE_PATH" not in os.environ,
-                               reason="needs the built workspace")
 
 
 def python(code: str, **kwargs) -> subprocess.CompletedProcess:
@@ -76,22 +74,8 @@ def test_ctrl_c_ends_train_with_one_line_and_130(tmp_path):
 
 @pytest.fixture
 def master(tmp_path):
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1",
-               ROS_LOG_DIR=str(tmp_path / "roslog"))
-    proc = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    deadline = time.time() + 30
-    while time.time() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                break
-        time.sleep(0.1)
-    yield env
-    proc.terminate()
-    proc.wait(timeout=10)
+    with private_master(ROS_LOG_DIR=str(tmp_path / "roslog")) as env:
+        yield env
 
 
 @needs_ros
