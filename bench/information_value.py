@@ -39,7 +39,6 @@ def generated_worlds(per_family: int, first_seed: int, folder: str) -> list[str]
 def play(job: tuple) -> dict:
     """One (world, policy) over the seeds: each episode's time, success and longest DWA stall."""
     world, policy_name, seeds = job
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     from offload_nav.core.episode import run_episode
     from offload_nav.offload.baselines import make_policy
     from offload_nav.offload.evaluation import make_eval_env

@@ -39,10 +39,10 @@ import numpy as np
 
 from offload_nav.core.file_io import (CsvLog, append_jsonl, drop_torn_tail, save_figure_atomic,
                                       write_bytes_atomic, write_text_atomic)
-from offload_nav.offload import mdp
 from offload_nav.core.params import to_dict
-from offload_nav.offload.evaluation import (DEFAULT_POLICIES, EPISODE_FIELDS, HELD_OUT, headline, make_eval_env,
-                                            picture_path, play, summarise, summary_tables)
+from offload_nav.offload import mdp
+from offload_nav.offload.evaluation import (DEFAULT_POLICIES, EPISODE_FIELDS, HELD_OUT, TRUE_MAP, headline,
+                                            make_eval_env, picture_path, play, summarise, summary_tables)
 
 LEARNED_FILES = ("offload_dqn.pt", "offload_ddqn.pt", "offload_ppo.pt", "offload_ddqn_3range.pt")
 
@@ -80,7 +80,7 @@ def parse_args(argv=None):
         p.error(f"--workers must be >= 1, not {args.workers}")
     if args.workers > 1 and args.ros:
         p.error("--workers N > 1 runs the fast env: the --ros episodes share the one ROS graph")
-    if args.ros and "true-map" in args.policies:
+    if args.ros and TRUE_MAP in args.policies:
         p.error("--ros with true-map: the reference runs in the fast env only (the ROS graph has no true map)")
     if args.address and args.workers == 1:
         p.error(f"--address {args.address} needs --workers N > 1 (with 1 the episodes run in this process)")

@@ -191,10 +191,19 @@ def main(argv=None) -> int:
         say(f"{args.input}: {len(source)} scans ({what}), laser mount x {lx:.3f} y {ly:.3f} yaw {lyaw:.3f}; "
             f"method {args.method}")
     t0 = time.perf_counter()
+    # a bag can turn out corrupt past its index, and a malformed scan is refused by the core: both name
+    # the input instead of ending in a traceback
+    read_errors = (ValueError, OSError)
+    if isinstance(source, BagSource):
+        import rosbag
+        read_errors += (rosbag.ROSBagException,)
     try:
         run = run_slam(source, config, progress=None if args.quiet else ProgressLines())
     except SourceError as exc:
         say(f"error: {exc}")
+        return 1
+    except read_errors as exc:
+        say(f"error: {args.input}: {exc}")
         return 1
     except KeyboardInterrupt:
         say(f"interrupted: nothing written to {args.out}")

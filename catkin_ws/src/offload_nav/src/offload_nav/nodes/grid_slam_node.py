@@ -61,7 +61,7 @@ from offload_nav.ros import convert
 from offload_nav.ros.grid_convert import NumpyOccupancyGrid, grid_to_msg, metadata
 from offload_nav.ros.startup import run_node, shutdown_safe
 from offload_nav.slam import gmapping_params
-from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, threshold_occupancy, to_ros_occupancy
+from offload_nav.slam.grid_slam import GridSlam, MapSchedule, SlamConfig, threshold_occupancy
 from offload_nav.slam.node_config import GridSlamNodeConfig
 
 
@@ -186,7 +186,9 @@ class SlamClient:
 
     # --- helpers ---------------------------------------------------------------------------
     def build_slam(self, laser_frame: str) -> None:
-        x, y, yaw, z = self.node.lookup_pose(self.base_frame, laser_frame, rospy.Time(0), 5.0)
+        # reading a bag, every tf read so far is in the buffer: waiting would only stall each scan
+        wait = 0.0 if self.node.config.bag else 5.0
+        x, y, yaw, z = self.node.lookup_pose(self.base_frame, laser_frame, rospy.Time(0), wait)
         cfg = dataclasses.replace(self.node.slam_config, laser_x=x, laser_y=y, laser_z=z, laser_yaw=yaw)
         self.slam = GridSlam(cfg)
         rospy.loginfo("%s: laser '%s' at (%.3f, %.3f, %.3f) yaw %.3f in '%s'", self.name, laser_frame,
@@ -340,13 +342,17 @@ class SlamClient:
         self.pose_pub.publish(p)
 
     def current_grid(self) -> tuple[Grid, float]:
+        trinary = self.node.config.map_encoding == "trinary"
         with self.lock:
-            g = self.slam.grid()
             entropy = self.slam.entropy
-        c = self.node.config
-        data = (threshold_occupancy(g, c.occ_thresh) if c.map_encoding == "trinary"
-                else to_ros_occupancy(g, "probabilistic")).reshape(g.height, g.width)
-        return Grid(data=data, resolution=g.resolution, origin_x=g.origin_x, origin_y=g.origin_y), entropy
+            if trinary:
+                g = self.slam.grid()
+            else:   # the probabilistic map in one C++ pass (what the training env takes too)
+                data, res, ox, oy = self.slam.occupancy_percent()
+        if trinary:
+            data, res, ox, oy = (threshold_occupancy(g, self.node.config.occ_thresh).reshape(g.height, g.width),
+                                 g.resolution, g.origin_x, g.origin_y)
+        return Grid(data=data, resolution=res, origin_x=ox, origin_y=oy), entropy
 
     def publish_map(self, stamp: rospy.Time) -> None:
         grid, entropy = self.current_grid()
@@ -501,10 +507,12 @@ class GridSlamNode:
         self.tf_pub.sendTransform([c.map_to_odom_tf(stamp) for c in self.clients])
 
     def on_tf(self, msg, static: bool) -> None:
-        for t in msg.transforms:
+        self.put_transforms(msg.transforms, static, msg._connection_header.get("callerid", "tf"))
+
+    def put_transforms(self, transforms, static: bool, authority: str) -> None:
+        for t in transforms:
             try:
-                (self.tf_buffer.set_transform_static if static else self.tf_buffer.set_transform)(
-                    t, msg._connection_header.get("callerid", "tf"))
+                (self.tf_buffer.set_transform_static if static else self.tf_buffer.set_transform)(t, authority)
             except tf2_ros.TransformException as exc:   # tf2 refuses it (NaN, empty frame): not ours to map
                 rospy.logwarn_throttle(10.0, "%s: transform %s -> %s refused: %s", self.name,
                                        t.header.frame_id, t.child_frame_id, exc)
@@ -565,9 +573,7 @@ class GridSlamNode:
                         last_clock = t
                     if topic in tf_pubs:
                         static = topic == "/tf_static"
-                        for tr in msg.transforms:
-                            (self.tf_buffer.set_transform_static if static else self.tf_buffer.set_transform)(
-                                tr, "bag")
+                        self.put_transforms(msg.transforms, static, "bag")
                         if static:  # one latched message holds every static transform read so far
                             statics.transforms.extend(msg.transforms)
                             msg = statics

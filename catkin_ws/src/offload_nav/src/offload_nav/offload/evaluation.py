@@ -16,10 +16,10 @@ import numpy as np
 from offload_nav.core.episode import run_episode
 from offload_nav.core.png import encode_png
 from offload_nav.offload import mdp
-from offload_nav.offload.baselines import REFERENCES
+from offload_nav.offload.baselines import REFERENCES, TrueMap
 from offload_nav.offload.diagnosis import DiagnosisConfig, diagnose, render_episode
 
-TRUE_MAP = "true-map"
+TRUE_MAP = TrueMap.name
 
 METRICS = ("success_rate", "time_to_goal", "path_length", "collisions", "cloud_queries", "bytes_offloaded",
            "scan_computation", "energy_j")

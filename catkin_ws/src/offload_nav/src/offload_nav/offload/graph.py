@@ -95,12 +95,11 @@ class InProcessGraph:
             self._known = int(np.count_nonzero(self.fused.data >= 0))
 
     def _true_map(self, world: World, start: tuple) -> Grid:
-        """The world's true grid in this episode's map frame (kept per world and start)."""
-        key = (world.source, world.name, tuple(start))
+        """The world's true grid (rasterised once per world) in this episode's map frame."""
+        key = (world.source, world.name)
         if key not in self._true_maps:
-            grid = true_grid(world, resolution=self.robot_slam.config.resolution)
-            self._true_maps[key] = grid_in_frame(grid, start)
-        return self._true_maps[key]
+            self._true_maps[key] = true_grid(world, resolution=self.robot_slam.config.resolution)
+        return grid_in_frame(self._true_maps[key], start)
 
     @staticmethod
     def _zero_measures() -> dict:
