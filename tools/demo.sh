@@ -12,7 +12,7 @@ export ROS_MASTER_URI="http://127.0.0.1:$PORT"
 OUT="$ROOT/results/demo"
 echo "[demo] roslaunch offload_nav offload_nav.launch world:=dead_end.yaml policy:=offload_ddqn.pt mission:=true"
 echo "[demo] (master on port $PORT, headless, 2x real time; report and map go to $OUT)"
-rm -f "$OUT/report.json" "$OUT/report.txt"   # a report left by an earlier run must not pass for this one
+rm -f "$OUT/report.json" "$OUT/report.txt" "$OUT/map.png"   # a report left by an earlier run must not pass for this one
 roslaunch -p "$PORT" offload_nav offload_nav.launch world:=dead_end.yaml policy:=offload_ddqn.pt \
   mission:=true real_time_factor:=2.0 out_dir:="$OUT" "$@"
 test -s "$OUT/report.json" || { echo "[demo] error: no report written (see $ROS_LOG_DIR)" >&2; exit 1; }

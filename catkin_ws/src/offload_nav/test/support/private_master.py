@@ -24,10 +24,12 @@ def private_master(**env_extra):
                             stderr=subprocess.DEVNULL)
     try:
         deadline = time.time() + 30
-        while time.time() < deadline:
+        while True:
             with socket.socket() as s:
                 if s.connect_ex(("127.0.0.1", port)) == 0:
                     break
+            if proc.poll() is not None or time.time() > deadline:
+                raise RuntimeError(f"rosmaster on port {port} did not come up (exit {proc.poll()})")
             time.sleep(0.1)
         yield env
     finally:

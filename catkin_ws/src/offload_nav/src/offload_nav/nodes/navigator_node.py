@@ -305,7 +305,7 @@ class NavigatorNode:
             self.global_pub.publish(self.path_msg(out.plan, now, frame))
         if out.local_plan is not None:
             self.local_pub.publish(self.path_msg(out.local_plan, now, frame))
-        self.publish_status(out.status.value, f"{out.mode}" + (f": {out.reason}" if out.reason else ""))
+        self.publish_status(out.status.value, f"{out.mode}" + (f": {out.reason}" if out.reason else ""), event=False)
         if self.server.is_active() and self.server.current_goal.get_goal_id().id == goal_id:
             fb = MoveBaseFeedback()
             fb.base_position.header.stamp, fb.base_position.header.frame_id = now, frame
@@ -360,11 +360,12 @@ class NavigatorNode:
             arr.markers.append(m)
         return arr
 
-    def publish_status(self, status: str, text: str) -> None:
-        """On change only: the topic is latched, a late subscriber still gets the current status."""
+    def publish_status(self, status: str, text: str, event: bool = True) -> None:
+        """An event (a goal rejected, cancelled) always; the control cycle's status (``event`` False)
+        on change only. The topic is latched: a late subscriber still gets the current status."""
         line = f"{status} {text}".strip()
         with self.status_lock:
-            if line == self.last_status:
+            if not event and line == self.last_status:
                 return
             self.last_status = line
             self.status_pub.publish(String(line))

@@ -7,6 +7,7 @@ from geometry_msgs.msg import Point, Quaternion
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from offload_nav.ros import convert
 from offload_nav.world.model import Box, Cylinder, Sphere, World
 
 OBSTACLE = ColorRGBA(0.55, 0.55, 0.6, 0.9)
@@ -72,7 +73,7 @@ def goal_markers(x: float, y: float, yaw: float, frame: str, stamp, text_size: f
     "goal (x, y)" above it, in ``frame``; the arrow is scaled with the label."""
     arrow = _marker(frame, "goal", 0, Marker.ARROW, USER_GOAL)
     arrow.pose.position.x, arrow.pose.position.y, arrow.pose.position.z = x, y, 0.1
-    arrow.pose.orientation = Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    arrow.pose.orientation = convert.yaw_to_quaternion(yaw)
     arrow.scale.x, arrow.scale.y, arrow.scale.z = 2.0 * text_size, 0.3 * text_size, 0.3 * text_size
     label = _marker(frame, "goal", 1, Marker.TEXT_VIEW_FACING, USER_GOAL)
     label.pose.position.x, label.pose.position.y, label.pose.position.z = x, y + 1.2 * text_size, 0.5
