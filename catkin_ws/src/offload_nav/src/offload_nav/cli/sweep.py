@@ -156,9 +156,11 @@ def plan_trials(args) -> list[Trial]:
 def short_trial(args, algo: str):
     """Why train would refuse this sweep's trials of ``algo`` as too short to learn (None: it would not)."""
     from offload_nav.cli import train
-    return train.refuse_short_run(argparse.Namespace(
-        algo=algo, steps=args.steps, envs=1, seed=0, warm_start=args.warm_start, checkpoint_interval=None,
-        feedback=None, init=None, allow_untrained=args.allow_untrained))
+    spec = {"algo": algo, "priority": "balance", "env": "OffloadNav-DeadEnd-v0", "steps": args.steps, "seed": 0,
+            "custom_worlds": False, "max_episode_time": None, "warm_start": args.warm_start,
+            "allow_untrained": args.allow_untrained}
+    # train's own parse of the command a trial runs: every field its check reads is set as in the trial
+    return train.refuse_short_run(train.parse_args(train_argv(spec, Path("unused"))))
 
 
 def trial_spec(args, trial: Trial) -> dict:
