@@ -28,7 +28,7 @@ largest) for the picture, and at the episode's end the hindsight plan: start to 
 
 A successful episode gets ``collision``, ``known_dead_end`` or ``stuck`` (still spell) only when it
 was slow, except a collision, which always counts. Without records (the ROS env) only the summary's
-collisions and the navigator's reason are judged.
+collisions, time-out and the navigator's reason are judged (a NO_PATH end then reads ``failed``).
 """
 from __future__ import annotations
 
